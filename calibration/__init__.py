@@ -1,0 +1,1 @@
+"""Lab calibration and stochastic modelling of inertial sensors."""

@@ -1,0 +1,1 @@
+"""The navigation filter (Park & Gao 2008 and beyond)."""

@@ -1,0 +1,37 @@
+"""The filter's output: one fused navigation solution."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from drivers.records import TimeQuality
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Fused 2-D pose at a measurement time.
+
+    ``time_ns`` is UTC ns on the GPS-locked scale (see drivers.records).
+    ``north_m``/``east_m`` are in the local tangent plane whose origin is
+    ``origin_lat_rad``/``origin_lon_rad`` (the first GPS fix).  Standard
+    deviations are 1-sigma from the filter covariance.
+    """
+
+    time_ns: int
+    lat_rad: float
+    lon_rad: float
+    north_m: float
+    east_m: float
+    vel_n: float
+    vel_e: float
+    heading_rad: float  # true heading of the body x axis, from north, clockwise
+    sigma_north_m: float
+    sigma_east_m: float
+    sigma_vel_n: float
+    sigma_vel_e: float
+    sigma_heading_rad: float
+    model_set: str
+    gps_age_s: float | None  # seconds since the last GPS position update, None before any
+    time_quality: TimeQuality
+    origin_lat_rad: float
+    origin_lon_rad: float

@@ -1,0 +1,5 @@
+import sys
+
+from memsnav.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Replay of recordings, simulation, import of public datasets, evaluation."""
