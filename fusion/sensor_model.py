@@ -63,7 +63,7 @@ class AxisModel:
                 raise SensorModelError(f"{where}.{name}: must be >= 0")
         if self.kind == "gauss-markov":
             if self.gm_sigma is None or self.gm_beta_per_s is None:
-                raise SensorModelError(f"{where}: kind gauss-markov needs gm_sigma and gm_beta_per_s")
+                raise SensorModelError(f"{where}: gauss-markov needs gm_sigma and gm_beta_per_s")
             if self.gm_sigma < 0 or self.gm_beta_per_s <= 0:
                 raise SensorModelError(f"{where}: gm_sigma must be >= 0 and gm_beta_per_s > 0")
         if self.kind == "ar":
