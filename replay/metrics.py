@@ -1,0 +1,206 @@
+"""Position errors against truth, RMS tables in the paper's Table 4 layout.
+
+Park & Gao (2008), Table 4, "Kinematic Position Errors (m)": X RMS, Y RMS and
+horizontal RMS for GPS position updates every 1, 5, 10, 20, 30 and 60 s,
+4th-order AR vs 1st-order GM accelerometer bias models.  The paper's error
+plots (Figures 16-19) are "northing and easting position errors", so X is
+read as north and Y as east.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+# (model set, update interval s) -> (north RMS, east RMS, horizontal RMS), metres.
+PAPER_TABLE4: dict[tuple[str, int], tuple[float, float, float]] = {
+    ("paper-ar", 1): (2.2643, 4.5664, 5.0970),
+    ("paper-gm", 1): (2.3521, 4.7023, 5.2578),
+    ("paper-ar", 5): (3.4984, 6.5326, 7.4104),
+    ("paper-gm", 5): (4.5062, 6.3012, 7.7466),
+    ("paper-ar", 10): (10.9184, 9.5629, 14.5142),
+    ("paper-gm", 10): (13.6273, 9.3777, 16.5422),
+    ("paper-ar", 20): (31.0981, 25.9061, 40.4749),
+    ("paper-gm", 20): (22.6127, 36.6627, 43.0754),
+    ("paper-ar", 30): (21.2120, 76.1587, 79.0575),
+    ("paper-gm", 30): (60.9515, 53.1926, 80.8983),
+    ("paper-ar", 60): (111.8538, 165.9589, 200.1340),
+    ("paper-gm", 60): (276.4774, 149.9599, 314.5278),
+}
+PAPER_INTERVALS = (1, 5, 10, 20, 30, 60)
+
+# WGS-84, for the local tangent plane.
+_A = 6378137.0
+_E2 = 6.69437999014e-3
+
+
+def local_ne(
+    lat_rad: NDArray[np.float64], lon_rad: NDArray[np.float64], lat0: float, lon0: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """North/east metres of points relative to an origin (small-area tangent plane)."""
+    s = math.sin(lat0)
+    w = math.sqrt(1.0 - _E2 * s * s)
+    r_meridian = _A * (1.0 - _E2) / w**3
+    r_normal = _A / w
+    return (lat_rad - lat0) * r_meridian, (lon_rad - lon0) * r_normal * math.cos(lat0)
+
+
+@dataclass(frozen=True, slots=True)
+class ErrorSeries:
+    """North/east position error (estimate - truth) at truth epochs."""
+
+    time_s: NDArray[np.float64]  # seconds since the drive's first truth epoch
+    north_m: NDArray[np.float64]
+    east_m: NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Track:
+    """A time series of geodetic positions (an estimate, a GPS solution or truth)."""
+
+    time_ns: NDArray[np.int64]
+    lat_rad: NDArray[np.float64]
+    lon_rad: NDArray[np.float64]
+
+    @staticmethod
+    def of(time_ns: Sequence[int], lat_rad: Sequence[float], lon_rad: Sequence[float]) -> Track:
+        return Track(
+            np.asarray(time_ns, dtype=np.int64),
+            np.asarray(lat_rad, dtype=np.float64),
+            np.asarray(lon_rad, dtype=np.float64),
+        )
+
+    def __len__(self) -> int:
+        return len(self.time_ns)
+
+
+def position_errors(estimate: Track, truth: Track, max_gap_s: float = 1.0) -> ErrorSeries:
+    """Errors of a (dense) estimate track at each truth epoch it covers.
+
+    The estimate is interpolated linearly to the truth times; truth epochs
+    outside the estimate's span, or inside a gap of more than ``max_gap_s``
+    between estimates, are left out.  Times are seconds since the first
+    truth epoch; the tangent plane's origin is the first truth position.
+    """
+    if len(truth) == 0:
+        raise ValueError("no truth epochs")
+    t0 = int(truth.time_ns[0])
+    tt = (truth.time_ns - t0) / 1e9
+    lat0, lon0 = float(truth.lat_rad[0]), float(truth.lon_rad[0])
+    tn, te = local_ne(truth.lat_rad, truth.lon_rad, lat0, lon0)
+    if len(estimate) < 2:
+        empty = np.zeros(0)
+        return ErrorSeries(empty, empty, empty)
+    et = (estimate.time_ns - t0) / 1e9
+    en, ee = local_ne(estimate.lat_rad, estimate.lon_rad, lat0, lon0)
+    inside = (tt >= et[0]) & (tt <= et[-1])
+    right = np.clip(np.searchsorted(et, tt, side="left"), 1, len(et) - 1)
+    gap = et[right] - et[right - 1]
+    keep = inside & (gap <= max_gap_s)
+    tt, tn, te = tt[keep], tn[keep], te[keep]
+    return ErrorSeries(tt, np.interp(tt, et, en) - tn, np.interp(tt, et, ee) - te)
+
+
+@dataclass(frozen=True, slots=True)
+class RmsRow:
+    model: str
+    interval_s: int
+    rms_north_m: float
+    rms_east_m: float
+    rms_h_m: float
+    runs: int
+    samples: int
+
+    def as_json(self) -> dict[str, object]:
+        return {
+            "model": self.model,
+            "interval_s": self.interval_s,
+            "rms_north_m": self.rms_north_m,
+            "rms_east_m": self.rms_east_m,
+            "rms_h_m": self.rms_h_m,
+            "runs": self.runs,
+        }
+
+
+def rms_row(model: str, interval_s: int, series: Iterable[ErrorSeries]) -> RmsRow:
+    """RMS pooled over every error sample of every run (runs with no samples do not count)."""
+    sum_n = sum_e = 0.0
+    samples = runs = 0
+    for s in series:
+        if len(s.time_s) == 0:
+            continue
+        sum_n += float(np.sum(s.north_m**2))
+        sum_e += float(np.sum(s.east_m**2))
+        samples += len(s.time_s)
+        runs += 1
+    if samples == 0:
+        nan = float("nan")
+        return RmsRow(model, interval_s, nan, nan, nan, 0, 0)
+    rn, re = math.sqrt(sum_n / samples), math.sqrt(sum_e / samples)
+    return RmsRow(model, interval_s, rn, re, math.hypot(rn, re), runs, samples)
+
+
+def format_table4(rows: Sequence[RmsRow], with_paper: bool = True) -> str:
+    """Plain-text Table 4: one block per interval, one line per model set."""
+    head = f"{'update':>8}  {'model':<9} {'north RMS':>10} {'east RMS':>10} {'horiz RMS':>10}"
+    head += f" {'runs':>5}"
+    if with_paper:
+        head += f"  | {'paper N':>9} {'paper E':>9} {'paper H':>9}"
+    lines = [head, "-" * len(head)]
+    last_interval = None
+    for row in sorted(rows, key=lambda r: (r.interval_s, _model_order(r.model))):
+        label = f"{row.interval_s} s" if row.interval_s != last_interval else ""
+        last_interval = row.interval_s
+        line = (
+            f"{label:>8}  {row.model:<9} {row.rms_north_m:10.2f} {row.rms_east_m:10.2f}"
+            f" {row.rms_h_m:10.2f} {row.runs:5d}"
+        )
+        if with_paper:
+            paper = PAPER_TABLE4.get((row.model, row.interval_s))
+            line += "  | " + (f"{paper[0]:9.2f} {paper[1]:9.2f} {paper[2]:9.2f}" if paper else "-")
+        lines.append(line.rstrip())
+    return "\n".join(lines)
+
+
+def markdown_table4(rows: Sequence[RmsRow], with_paper: bool = True) -> str:
+    """The same table in Markdown, for docs and BENCHMARKS.md."""
+    cols = ["update", "model", "north RMS (m)", "east RMS (m)", "horiz. RMS (m)", "runs"]
+    if with_paper:
+        cols += ["paper north", "paper east", "paper horiz."]
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for row in sorted(rows, key=lambda r: (r.interval_s, _model_order(r.model))):
+        cells = [
+            f"{row.interval_s} s",
+            row.model,
+            f"{row.rms_north_m:.2f}",
+            f"{row.rms_east_m:.2f}",
+            f"{row.rms_h_m:.2f}",
+            str(row.runs),
+        ]
+        if with_paper:
+            paper = PAPER_TABLE4.get((row.model, row.interval_s))
+            cells += [f"{v:.2f}" for v in paper] if paper else ["-", "-", "-"]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+_MODEL_ORDER = ("paper-rc", "paper-ar", "paper-gm", "full")
+
+
+def _model_order(model: str) -> int:
+    return _MODEL_ORDER.index(model) if model in _MODEL_ORDER else len(_MODEL_ORDER)
+
+
+def parse_intervals(text: str) -> tuple[int, ...]:
+    """``1,5,10`` -> (1, 5, 10); whole seconds > 0, no repeats."""
+    try:
+        values = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ValueError(f"intervals {text!r}: expected whole seconds like 1,5,10") from None
+    if not values or any(v <= 0 for v in values) or len(set(values)) != len(values):
+        raise ValueError(f"intervals {text!r}: expected distinct whole seconds > 0")
+    return values
