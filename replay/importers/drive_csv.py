@@ -1,0 +1,227 @@
+"""The drive0708 CSV layout (rtklibexplorer GNSS_IMU, converted to SI) -> records.
+
+``imu.csv`` columns (header row first)::
+
+    gps_week, gps_sow_s, acc_x_mps2, acc_y_mps2, acc_z_mps2,
+    gyro_x_radps, gyro_y_radps, gyro_z_radps, imu_counter_ms
+
+``gnss_rtk.csv`` columns::
+
+    gps_week, gps_sow_s, lat_deg, lon_deg, h_ellips_m, Q(1=fix;2=float), nsat,
+    sd_n_m, sd_e_m, sd_u_m, vel_n_mps, vel_e_mps, vel_d_mps, sd_vn_mps, sd_ve_mps, sd_vu_mps
+
+IMU rows come out as ``ImuSample(variant=EXTERNAL)`` in the sensor's axes as logged, unless
+``mounting_rpy_deg`` is given (then the vector is rotated into the body frame here; normally
+fusion applies the mounting instead).  ``imu_time_offset_s`` is added to every IMU time (the
+logger stamps IMU rows late; a negative offset moves them earlier).  Rows whose measurements
+repeat the previous row's exactly (a logger artefact) and rows that do not parse are
+counted and skipped.
+GNSS rows give a ``GpsFix`` and, for the same epoch, a ``TruthState`` (RTK is the truth).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+
+from drivers.gpstime import gps_to_utc_ns
+from drivers.records import FixMode, GpsFix, ImuSample, ImuVariant, Stamp, TimeQuality, TruthState
+
+IMU_COLUMNS = (
+    "gps_week",
+    "gps_sow_s",
+    "acc_x_mps2",
+    "acc_y_mps2",
+    "acc_z_mps2",
+    "gyro_x_radps",
+    "gyro_y_radps",
+    "gyro_z_radps",
+    "imu_counter_ms",
+)
+GNSS_COLUMNS = (
+    "gps_week",
+    "gps_sow_s",
+    "lat_deg",
+    "lon_deg",
+    "h_ellips_m",
+    "Q(1=fix;2=float)",
+    "nsat",
+    "sd_n_m",
+    "sd_e_m",
+    "sd_u_m",
+    "vel_n_mps",
+    "vel_e_mps",
+    "vel_d_mps",
+    "sd_vn_mps",
+    "sd_ve_mps",
+    "sd_vu_mps",
+)
+
+
+@dataclass
+class ParseStats:
+    rows: int = 0
+    records: int = 0
+    duplicates: int = 0
+    bad: int = 0
+    errors: list[str] = field(default_factory=list)  # the first few, for the user
+
+    def reject(self, line_no: int, why: str) -> None:
+        self.bad += 1
+        if len(self.errors) < 10:
+            self.errors.append(f"line {line_no}: {why}")
+
+
+def rotation_rpy(roll: float, pitch: float, yaw: float) -> tuple[tuple[float, ...], ...]:
+    """Direction cosines C (3x3, rows) with v_body = C v_sensor for a Z-Y-X (yaw, pitch, roll)
+    rotation of the sensor relative to the body."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return (
+        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        (-sp, cp * sr, cp * cr),
+    )
+
+
+def _rotate(c: tuple[tuple[float, ...], ...], v: tuple[float, float, float]) -> tuple[float, ...]:
+    return tuple(row[0] * v[0] + row[1] * v[1] + row[2] * v[2] for row in c)
+
+
+def _rows(
+    lines: Iterable[str], columns: tuple[str, ...], stats: ParseStats
+) -> Iterator[tuple[int, list[str]]]:
+    for line_no, line in enumerate(lines, start=1):
+        text = line.strip()
+        if not text:
+            continue
+        cells = [c.strip() for c in text.split(",")]
+        if line_no == 1 and cells[0] == columns[0]:
+            if tuple(cells) != columns:
+                stats.reject(line_no, f"unexpected header {cells}")
+            continue
+        stats.rows += 1
+        if len(cells) != len(columns):
+            stats.reject(line_no, f"{len(cells)} columns, expected {len(columns)}")
+            continue
+        yield line_no, cells
+
+
+def parse_imu(
+    lines: Iterable[str],
+    *,
+    imu_time_offset_s: float = 0.0,
+    mounting_rpy_deg: tuple[float, float, float] | None = None,
+    stats: ParseStats | None = None,
+) -> Iterator[ImuSample]:
+    """IMU rows -> ImuSample with ``stamp.time_ns`` (UTC ns) set."""
+    stats = stats if stats is not None else ParseStats()
+    c = rotation_rpy(*(math.radians(a) for a in mounting_rpy_deg)) if mounting_rpy_deg else None
+    previous: list[str] | None = None
+    for line_no, cells in _rows(lines, IMU_COLUMNS, stats):
+        # the logger sometimes repeats the previous measurement under a new time: stale, skip
+        if previous is not None and cells[2:8] == previous[2:8]:
+            stats.duplicates += 1
+            continue
+        previous = cells
+        try:
+            week = int(cells[0])
+            values = [float(x) for x in cells[1:8]]
+            counter = int(float(cells[8]))
+        except ValueError as exc:
+            stats.reject(line_no, str(exc))
+            continue
+        if not all(math.isfinite(v) for v in values):
+            stats.reject(line_no, "non-finite value")
+            continue
+        sow, ax, ay, az, gx, gy, gz = values
+        if c is not None:
+            ax, ay, az = _rotate(c, (ax, ay, az))
+            gx, gy, gz = _rotate(c, (gx, gy, gz))
+        time_ns = gps_to_utc_ns(week, sow + imu_time_offset_s)
+        stats.records += 1
+        yield ImuSample(
+            stamp=Stamp(arrival_ns=time_ns, time_ns=time_ns, quality=TimeQuality.PPS_LOCKED),
+            variant=ImuVariant.EXTERNAL,
+            gyro_x=gx,
+            gyro_y=gy,
+            gyro_z=gz,
+            accel_x=ax,
+            accel_y=ay,
+            accel_z=az,
+            timer_ticks=counter,
+        )
+
+
+def parse_gnss(
+    lines: Iterable[str], *, source: str = "import:rtk", stats: ParseStats | None = None
+) -> Iterator[GpsFix | TruthState]:
+    """GNSS rows -> for each epoch a GpsFix then a TruthState of the same time."""
+    stats = stats if stats is not None else ParseStats()
+    for line_no, cells in _rows(lines, GNSS_COLUMNS, stats):
+        try:
+            week = int(cells[0])
+            sow, lat, lon, h = (float(x) for x in cells[1:5])
+            quality, nsat = int(cells[5]), int(cells[6])
+            sd_n, sd_e, _sd_u, vn, ve, vd, sd_vn, sd_ve, _sd_vu = (float(x) for x in cells[7:16])
+        except ValueError as exc:
+            stats.reject(line_no, str(exc))
+            continue
+        time_ns = gps_to_utc_ns(week, sow)
+        stats.records += 1
+        yield make_fix(
+            time_ns, week=week, sow=sow, lat_deg=lat, lon_deg=lon, h_m=h, quality=quality,
+            nsat=nsat, sd_ne=(sd_n, sd_e), vel_ned=(vn, ve, vd), sd_vel=max(sd_vn, sd_ve),
+            source=source,
+        )  # fmt: skip
+        yield TruthState(
+            time_ns=time_ns,
+            lat_rad=math.radians(lat),
+            lon_rad=math.radians(lon),
+            alt_m=h,
+            vel_n=vn,
+            vel_e=ve,
+            heading_rad=None,
+            source=source,
+        )
+
+
+def make_fix(
+    time_ns: int,
+    *,
+    week: int,
+    sow: float,
+    lat_deg: float,
+    lon_deg: float,
+    h_m: float,
+    quality: int,
+    nsat: int,
+    sd_ne: tuple[float, float],
+    vel_ned: tuple[float, float, float],
+    sd_vel: float,
+    source: str,
+) -> GpsFix:
+    """One GpsFix from a solution epoch (shared by the CSV and .pos parsers)."""
+    vn, ve, vd = vel_ned
+    return GpsFix(
+        stamp=Stamp(arrival_ns=time_ns, time_ns=time_ns, quality=TimeQuality.PPS_LOCKED),
+        source=source,
+        time_utc_ns=time_ns,
+        fix_mode=FixMode.FIX_3D if quality > 0 else FixMode.NO_FIX,
+        lat_rad=math.radians(lat_deg),
+        lon_rad=math.radians(lon_deg),
+        alt_m=h_m,
+        speed_mps=math.hypot(vn, ve),
+        track_rad=math.atan2(ve, vn) % (2 * math.pi),
+        vel_n=vn,
+        vel_e=ve,
+        vel_d=vd,
+        num_sats=nsat,
+        sigma_n_m=sd_ne[0],
+        sigma_e_m=sd_ne[1],
+        sigma_vel_mps=sd_vel,
+        gps_week=week,
+        gps_tow_s=sow,
+    )

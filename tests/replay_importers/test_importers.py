@@ -1,0 +1,66 @@
+"""drive0708 CSV and RTKLIB .pos parsers: real files, consistent records, bad rows counted."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from drivers.records import GpsFix, ImuSample, TruthState
+from replay.importers import drive_csv, rtklib_pos
+from tests.support.shared import drive0708
+
+HEADER = ",".join(drive_csv.IMU_COLUMNS)
+
+
+def test_imu_rows_parse_and_duplicates_skipped() -> None:
+    lines = [
+        HEADER,
+        "2374,243261.8540,1.0,0.0,9.8,0.1,0.2,0.3,261906",
+        "2374,243261.8640,1.0,0.0,9.8,0.1,0.2,0.3,261916",  # repeated measurement
+        "2374,243261.8740,1.1,0.0,9.8,0.1,0.2,0.3,261926",
+        "2374,oops,1,2,3,4,5,6,7",
+        "1,2,3",
+    ]
+    stats = drive_csv.ParseStats()
+    out = list(drive_csv.parse_imu(lines, imu_time_offset_s=-0.065, stats=stats))
+    assert len(out) == 2 and stats.duplicates == 1 and stats.bad == 2
+    assert out[1].stamp.time_ns is not None and out[0].stamp.time_ns is not None
+    assert out[1].stamp.time_ns - out[0].stamp.time_ns == 20_000_000
+    plain = next(drive_csv.parse_imu(lines[:2]))
+    assert plain.stamp.time_ns is not None and out[0].stamp.time_ns is not None
+    assert plain.stamp.time_ns - out[0].stamp.time_ns == 65_000_000
+
+
+def test_mounting_rotation_turns_z_up_into_z_down() -> None:
+    lines = [HEADER, "2374,243261.8540,0.5,0.25,9.8,0.0,0.0,0.3,0"]
+    sample = next(drive_csv.parse_imu(lines, mounting_rpy_deg=(180.0, 0.0, 0.0)))
+    assert sample.accel_z == pytest.approx(-9.8)
+    assert sample.accel_y == pytest.approx(-0.25)
+    assert sample.gyro_z == pytest.approx(-0.3)
+
+
+def test_real_drive_csv_and_pos_agree() -> None:
+    folder = drive0708()
+    with (folder / "imu.csv").open() as f:
+        imu = list(drive_csv.parse_imu(f))
+    assert len(imu) > 28_000 and all(isinstance(s, ImuSample) for s in imu)
+    with (folder / "gnss_rtk.csv").open() as f:
+        csv_records = list(drive_csv.parse_gnss(f))
+    with (folder / "raw" / "gnss_1934_sf.pos").open() as f:
+        pos_stats = drive_csv.ParseStats()
+        pos_records = list(rtklib_pos.parse_pos(f, stats=pos_stats))
+    assert pos_stats.bad == 0
+    csv_fixes = [r for r in csv_records if isinstance(r, GpsFix)]
+    pos_fixes = [r for r in pos_records if isinstance(r, GpsFix)]
+    assert len(csv_fixes) == len(pos_fixes) == 1200
+    assert sum(isinstance(r, TruthState) for r in pos_records) == 1200
+    for a, b in zip(csv_fixes[::97], pos_fixes[::97], strict=True):
+        assert a.time_utc_ns == b.time_utc_ns
+        assert a.lat_rad is not None and b.lat_rad is not None
+        assert abs(a.lat_rad - b.lat_rad) * 6.4e6 < 0.02
+        assert a.vel_d is not None and b.vel_d is not None
+        assert a.vel_d == pytest.approx(b.vel_d, abs=1e-3)  # NEU in .pos turned into NED
+    assert imu[0].stamp.time_ns is not None
+    assert 0 < (imu[0].stamp.time_ns - csv_fixes[0].stamp.arrival_ns) / 1e9 < 5
+    assert math.isfinite(csv_fixes[500].speed_mps or math.nan)
