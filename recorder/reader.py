@@ -1,0 +1,90 @@
+"""Reading recordings back as records, tolerating truncated files.
+
+Payloads decode to what was written: ``drivers.records`` types (RawChunk,
+ImuSample, GpsFix, PpsEdge, ClockState, TruthState, ...), ``fusion.pose.Pose``,
+a dict for ``/status`` (JSON) and ``/log`` (``level`` as a logging level
+number, ``name``, ``message``, ``time_ns``), and the protobuf message for the
+Foxglove view channels (``/<port>/location``, ``/pose/local``, ``/tf``, ...).
+Messages come in file order, which is the order the recorder received them.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from mcap.records import Channel, Schema
+
+from recorder import topics as topic_names
+from recorder import views
+from recorder.mcapscan import McapScan
+from recorder.schemas import MessageCodec
+
+
+class RecordedMessage(NamedTuple):
+    topic: str
+    log_time_ns: int  # arrival, UTC ns
+    publish_time_ns: int  # measurement time, UTC ns
+    record: Any
+
+
+def decoder_for(channel: Channel, schema: Schema | None) -> Callable[[bytes], Any]:
+    """Payload bytes -> Python object, for one channel."""
+    if channel.message_encoding == "json":
+        return json.loads
+    if channel.message_encoding != "protobuf" or schema is None:
+        return bytes  # unknown encoding: hand back the payload as it is
+    codec = MessageCodec(schema.name, schema.data)
+    if schema.name == "foxglove.Log":
+
+        def log_entry(data: bytes) -> dict[str, Any]:
+            msg = codec.decode(data)
+            return {
+                "level": views.log_level_number(msg.level),
+                "name": msg.name,
+                "message": msg.message,
+                "time_ns": msg.timestamp.seconds * 1_000_000_000 + msg.timestamp.nanos,
+            }
+
+        return log_entry
+    return codec.decode
+
+
+def read_messages(
+    path: str | Path,
+    topics: Iterable[str] | None = None,
+    start_ns: int | None = None,
+    end_ns: int | None = None,
+) -> Iterator[RecordedMessage]:
+    """Messages of ``topics`` (all if None) with ``start_ns <= log_time < end_ns``."""
+    wanted = None if topics is None else set(topics)
+    with open(path, "rb") as f:
+        scan = McapScan(f)
+        decoders: dict[int, Callable[[bytes], Any] | None] = {}
+        for message in scan.messages():
+            if start_ns is not None and message.log_time < start_ns:
+                continue
+            if end_ns is not None and message.log_time >= end_ns:
+                continue
+            if message.channel_id not in decoders:
+                channel = scan.channels.get(message.channel_id)
+                wanted_here = channel is not None and (wanted is None or channel.topic in wanted)
+                decoders[message.channel_id] = (
+                    decoder_for(channel, scan.schemas.get(channel.schema_id))
+                    if channel is not None and wanted_here
+                    else None
+                )
+            decode = decoders[message.channel_id]
+            if decode is None:
+                continue
+            topic = scan.channels[message.channel_id].topic
+            yield RecordedMessage(
+                topic, message.log_time, message.publish_time, decode(message.data)
+            )
+
+
+def port_of(topic: str) -> str | None:
+    """The device port of a channel (``/gps/fix`` -> ``gps``), None for fixed channels."""
+    return topic_names.port_of(topic)

@@ -1,0 +1,329 @@
+"""Protobuf schemas of the recorded messages, and the codec between them and records.
+
+The project's own messages (package ``memsnav``) are derived field by field
+from the record dataclasses of :mod:`drivers.records` and :mod:`fusion.pose`,
+so a record and its recorded form cannot drift apart.  The mapping:
+
+=====================  =====================================================
+dataclass field        protobuf (proto2, every field ``optional``)
+=====================  =====================================================
+``int``                ``sint64`` (ns times, counters; negative values stay small)
+``float``              ``double``
+``str`` / ``bytes``    ``string`` / ``bytes``
+``bool``               ``bool``
+``IntEnum``            ``int32`` (the enum's value)
+``StrEnum``            ``string`` (the enum's value)
+nested dataclass       nested message (``Stamp``, ``SatelliteInfo``)
+``tuple[X, ...]``      ``repeated X``
+``X | None``           ``optional X``; ``None`` is an unset field
+=====================  =====================================================
+
+Field numbers follow the dataclass field order.  Reading never relies on
+them: :class:`MessageCodec` parses a payload with the schema stored in the
+file and maps fields back by name, so files stay readable after fields are
+appended to a record.
+
+Foxglove's well-known schemas (``foxglove.LocationFix``, ``foxglove.Log``,
+...) come from ``foxglove-schemas-protobuf``; their MCAP schema data is the
+binary ``FileDescriptorSet`` of the type and its dependencies, which is what
+the Foxglove app and ``@mcap/core`` decode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import types
+import typing
+from collections.abc import Callable
+from functools import cache
+from typing import Any
+
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.descriptor import Descriptor
+from google.protobuf.message import Message
+
+from drivers.records import (
+    ClockState,
+    ClockStatus,
+    CompassReading,
+    DeviceReply,
+    GpsFix,
+    GpsTimeMark,
+    ImuSample,
+    MagneticField,
+    PpsEdge,
+    RawChunk,
+    SatelliteInfo,
+    SatelliteView,
+    Stamp,
+    TruthState,
+)
+from fusion.pose import Pose
+
+PACKAGE = "memsnav"
+
+# Every dataclass that is recorded with its own schema (nested ones included).
+RECORDED_TYPES: tuple[type[Any], ...] = (
+    Stamp,
+    SatelliteInfo,
+    ImuSample,
+    GpsFix,
+    SatelliteView,
+    GpsTimeMark,
+    ClockStatus,
+    CompassReading,
+    MagneticField,
+    DeviceReply,
+    PpsEdge,
+    ClockState,
+    TruthState,
+    RawChunk,
+    Pose,
+)
+TYPE_BY_SCHEMA: dict[str, type[Any]] = {f"{PACKAGE}.{t.__name__}": t for t in RECORDED_TYPES}
+
+_FDP = descriptor_pb2.FieldDescriptorProto
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _FieldSpec:
+    name: str
+    kind: str  # "scalar", "int_enum", "str_enum", "message"
+    proto_type: int
+    repeated: bool
+    optional: bool
+    py_type: Any  # enum class, nested dataclass, or the scalar type
+
+
+def _field_specs(cls: type[Any]) -> tuple[_FieldSpec, ...]:
+    hints = typing.get_type_hints(cls)
+    specs = []
+    for f in dataclasses.fields(cls):
+        hint = hints[f.name]
+        optional = False
+        repeated = False
+        if typing.get_origin(hint) in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(hint) if a is not type(None)]
+            if len(args) != 1:
+                raise TypeError(f"{cls.__name__}.{f.name}: unsupported union {hint}")
+            hint, optional = args[0], True
+        if typing.get_origin(hint) is tuple:
+            hint, repeated = typing.get_args(hint)[0], True
+        specs.append(_spec(cls, f.name, hint, optional, repeated))
+    return tuple(specs)
+
+
+def _spec(cls: type[Any], name: str, hint: Any, optional: bool, repeated: bool) -> _FieldSpec:
+    if isinstance(hint, type) and issubclass(hint, enum.IntEnum):
+        return _FieldSpec(name, "int_enum", _FDP.TYPE_INT32, repeated, optional, hint)
+    if isinstance(hint, type) and issubclass(hint, enum.StrEnum):
+        return _FieldSpec(name, "str_enum", _FDP.TYPE_STRING, repeated, optional, hint)
+    if dataclasses.is_dataclass(hint):
+        return _FieldSpec(name, "message", _FDP.TYPE_MESSAGE, repeated, optional, hint)
+    scalar = {
+        bool: _FDP.TYPE_BOOL,
+        int: _FDP.TYPE_SINT64,
+        float: _FDP.TYPE_DOUBLE,
+        str: _FDP.TYPE_STRING,
+        bytes: _FDP.TYPE_BYTES,
+    }
+    if hint in scalar:
+        return _FieldSpec(name, "scalar", scalar[hint], repeated, optional, hint)
+    raise TypeError(f"{cls.__name__}.{name}: no protobuf mapping for {hint}")
+
+
+def _file_proto() -> descriptor_pb2.FileDescriptorProto:
+    fp = descriptor_pb2.FileDescriptorProto(
+        name=f"{PACKAGE}/records.proto", package=PACKAGE, syntax="proto2"
+    )
+    for cls in RECORDED_TYPES:
+        msg = fp.message_type.add(name=cls.__name__)
+        for number, spec in enumerate(_field_specs(cls), start=1):
+            field = msg.field.add(
+                name=spec.name,
+                number=number,
+                type=spec.proto_type,  # type: ignore[arg-type,unused-ignore]
+                label=_FDP.LABEL_REPEATED if spec.repeated else _FDP.LABEL_OPTIONAL,
+            )
+            if spec.kind == "message":
+                field.type_name = f".{PACKAGE}.{spec.py_type.__name__}"
+    return fp
+
+
+@cache
+def _own_pool() -> descriptor_pool.DescriptorPool:
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(_file_proto())
+    return pool
+
+
+def descriptor_set(file: Any) -> bytes:
+    """The binary FileDescriptorSet of ``file`` and everything it imports (deps first)."""
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(f: Any) -> None:
+        if f.name in seen:
+            return
+        seen.add(f.name)
+        for dep in f.dependencies:
+            add(dep)
+        f.CopyToProto(fds.file.add())
+
+    add(file)
+    return fds.SerializeToString()
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Schema:
+    """What an MCAP Schema record holds."""
+
+    name: str
+    encoding: str
+    data: bytes
+
+
+def own_schema(cls: type[Any]) -> Schema:
+    found = _own_schemas.get(cls)
+    if found is not None:
+        return found
+    desc = _own_pool().FindMessageTypeByName(f"{PACKAGE}.{cls.__name__}")
+    found = _own_schemas[cls] = Schema(desc.full_name, "protobuf", descriptor_set(desc.file))
+    return found
+
+
+_own_schemas: dict[type[Any], Schema] = {}
+
+
+def foxglove_schema(message_class: type[Message]) -> Schema:
+    found = _foxglove_schemas.get(message_class)
+    if found is None:
+        desc = message_class.DESCRIPTOR
+        found = Schema(desc.full_name, "protobuf", descriptor_set(desc.file))
+        _foxglove_schemas[message_class] = found
+    return found
+
+
+_foxglove_schemas: dict[type[Message], Schema] = {}
+
+
+def _own_class(cls: type[Any]) -> type[Message]:
+    found = _own_classes.get(cls)
+    if found is None:
+        desc = _own_pool().FindMessageTypeByName(f"{PACKAGE}.{cls.__name__}")
+        found = _own_classes[cls] = message_factory.GetMessageClass(desc)
+    return found
+
+
+_own_classes: dict[type[Any], type[Message]] = {}
+
+
+# -- encoding ---------------------------------------------------------------------------
+
+
+def encode_record(obj: Any) -> bytes:
+    """A record dataclass as its ``memsnav.<Type>`` protobuf payload."""
+    msg = _own_class(type(obj))()
+    _fill(msg, obj)
+    return msg.SerializeToString()
+
+
+def _fill(msg: Any, obj: Any) -> None:
+    for spec in _field_specs_cached(type(obj)):
+        value = getattr(obj, spec.name)
+        if value is None:
+            continue
+        if spec.repeated:
+            target = getattr(msg, spec.name)
+            for item in value:
+                if spec.kind == "message":
+                    _fill(target.add(), item)
+                else:
+                    target.append(_wire_scalar(spec, item))
+        elif spec.kind == "message":
+            _fill(getattr(msg, spec.name), value)
+            getattr(msg, spec.name).SetInParent()  # an all-default nested record is still present
+        else:
+            setattr(msg, spec.name, _wire_scalar(spec, value))
+
+
+def _wire_scalar(spec: _FieldSpec, value: Any) -> Any:
+    if spec.kind == "int_enum":
+        return int(value)
+    if spec.kind == "str_enum":
+        return str(value.value)
+    return value
+
+
+def _field_specs_cached(cls: type[Any]) -> tuple[_FieldSpec, ...]:
+    found = _specs.get(cls)
+    if found is None:
+        found = _specs[cls] = _field_specs(cls)
+    return found
+
+
+_specs: dict[type[Any], tuple[_FieldSpec, ...]] = {}
+
+
+# -- decoding ---------------------------------------------------------------------------
+
+
+class MessageCodec:
+    """Decodes payloads of one schema, as stored in a file, back to Python objects.
+
+    Own schemas decode to their dataclass; other protobuf schemas (Foxglove's)
+    decode to the protobuf message object.
+    """
+
+    def __init__(self, schema_name: str, schema_data: bytes) -> None:
+        fds = descriptor_pb2.FileDescriptorSet.FromString(schema_data)
+        pool = descriptor_pool.DescriptorPool()
+        for fp in fds.file:
+            pool.Add(fp)
+        desc = pool.FindMessageTypeByName(schema_name)
+        self.schema_name = schema_name
+        self._message_class = message_factory.GetMessageClass(desc)
+        self._record_type = TYPE_BY_SCHEMA.get(schema_name)
+        self._names = _present_names(desc)
+
+    def decode(self, data: bytes) -> Any:
+        msg = self._message_class.FromString(data)
+        if self._record_type is None:
+            return msg
+        return _to_record(self._record_type, msg, self._names)
+
+
+def _present_names(desc: Descriptor) -> frozenset[str]:
+    return frozenset(desc.fields_by_name)
+
+
+def _to_record(cls: type[Any], msg: Any, names: frozenset[str] | None = None) -> Any:
+    names = frozenset(msg.DESCRIPTOR.fields_by_name) if names is None else names
+    values: dict[str, Any] = {}
+    for spec in _field_specs_cached(cls):
+        if spec.name not in names:
+            continue  # older file without this field: the dataclass default applies
+        if spec.repeated:
+            items = getattr(msg, spec.name)
+            if spec.kind == "message":
+                values[spec.name] = tuple(_to_record(spec.py_type, m) for m in items)
+            else:
+                values[spec.name] = tuple(_py_scalar(spec, v) for v in items)
+        elif not msg.HasField(spec.name):
+            if spec.optional:
+                values[spec.name] = None
+        elif spec.kind == "message":
+            values[spec.name] = _to_record(spec.py_type, getattr(msg, spec.name))
+        else:
+            values[spec.name] = _py_scalar(spec, getattr(msg, spec.name))
+    return cls(**values)
+
+
+def _py_scalar(spec: _FieldSpec, value: Any) -> Any:
+    if spec.kind in ("int_enum", "str_enum"):
+        return spec.py_type(value)
+    return value
+
+
+Decode = Callable[[bytes], Any]

@@ -1,0 +1,703 @@
+"""Writing recordings: one MCAP file (:class:`FileWriter`), or a whole session (:class:`Recorder`).
+
+Time conventions (docs/recording.md): ``log_time`` is the arrival time and
+``publish_time`` the measurement time, both UTC ns since the Unix epoch.
+Arrival times are host ``CLOCK_MONOTONIC``; ``to_utc`` maps them to UTC.  Raw
+chunks and records keep their monotonic ``arrival_ns`` in the payload too, so
+a replay sees exactly the arrival times the daemon saw.
+
+:class:`Recorder` is what the daemon uses: the ``write_*`` methods only put
+the item on a bounded queue (never block, never raise); a thread of its own
+encodes and writes, closes a chunk every ``flush_interval_s`` (the crash-loss
+window), rotates files by size and duration, watches free space, and on a
+write error stops cleanly or moves to the fallback directory.  Every event is
+reported through ``on_status`` (called from the recorder thread), on the
+``/status`` channel and through :mod:`logging`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import importlib.metadata
+import json
+import logging
+import os
+import platform
+import queue
+import shutil
+import socket
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, IndexType, Writer
+
+from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, TruthState
+from fusion.pose import Pose
+from recorder import recovery, schemas, topics, views
+from recorder.config import RecorderConfig
+
+log = logging.getLogger("memsnav.recorder")
+
+StatusCallback = Callable[[dict[str, Any]], None]
+ToUtc = Callable[[int], int]
+
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+_STATUS_SCHEMA = schemas.Schema(
+    "memsnav.Status",
+    SchemaEncoding.JSONSchema,
+    json.dumps(
+        {"type": "object", "title": "memsnav status", "additionalProperties": True}
+    ).encode(),
+)
+
+
+def software_version() -> str:
+    try:
+        return importlib.metadata.version("memsnav")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def realtime_offset_to_utc() -> ToUtc:
+    """Monotonic ns -> UTC ns by the realtime-monotonic offset of now (the default)."""
+    offset = time.time_ns() - time.monotonic_ns()
+    return lambda mono_ns: mono_ns + offset
+
+
+def clock_state_utc(state: ClockState, host_ns: int) -> int:
+    """UTC of ``host_ns`` by the clock model ``state`` (see ClockState)."""
+    elapsed = host_ns - state.epoch_host_ns
+    return state.epoch_utc_ns + elapsed + round(elapsed * state.rate_ppb * 1e-9)
+
+
+def _media_type(name: str) -> str:
+    suffix = Path(name).suffix.lower()
+    return {
+        ".toml": "application/toml",
+        ".json": "application/json",
+        ".txt": "text/plain",
+        ".yaml": "application/yaml",
+    }.get(suffix, "application/octet-stream")
+
+
+class FileWriter:
+    """One MCAP file, written synchronously (tools, and the Recorder's thread).
+
+    Metadata records (software version, host, and whatever ``metadata`` holds:
+    configuration, device identity, sensor models) and ``attachments`` (the
+    config file) are written first, so every file stands on its own.
+    """
+
+    def __init__(
+        self,
+        stream: IO[bytes],
+        *,
+        to_utc: ToUtc | None = None,
+        metadata: Mapping[str, Mapping[str, str]] | None = None,
+        attachments: Mapping[str, bytes] | None = None,
+        chunk_size: int = 1024 * 1024,
+        compression: str = "zstd",
+        file_info: Mapping[str, str] | None = None,
+    ) -> None:
+        self.stream = stream
+        self.to_utc = to_utc or realtime_offset_to_utc()
+        self.counts: Counter[str] = Counter()
+        self._schema_ids: dict[str, int] = {}
+        self._channel_ids: dict[str, int] = {}
+        self._writer = Writer(
+            stream,
+            chunk_size=chunk_size,
+            compression=_COMPRESSION[compression],
+            index_types=IndexType.ALL,  # the TS indexed reader needs message indexes
+        )
+        self._writer.start(profile="", library=f"memsnav {software_version()}")
+        now_utc = time.time_ns()
+        info = {
+            "software": "memsnav",
+            "software_version": software_version(),
+            "python": platform.python_version(),
+            "mcap": importlib.metadata.version("mcap"),
+            "host": socket.gethostname(),
+            "created_utc_ns": str(now_utc),
+            **(file_info or {}),
+        }
+        self._writer.add_metadata("memsnav", info)
+        for name, table in (metadata or {}).items():
+            self._writer.add_metadata(name, {str(k): str(v) for k, v in table.items()})
+        for name, data in (attachments or {}).items():
+            self._writer.add_attachment(now_utc, now_utc, name, _media_type(name), data)
+
+    # -- channels --------------------------------------------------------------------
+
+    def _channel(self, topic: str, schema: schemas.Schema, metadata: Mapping[str, str]) -> int:
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
+            schema_id = self._schema_ids.get(schema.name)
+            if schema_id is None:
+                schema_id = self._writer.register_schema(schema.name, schema.encoding, schema.data)
+                self._schema_ids[schema.name] = schema_id
+            encoding = (
+                MessageEncoding.JSON
+                if schema.encoding == SchemaEncoding.JSONSchema
+                else MessageEncoding.Protobuf
+            )
+            channel_id = self._writer.register_channel(topic, encoding, schema_id, dict(metadata))
+            self._channel_ids[topic] = channel_id
+        return channel_id
+
+    def _add(
+        self,
+        topic: str,
+        schema: schemas.Schema,
+        data: bytes,
+        *,
+        log_time_ns: int,
+        publish_time_ns: int,
+        channel_metadata: Mapping[str, str] | None = None,
+    ) -> None:
+        channel_id = self._channel(topic, schema, channel_metadata or {})
+        self.counts[topic] += 1
+        self._writer.add_message(
+            channel_id,
+            log_time=log_time_ns,
+            data=data,
+            publish_time=publish_time_ns,
+            sequence=self.counts[topic] & 0xFFFFFFFF,
+        )
+
+    def _own(
+        self,
+        topic: str,
+        obj: Any,
+        log_time_ns: int,
+        publish_time_ns: int,
+        channel_metadata: Mapping[str, str] | None = None,
+    ) -> None:
+        schema = schemas.own_schema(type(obj))
+        data = schemas.encode_record(obj)
+        self._add(
+            topic,
+            schema,
+            data,
+            log_time_ns=log_time_ns,
+            publish_time_ns=publish_time_ns,
+            channel_metadata=channel_metadata,
+        )
+
+    def _fox(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> None:
+        schema = schemas.foxglove_schema(type(msg))
+        data = msg.SerializeToString()
+        self._add(topic, schema, data, log_time_ns=log_time_ns, publish_time_ns=publish_time_ns)
+
+    # -- the write_* API (same names as Recorder) ------------------------------------
+
+    def write_raw(self, chunk: RawChunk, log_time_ns: int | None = None) -> None:
+        topics.check_port(chunk.port)
+        lt = self.to_utc(chunk.arrival_ns) if log_time_ns is None else log_time_ns
+        self._own(topics.raw(chunk.port), chunk, lt, lt, {"port": chunk.port})
+
+    def write_record(self, port: str, record: Record, log_time_ns: int | None = None) -> None:
+        topics.check_port(port)
+        stamp = record.stamp
+        lt = self.to_utc(stamp.arrival_ns) if log_time_ns is None else log_time_ns
+        pt = stamp.time_ns if stamp.time_ns is not None else lt
+        self._own(topics.record(port, type(record)), record, lt, pt, {"port": port})
+        if isinstance(record, GpsFix):
+            fix_time = record.time_utc_ns if record.time_utc_ns is not None else pt
+            loc = views.gps_location(record, fix_time, port)
+            if loc is not None:
+                self._fox(topics.location(port), loc, lt, pt)
+
+    def write_pps(self, edge: PpsEdge, log_time_ns: int | None = None) -> None:
+        lt = self.to_utc(edge.host_ns) if log_time_ns is None else log_time_ns
+        self._own(topics.PPS, edge, lt, lt)
+
+    def write_clock(self, state: ClockState, log_time_ns: int | None = None) -> None:
+        lt = self.to_utc(state.host_ns) if log_time_ns is None else log_time_ns
+        self._own(topics.CLOCK, state, lt, clock_state_utc(state, state.host_ns))
+
+    def write_pose(self, pose: Pose, log_time_ns: int | None = None) -> None:
+        lt = pose.time_ns if log_time_ns is None else log_time_ns
+        self._own(topics.POSE, pose, lt, pose.time_ns)
+        self._fox(topics.POSE_LOCATION, views.pose_location(pose), lt, pose.time_ns)
+        self._fox(topics.POSE_LOCAL, views.pose_in_frame(pose), lt, pose.time_ns)
+        self._fox(topics.TF, views.frame_transform(pose), lt, pose.time_ns)
+
+    def write_truth(self, truth: TruthState, log_time_ns: int | None = None) -> None:
+        lt = truth.time_ns if log_time_ns is None else log_time_ns
+        self._own(topics.TRUTH, truth, lt, truth.time_ns)
+        self._fox(topics.TRUTH_LOCATION, views.truth_location(truth), lt, truth.time_ns)
+
+    def write_status(self, status: Mapping[str, Any], log_time_ns: int | None = None) -> None:
+        lt = time.time_ns() if log_time_ns is None else log_time_ns
+        data = json.dumps(status, default=str, separators=(",", ":")).encode()
+        self._add(topics.STATUS, _STATUS_SCHEMA, data, log_time_ns=lt, publish_time_ns=lt)
+
+    def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
+        """``level``: a logging level number; ``time_ns``: UTC ns (as LogRecord.created)."""
+        self._fox(topics.LOG, views.log_message(level, name, message, time_ns), time_ns, time_ns)
+
+    # -- file ------------------------------------------------------------------------
+
+    def flush(self, fsync: bool = False) -> None:
+        """Close the open chunk and hand it to the OS (and to the disk, with fsync)."""
+        self._writer.flush()  # type: ignore[no-untyped-call]
+        if fsync:
+            os.fsync(self.stream.fileno())
+
+    def finish(self) -> None:
+        """Write the summary, indexes and footer. Does not close the stream."""
+        self._writer.finish()  # type: ignore[no-untyped-call]
+        self.stream.flush()
+
+    @property
+    def size(self) -> int:
+        return self.stream.tell()
+
+
+def write_file(
+    path: str | os.PathLike[str],
+    items: Iterable[RawChunk | PpsEdge | ClockState | Pose | TruthState | tuple[str, Record]],
+    *,
+    to_utc: ToUtc | None = None,
+    metadata: Mapping[str, Mapping[str, str]] | None = None,
+    attachments: Mapping[str, bytes] | None = None,
+) -> Counter[str]:
+    """Write one finished MCAP file from ``items`` in the given order (for tools:
+    simulate, import).  ``(port, record)`` pairs are decoded records.  Returns
+    the message count per topic."""
+    with open(path, "wb") as f:
+        w = FileWriter(f, to_utc=to_utc, metadata=metadata, attachments=attachments)
+        for item in items:
+            if isinstance(item, RawChunk):
+                w.write_raw(item)
+            elif isinstance(item, PpsEdge):
+                w.write_pps(item)
+            elif isinstance(item, ClockState):
+                w.write_clock(item)
+            elif isinstance(item, Pose):
+                w.write_pose(item)
+            elif isinstance(item, TruthState):
+                w.write_truth(item)
+            else:
+                port, record = item
+                w.write_record(port, record)
+        w.finish()
+        return w.counts
+
+
+# -- the session recorder -------------------------------------------------------------
+
+
+@dataclass(slots=True)
+class RecorderStats:
+    """Live counters (read from any thread; written by the recorder thread, except
+    ``dropped_queue_full``, which the callers of write_* increment)."""
+
+    state: str = "starting"  # starting, recording, stopped, closed
+    directory: str = ""
+    current_file: str | None = None
+    files: list[str] = field(default_factory=list)
+    items_written: int = 0  # write_* calls that reached a file
+    messages_by_topic: Counter[str] = field(default_factory=Counter)  # of finished files
+    bytes_written: int = 0  # in finished files plus the current file at its last flush
+    dropped_queue_full: int = 0
+    dropped_not_recording: int = 0
+    queue_high_water: int = 0
+    flushes: int = 0
+    errors: list[str] = field(default_factory=list)
+    recovered: list[str] = field(default_factory=list)
+
+    @property
+    def dropped(self) -> int:
+        return self.dropped_queue_full + self.dropped_not_recording
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "state": self.state,
+            "directory": self.directory,
+            "current_file": self.current_file,
+            "files": list(self.files),
+            "items_written": self.items_written,
+            "messages_by_topic": dict(sorted(self.messages_by_topic.items())),
+            "bytes_written": self.bytes_written,
+            "dropped": self.dropped,
+            "dropped_queue_full": self.dropped_queue_full,
+            "dropped_not_recording": self.dropped_not_recording,
+            "queue_high_water": self.queue_high_water,
+            "flushes": self.flushes,
+            "errors": list(self.errors),
+            "recovered": list(self.recovered),
+        }
+
+
+class _Stop:
+    pass
+
+
+_STOP = _Stop()
+_ROTATE = "rotate"
+_MB = 1024 * 1024
+
+
+def file_name(prefix: str, utc_ns: int, sequence: int) -> str:
+    """``<prefix>-YYYYmmddTHHMMSS.mmmZ-<seq>.mcap``: names sort in time order."""
+    t = dt.datetime.fromtimestamp(utc_ns / 1e9, tz=dt.UTC)
+    return f"{prefix}-{t:%Y%m%dT%H%M%S}.{t.microsecond // 1000:03d}Z-{sequence:04d}.mcap"
+
+
+class Recorder:
+    """The daemon's recorder: thread, bounded queue, timed flush, rotation, failover.
+
+    ``to_utc`` maps host monotonic ns to UTC ns (default: the realtime-monotonic
+    offset at start); it is called by write_* in the caller's thread, so the
+    mapping in force when a message arrived is the one recorded.
+    """
+
+    def __init__(
+        self,
+        config: RecorderConfig,
+        metadata: Mapping[str, Mapping[str, str]] | None = None,
+        attachments: Mapping[str, bytes] | None = None,
+        on_status: StatusCallback | None = None,
+        to_utc: ToUtc | None = None,
+    ) -> None:
+        self.config = config
+        self._metadata = dict(metadata or {})
+        self._attachments = dict(attachments or {})
+        self._on_status = on_status
+        self.to_utc = to_utc or realtime_offset_to_utc()
+        self.stats = RecorderStats(directory=config.directory)
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=config.queue_size)
+        self._file: FileWriter | None = None
+        self._file_path: Path | None = None
+        self._file_opened_mono = 0.0
+        self._finished_bytes = 0
+        self._sequence = 0
+        self._directory = Path(config.directory)
+        self._on_fallback = False
+        self._closed = False
+        self._reported_drops = 0
+        self._next_space_check = 0.0
+        self._session_utc = time.time_ns()
+        self._thread = threading.Thread(target=self._run, name="memsnav-recorder", daemon=True)
+        if config.enabled:
+            self._thread.start()
+        else:
+            self.stats.state = "stopped"
+
+    # -- the write_* API: cheap, never blocks, never raises ---------------------------
+
+    def _put(self, item: tuple[Any, ...]) -> None:
+        if self._closed or not self.config.enabled:
+            self.stats.dropped_not_recording += 1
+            return
+        try:
+            self._queue.put_nowait(item)
+        except queue.Full:
+            self.stats.dropped_queue_full += 1
+
+    def write_raw(self, chunk: RawChunk) -> None:
+        self._put(("write_raw", chunk, self.to_utc(chunk.arrival_ns)))
+
+    def write_record(self, port: str, record: Record) -> None:
+        self._put(("write_record", port, record, self.to_utc(record.stamp.arrival_ns)))
+
+    def write_pps(self, edge: PpsEdge) -> None:
+        self._put(("write_pps", edge, self.to_utc(edge.host_ns)))
+
+    def write_clock(self, state: ClockState) -> None:
+        self._put(("write_clock", state, self.to_utc(state.host_ns)))
+
+    def write_pose(self, pose: Pose, arrival_ns: int | None = None) -> None:
+        """``arrival_ns``: monotonic time the pose was computed (default: now)."""
+        mono = time.monotonic_ns() if arrival_ns is None else arrival_ns
+        self._put(("write_pose", pose, self.to_utc(mono)))
+
+    def write_truth(self, truth: TruthState) -> None:
+        self._put(("write_truth", truth, truth.time_ns))
+
+    def write_status(self, status: Mapping[str, Any]) -> None:
+        self._put(("write_status", dict(status), self.to_utc(time.monotonic_ns())))
+
+    def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
+        self._put(("write_log", level, name, message, time_ns))
+
+    def rotate(self) -> None:
+        """Finish the current file and start the next one."""
+        self._put((_ROTATE,))
+
+    def close(self, timeout_s: float = 30.0) -> dict[str, Any]:
+        """Drain the queue, finish the file, stop the thread; returns the summary."""
+        if not self._closed:
+            self._closed = True
+            if self._thread.is_alive():
+                self._queue.put(_STOP)
+                self._thread.join(timeout_s)
+        self.stats.state = "closed"
+        return self.stats.as_dict()
+
+    @property
+    def queue_depth(self) -> int:
+        return self._queue.qsize()
+
+    # -- the recorder thread ----------------------------------------------------------
+
+    def _run(self) -> None:
+        try:
+            self._loop()
+        except Exception as exc:  # supervised: a bug must not kill recording silently
+            log.exception("recorder thread failed")
+            self._abandon_file()
+            self.stats.errors.append(f"internal: {exc!r}")
+            self.stats.state = "stopped"
+            self._report("error", error=f"internal: {exc!r}")
+
+    def _loop(self) -> None:
+        if self.config.recover_on_start:
+            self._recover_leftovers()
+        self._open_file()
+        interval = self.config.flush_interval_s
+        next_flush = time.monotonic() + interval
+        while True:
+            try:
+                item = self._queue.get(timeout=max(0.0, next_flush - time.monotonic()))
+            except queue.Empty:
+                item = None
+            if item is _STOP:
+                break
+            if item is not None:
+                self._handle(item)
+            now = time.monotonic()
+            if now >= next_flush:
+                self._tick(now)
+                next_flush = now + interval
+        self._finish_file()
+        self.stats.state = "closed"
+        self._report("closed")
+
+    def _handle(self, item: tuple[Any, ...]) -> None:
+        depth = self._queue.qsize() + 1
+        self.stats.queue_high_water = max(self.stats.queue_high_water, depth)
+        op = item[0]
+        if op == _ROTATE:
+            if self._file is not None:
+                self._finish_file()
+                self._open_file()
+            return
+        if self._file is None:
+            self.stats.dropped_not_recording += 1
+            return
+        try:
+            getattr(self._file, op)(*item[1:])
+        except OSError as exc:
+            self._write_failed(exc)
+            return
+        self.stats.items_written += 1
+
+    def _tick(self, now: float) -> None:
+        self._report_drops()
+        if self._file is None:
+            return
+        try:
+            self._file.flush(fsync=self.config.fsync)
+        except OSError as exc:
+            self._write_failed(exc)
+            return
+        self.stats.flushes += 1
+        self.stats.bytes_written = self._finished_bytes + self._file.size
+        cfg = self.config
+        if cfg.rotate_size_mb and self._file.size >= cfg.rotate_size_mb * _MB:
+            self._rotate_now("size")
+        elif cfg.rotate_duration_s and now - self._file_opened_mono >= cfg.rotate_duration_s:
+            self._rotate_now("duration")
+        if now >= self._next_space_check:
+            self._next_space_check = now + cfg.free_space_check_s
+            if not self._enough_space(self._directory):
+                self._finish_file()  # cleanly, before the disk is actually full
+                self._failover()
+
+    def _rotate_now(self, reason: str) -> None:
+        self._finish_file()
+        self._open_file(reason)
+
+    def _report_drops(self) -> None:
+        dropped = self.stats.dropped
+        if dropped != self._reported_drops:
+            self._reported_drops = dropped
+            log.warning("recorder dropped %d messages so far", dropped)
+            self._report(
+                "dropped",
+                dropped_queue_full=self.stats.dropped_queue_full,
+                dropped_not_recording=self.stats.dropped_not_recording,
+            )
+
+    def _enough_space(self, directory: Path) -> bool:
+        try:
+            free = shutil.disk_usage(directory).free
+        except OSError:
+            return True  # the write itself will tell
+        if free >= self.config.min_free_mb * _MB:
+            return True
+        message = f"free space {free / _MB:.1f} MB below min_free_mb={self.config.min_free_mb:g}"
+        log.error("recorder: %s in %s", message, directory)
+        self.stats.errors.append(f"{directory}: {message}")
+        self._report("low_disk_space", error=message, directory=str(directory))
+        return False
+
+    def _open_file(self, reason: str = "start") -> None:
+        directory = self._directory
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            if not self._enough_space(directory):
+                self._failover()
+                return
+            utc = self.to_utc(time.monotonic_ns())
+            while True:
+                path = directory / file_name(self.config.prefix, utc, self._sequence)
+                self._sequence += 1
+                if not path.exists():
+                    break
+            stream = open(path, "xb")  # noqa: SIM115 (lives until _finish_file)
+        except OSError as exc:
+            self._open_failed(directory, exc)
+            return
+        try:
+            self._file = FileWriter(
+                stream,
+                to_utc=self.to_utc,
+                metadata=self._metadata,
+                attachments=self._attachments,
+                chunk_size=self.config.chunk_size_kb * 1024,
+                compression=self.config.compression,
+                file_info={
+                    "file_sequence": str(self._sequence - 1),
+                    "session_start_utc_ns": str(self._session_utc),
+                    "opened_because": reason,
+                    "previous_file": self.stats.files[-1] if self.stats.files else "",
+                },
+            )
+            self._file.flush()
+        except OSError as exc:
+            self._file = None
+            with contextlib.suppress(OSError):
+                stream.close()
+            self._open_failed(directory, exc)
+            return
+        self._file_path = path
+        self._file_opened_mono = time.monotonic()
+        self.stats.files.append(str(path))
+        self.stats.current_file = str(path)
+        self.stats.directory = str(directory)
+        self.stats.state = "recording"
+        log.info("recording to %s", path)
+        self._report("file_opened", path=str(path), reason=reason)
+
+    def _open_failed(self, directory: Path, exc: OSError) -> None:
+        log.error("recorder: cannot open a file in %s: %s", directory, exc)
+        self.stats.errors.append(f"{directory}: {exc}")
+        self._report("error", error=str(exc), directory=str(directory))
+        self._failover()
+
+    def _finish_file(self) -> None:
+        if self._file is None:
+            return
+        file, path = self._file, self._file_path
+        try:
+            file.finish()
+            if self.config.fsync:
+                os.fsync(file.stream.fileno())
+            size = file.size
+            file.stream.close()
+        except OSError as exc:
+            self._write_failed(exc)
+            return
+        self._finished_bytes += size
+        self.stats.bytes_written = self._finished_bytes
+        self.stats.messages_by_topic.update(file.counts)
+        self._file = None
+        self._file_path = None
+        self.stats.current_file = None
+        self._report("file_closed", path=str(path), messages=sum(file.counts.values()), bytes=size)
+
+    def _abandon_file(self) -> None:
+        """Drop the current file after an error; what was flushed stays recoverable."""
+        if self._file is None:
+            return
+        self.stats.messages_by_topic.update(self._file.counts)
+        with contextlib.suppress(OSError, ValueError):
+            self._finished_bytes += self._file.size
+        with contextlib.suppress(OSError, ValueError):
+            self._file.stream.close()  # its buffered tail may fail again; the fd is closed
+        self._file = None
+        self._file_path = None
+        self.stats.current_file = None
+
+    def _write_failed(self, exc: OSError) -> None:
+        path = self._file_path
+        log.error("recorder: write to %s failed: %s", path, exc)
+        self.stats.errors.append(f"{path}: {exc}")
+        self._abandon_file()
+        self._report("error", error=str(exc), path=str(path), errno=exc.errno)
+        self._failover()
+
+    def _failover(self) -> None:
+        fallback = self.config.fallback_directory
+        if fallback is not None and not self._on_fallback:
+            self._on_fallback = True
+            self._directory = Path(fallback)
+            log.warning("recorder: switching to fallback directory %s", fallback)
+            self._report("fallback", directory=fallback)
+            self._open_file("fallback")
+            return
+        self.stats.state = "stopped"
+        log.error("recorder: recording stopped; the daemon keeps running")
+        self._report("stopped")
+
+    def _report(self, event: str, **details: Any) -> None:
+        status = {
+            "component": "recorder",
+            "event": event,
+            "state": self.stats.state,
+            "file": self.stats.current_file,
+            "items_written": self.stats.items_written,
+            "dropped": self.stats.dropped,
+            **details,
+        }
+        if self._file is not None:
+            with contextlib.suppress(OSError):  # the next write or flush reports it
+                self._file.write_status(status, self.to_utc(time.monotonic_ns()))
+        if self._on_status is not None:
+            try:
+                self._on_status(status)
+            except Exception:
+                log.exception("recorder on_status callback failed")
+
+    def _recover_leftovers(self) -> None:
+        """Rebuild unfinished files a previous run left (crash, power cut)."""
+        for directory in (self.config.directory, self.config.fallback_directory):
+            if directory is None or not Path(directory).is_dir():
+                continue
+            for path in sorted(Path(directory).glob(f"{self.config.prefix}-*.mcap")):
+                if recovery.is_finished(path):
+                    continue
+                try:
+                    report = recovery.recover_in_place(path)
+                except OSError as exc:
+                    self.stats.errors.append(f"{path}: recovery failed: {exc}")
+                    self._report("error", error=f"recovery failed: {exc}", path=str(path))
+                    continue
+                self.stats.recovered.append(str(path))
+                log.warning("recovered %s: %d messages", path, report.messages)
+                self._report("recovered", path=str(path), **report.as_dict())
