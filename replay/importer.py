@@ -1,0 +1,189 @@
+"""``memsnav import``: a public dataset (IMU CSV + GNSS CSV or RTKLIB .pos) -> MCAP.
+
+The file written has the layout of a recording's decoded channels: IMU
+samples on ``/imu/imu``, GNSS fixes on ``/gps/fix`` and the same GNSS solution
+again as the truth channel ``/truth``, so that ``memsnav replay --decoded`` and
+``memsnav evaluate`` run on it like on a field drive.  There are no raw
+channels: the dataset has no device bytes.
+
+Options come from the ``[import]`` table of ``--config FILE`` (strict, see
+:class:`ImportConfig`); the defaults suit ``drive0708`` (rtklibexplorer
+GNSS_IMU): its IMU rows are stamped about 65 ms late, and the sensor sits
+upside down and turned around in the car (z up, x backwards) with a small
+tilt, which the importer rotates into the body frame (forward-right-down).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import tomllib
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from drivers.records import GpsFix, ImuSample, TruthState
+from drivers.tables import from_table
+from recorder import topics
+from recorder.writer import write_file
+from replay.importers import drive_csv
+from replay.importers.drive_csv import ParseStats, rotation_rpy
+from replay.importers.rtklib_pos import parse_pos
+
+# drive0708: upstream's mounting is a turn of roll/pitch/yaw [180, 0, 180] deg (sensor z
+# up, x backwards) followed by a tilt of [0, -6.79, 5.35] deg; both as one rotation below.
+DRIVE0708_FLIP_RPY_DEG = (180.0, 0.0, 180.0)
+DRIVE0708_TILT_RPY_DEG = (0.0, -6.79, 5.35)
+
+
+def compose_rpy(*rotations_deg: tuple[float, float, float]) -> tuple[float, float, float]:
+    """One roll/pitch/yaw (deg, Z-Y-X) equal to applying the rotations one after another.
+
+    Each rotation maps the previous frame into the next (``v_next = C v_prev``
+    with ``C = rotation_rpy(...)``), so the first argument acts on the sensor.
+    """
+    total = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    for rpy in rotations_deg:
+        c = rotation_rpy(*(math.radians(a) for a in rpy))
+        total = tuple(
+            tuple(sum(c[i][k] * total[k][j] for k in range(3)) for j in range(3)) for i in range(3)
+        )
+    roll = math.atan2(total[2][1], total[2][2])
+    pitch = -math.asin(max(-1.0, min(1.0, total[2][0])))
+    yaw = math.atan2(total[1][0], total[0][0])
+    return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
+
+
+DRIVE0708_MOUNTING_RPY_DEG = compose_rpy(DRIVE0708_FLIP_RPY_DEG, DRIVE0708_TILT_RPY_DEG)
+
+
+@dataclass(frozen=True, slots=True)
+class ImportConfig:
+    """The ``[import]`` table."""
+
+    # sensor -> body (forward-right-down) rotation, roll/pitch/yaw in deg, Z-Y-X; [] = as logged
+    mounting_rpy_deg: tuple[float, ...] = DRIVE0708_MOUNTING_RPY_DEG
+    imu_time_offset_s: float = -0.065  # added to every IMU time (drive0708: rows ~65 ms late)
+    max_quality: int = 6  # RTKLIB Q above this is left out (1 fix .. 6 ppp)
+    imu_port: str = "imu"
+    gps_port: str = "gps"
+
+    def __post_init__(self) -> None:
+        if len(self.mounting_rpy_deg) not in (0, 3):
+            raise ValueError("mounting_rpy_deg must be [roll, pitch, yaw] or []")
+
+    @property
+    def mounting(self) -> tuple[float, float, float] | None:
+        m = self.mounting_rpy_deg
+        return (m[0], m[1], m[2]) if m else None
+
+
+def load_import_config(path: Path | None) -> ImportConfig:
+    if path is None:
+        return ImportConfig()
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    return from_table(ImportConfig, data.get("import"), "import")
+
+
+@dataclass(slots=True)
+class ImportSummary:
+    imu_samples: int = 0
+    gps_fixes: int = 0
+    truth_states: int = 0
+    imu_stats: ParseStats = field(default_factory=ParseStats)
+    gnss_stats: ParseStats = field(default_factory=ParseStats)
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "imu_samples": self.imu_samples,
+            "gps_fixes": self.gps_fixes,
+            "truth_states": self.truth_states,
+            "imu_duplicates_skipped": self.imu_stats.duplicates,
+            "imu_bad_rows": self.imu_stats.bad,
+            "gnss_bad_rows": self.gnss_stats.bad,
+            "errors": self.imu_stats.errors + self.gnss_stats.errors,
+        }
+
+
+def _time_of(item: ImuSample | GpsFix | TruthState) -> int:
+    if isinstance(item, TruthState):
+        return item.time_ns
+    assert item.stamp.time_ns is not None
+    return item.stamp.time_ns
+
+
+def merged(
+    imu: Iterable[ImuSample], gnss: Iterable[GpsFix | TruthState]
+) -> Iterator[ImuSample | GpsFix | TruthState]:
+    """Both streams in time order (each already is); GNSS first on equal times."""
+    keyed_gnss = ((_time_of(x), 0, x) for x in gnss)
+    keyed_imu = ((_time_of(x), 1, x) for x in imu)
+    for _, _, item in heapq.merge(keyed_gnss, keyed_imu, key=lambda k: (k[0], k[1])):
+        yield item
+
+
+def import_dataset(
+    output: Path,
+    imu_csv: Path,
+    *,
+    gnss_csv: Path | None = None,
+    rtklib_pos: Path | None = None,
+    config: ImportConfig | None = None,
+) -> ImportSummary:
+    """Write ``output`` from an IMU CSV and one GNSS solution (CSV or RTKLIB .pos)."""
+    if (gnss_csv is None) == (rtklib_pos is None):
+        raise ValueError("give exactly one GNSS solution: a GNSS CSV or an RTKLIB .pos file")
+    config = config or ImportConfig()
+    summary = ImportSummary()
+    gnss_path = gnss_csv if gnss_csv is not None else rtklib_pos
+    assert gnss_path is not None
+    with (
+        open(imu_csv, encoding="utf-8") as imu_file,
+        open(gnss_path, encoding="utf-8") as gnss_file,
+    ):
+        imu = drive_csv.parse_imu(
+            imu_file,
+            imu_time_offset_s=config.imu_time_offset_s,
+            mounting_rpy_deg=config.mounting,
+            stats=summary.imu_stats,
+        )
+        gnss: Iterator[GpsFix | TruthState]
+        if gnss_csv is not None:
+            gnss = drive_csv.parse_gnss(gnss_file, stats=summary.gnss_stats)
+        else:
+            gnss = parse_pos(gnss_file, max_quality=config.max_quality, stats=summary.gnss_stats)
+        counts = write_file(
+            output,
+            _items(merged(imu, gnss), config),
+            to_utc=lambda ns: ns,  # imported stamps are already UTC: arrival = measurement
+            metadata={"import": _metadata(config, imu_csv, gnss_path)},
+        )
+    summary.imu_samples = counts[topics.record(config.imu_port, ImuSample)]
+    summary.gps_fixes = counts[topics.record(config.gps_port, GpsFix)]
+    summary.truth_states = counts[topics.TRUTH]
+    return summary
+
+
+def _items(
+    stream: Iterable[ImuSample | GpsFix | TruthState], config: ImportConfig
+) -> Iterator[TruthState | tuple[str, ImuSample | GpsFix]]:
+    for item in stream:
+        if isinstance(item, TruthState):
+            yield item
+        elif isinstance(item, ImuSample):
+            yield (config.imu_port, item)
+        else:
+            yield (config.gps_port, item)
+
+
+def _metadata(config: ImportConfig, imu_csv: Path, gnss: Path) -> dict[str, str]:
+    mounting = config.mounting
+    return {
+        "imu_source": imu_csv.name,
+        "gnss_source": gnss.name,
+        "imu_frame": "body (forward-right-down)" if mounting else "sensor, as logged",
+        "mounting_rpy_deg": ", ".join(f"{a:.4f}" for a in mounting) if mounting else "",
+        "imu_time_offset_s": repr(config.imu_time_offset_s),
+        "truth": "the GNSS solution (also the GPS input)",
+    }

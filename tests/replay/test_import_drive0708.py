@@ -1,0 +1,142 @@
+"""``memsnav import`` on the real drive0708-part1 dataset."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.records import GpsFix, ImuSample, TruthState
+from memsnav.cli import main
+from recorder.reader import read_messages
+from replay.importer import ImportConfig, compose_rpy, load_import_config
+from tests.support.shared import drive0708
+
+
+def _messages(path: Path) -> dict[str, list[object]]:
+    out: dict[str, list[object]] = {}
+    for m in read_messages(path):
+        out.setdefault(m.topic, []).append(m.record)
+    return out
+
+
+def test_import_csv_gives_imu_gps_and_truth(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = drive0708()
+    out = tmp_path / "drive.mcap"
+    rc = main(
+        [
+            "import",
+            "--imu-csv",
+            str(data / "imu.csv"),
+            "--gnss-csv",
+            str(data / "gnss_rtk.csv"),
+            "-o",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    # 29,657 rows, of which about 2 % repeat the previous row exactly (README)
+    assert 29_657 - summary["imu_duplicates_skipped"] == summary["imu_samples"]
+    assert 0.01 < summary["imu_duplicates_skipped"] / 29_657 < 0.03
+    assert summary["gps_fixes"] == summary["truth_states"] == 1200
+    msgs = _messages(out)
+    imu = [r for r in msgs["/imu/imu"] if isinstance(r, ImuSample)]
+    fixes = [r for r in msgs["/gps/fix"] if isinstance(r, GpsFix)]
+    truth = [r for r in msgs["/truth"] if isinstance(r, TruthState)]
+    assert len(imu) == summary["imu_samples"] and len(fixes) == len(truth) == 1200
+    # the GNSS solution is both the GPS input and the truth
+    for fix, state in zip(fixes, truth, strict=True):
+        assert fix.stamp.time_ns == state.time_ns
+        assert fix.lat_rad == state.lat_rad and fix.lon_rad == state.lon_rad
+    # time order, and the 100 Hz IMU spans the drive
+    times = [r.stamp.time_ns for r in imu]
+    assert all(b > a for a, b in itertools.pairwise(times))
+    assert (times[-1] - times[0]) / 1e9 == pytest.approx(300, abs=5)
+    # mounted into the body frame (forward-right-down): at the standstill at the start,
+    # specific force points up (-g on the down axis) and the car is nearly level forward
+    still = [r for r in imu if r.stamp.time_ns is not None and r.stamp.time_ns < times[0] + 30e9]
+    f = np.mean([[r.accel_x, r.accel_y, r.accel_z] for r in still], axis=0)
+    assert f[2] == pytest.approx(-9.9, abs=0.15)
+    assert abs(f[0]) < 0.1 and abs(f[1]) < 0.5
+
+
+def test_import_rtklib_pos_matches_the_csv(tmp_path: Path) -> None:
+    data = drive0708()
+    a, b = tmp_path / "csv.mcap", tmp_path / "pos.mcap"
+    assert (
+        main(
+            [
+                "import",
+                "--imu-csv",
+                str(data / "imu.csv"),
+                "--gnss-csv",
+                str(data / "gnss_rtk.csv"),
+                "-o",
+                str(a),
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "import",
+                "--imu-csv",
+                str(data / "imu.csv"),
+                "--rtklib-pos",
+                str(data / "raw" / "gnss_1934_sf.pos"),
+                "-o",
+                str(b),
+            ]
+        )
+        == 0
+    )
+    ta = [r for r in _messages(a)["/truth"] if isinstance(r, TruthState)]
+    tb = [r for r in _messages(b)["/truth"] if isinstance(r, TruthState)]
+    assert len(ta) == len(tb) == 1200
+    for x, y in zip(ta, tb, strict=True):
+        assert abs(x.time_ns - y.time_ns) < 2_000_000
+        assert abs(x.lat_rad - y.lat_rad) < math.radians(1e-7)
+
+
+def test_import_config_is_strict_and_applies(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert load_import_config(None) == ImportConfig()
+    cfg = tmp_path / "import.toml"
+    cfg.write_text("[import]\nmounting_rpy_deg = []\nimu_time_offset_s = 0.5\n")
+    config = load_import_config(cfg)
+    assert config.mounting is None and config.imu_time_offset_s == 0.5
+    cfg.write_text("[import]\nmountin = []\n")
+    data = drive0708()
+    rc = main(
+        [
+            "import",
+            "--imu-csv",
+            str(data / "imu.csv"),
+            "--gnss-csv",
+            str(data / "gnss_rtk.csv"),
+            "--config",
+            str(cfg),
+            "-o",
+            str(tmp_path / "x.mcap"),
+        ]
+    )
+    assert rc == 2
+    assert "import.mountin: unknown key" in capsys.readouterr().err
+
+
+def test_compose_rpy() -> None:
+    assert compose_rpy((10.0, 0.0, 0.0), (0.0, 0.0, 0.0)) == pytest.approx((10.0, 0.0, 0.0))
+    assert compose_rpy((0.0, 0.0, 30.0), (0.0, 0.0, 40.0)) == pytest.approx((0.0, 0.0, 70.0))
+    # drive0708: the upside-down, turned-around sensor first, then the small tilt
+    roll, pitch, yaw = compose_rpy((180.0, 0.0, 180.0), (0.0, -6.79, 5.35))
+    assert abs(roll) == pytest.approx(180.0) and pitch == pytest.approx(6.79)
+    assert yaw == pytest.approx(-174.65)
