@@ -42,7 +42,7 @@ def compose_rpy(*rotations_deg: tuple[float, float, float]) -> tuple[float, floa
     Each rotation maps the previous frame into the next (``v_next = C v_prev``
     with ``C = rotation_rpy(...)``), so the first argument acts on the sensor.
     """
-    total = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    total: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     for rpy in rotations_deg:
         c = rotation_rpy(*(math.radians(a) for a in rpy))
         total = tuple(
