@@ -1,0 +1,71 @@
+"""``memsnav info FILE``: channels, schemas, counts, time range, rate per channel, gaps."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from drivers.gpstime import utc_ns_to_iso
+from recorder.info import FileSummary, summarize
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", help="an MCAP recording (finished or truncated)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument(
+        "--gap-factor",
+        type=float,
+        default=5.0,
+        help="a gap is an interval longer than this many median intervals (default 5)",
+    )
+    parser.add_argument("--min-gap", type=float, default=0.1, help="and longer than this (s)")
+    parser.add_argument("--max-gaps", type=int, default=3, help="gaps listed per channel")
+
+
+def _time(ns: int | None) -> str:
+    return "-" if ns is None else utc_ns_to_iso(ns, 3)
+
+
+def format_summary(s: FileSummary, max_gaps: int) -> str:
+    state = "finished" if s.finished else f"NOT finished (truncated: {s.stopped_at or 'no footer'})"
+    lines = [f"file:        {s.path}", f"size:        {s.size} B, {state}"]
+    lines.append(f"library:     {s.library}")
+    tr = s.time_range
+    if tr:
+        lines.append(
+            f"time range:  {_time(tr[0])} .. {_time(tr[1])} ({(tr[1] - tr[0]) / 1e9:.3f} s)"
+        )
+    lines.append(
+        f"messages:    {s.messages} in {s.chunks} chunks ({s.skipped_chunks} bad, skipped)"
+    )
+    for name, table in s.metadata.items():
+        items = ", ".join(f"{k}={v}" for k, v in table.items())
+        lines.append(f"metadata:    {name}: {items[:200]}{'...' if len(items) > 200 else ''}")
+    for name, media_type, size in s.attachments:
+        lines.append(f"attachment:  {name} ({media_type}, {size} B)")
+    lines.append("")
+    header = f"{'topic':<22} {'schema':<24} {'count':>8} {'rate Hz':>9} {'gaps':>5}  first .. last"
+    lines.append(header)
+    for c in s.channels:
+        rate = "-" if c.rate_hz is None else f"{c.rate_hz:.2f}"
+        lines.append(
+            f"{c.topic:<22} {c.schema:<24} {c.messages:>8} {rate:>9} {len(c.gaps):>5}  "
+            f"{_time(c.first_ns)} .. {_time(c.last_ns)}"
+        )
+        for g in sorted(c.gaps, key=lambda g: -g.seconds)[:max_gaps]:
+            lines.append(f"{'':<22}   gap {g.seconds:.3f} s after {_time(g.start_ns)}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        s = summarize(args.file, gap_factor=args.gap_factor, min_gap_s=args.min_gap)
+    except OSError as exc:
+        print(f"memsnav info: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(s.as_dict(), indent=1))
+    else:
+        print(format_summary(s, args.max_gaps))
+    return 0
