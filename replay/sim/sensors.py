@@ -1,0 +1,469 @@
+"""Sensor errors on a trajectory: what the RGA300CA, the SiRF receiver and the HMR3300 report.
+
+:func:`simulate_drive` turns a :class:`~replay.sim.trajectory.Trajectory` into
+the records the three devices would produce, each stamped with its true
+measurement time (``stamp.time_ns``, quality ``PPS_LOCKED``) and an arrival
+time on the simulated host clock (:mod:`replay.sim.clock`), plus the truth.
+
+IMU (per axis, from a :class:`fusion.sensor_model.SensorModel`, units SI)::
+
+    measured = (1 + scale_factor) * true + bias + b_turn_on + correlated + white, quantised
+
+* ``bias``: the model's nominal zero-offset bias; ``b_turn_on`` ~ N(0, bias_sigma^2),
+  one draw per run (the paper's run-to-run st.d., Tables 2-3);
+* ``correlated`` by the axis ``kind``: ``gauss-markov`` exactly discretised
+  (``b_k = e^{-beta dt} b_{k-1} + w``, ``Var w = sigma^2 (1 - e^{-2 beta dt})``, so the
+  steady-state sigma does not depend on the rate: the gnss-ins-sim #19 mistake
+  avoided); ``ar`` in the paper's sign (``X_t + a1 X_{t-1} + ... = e_t``, ``Var e =
+  ar_noise_variance``) stepped at ``ar_rate_hz`` and held between steps when the
+  IMU runs at another rate; ``random-constant`` and ``white``: none;
+  started in steady state;
+* ``white``: per-sample sigma = ``noise_density / sqrt(dt)`` (``noise_density`` is
+  a density in unit*sqrt(s), i.e. ARW/VRW; a per-sample sigma would be wrong at
+  any other rate);
+* quantised to the wire LSB of the RGA300CA (1.5 x range / 2^15, range 100 deg/s and 2 g).
+
+True inputs on flat ground in body forward-right-down: accel_x = forward
+acceleration, accel_y = centripetal (right turn positive), accel_z = -g; gyro_z
+= yaw rate minus the Earth's rotation seen on the down axis (omega_ie sin(lat))
+when ``earth_rate`` is set.  The RGA300CA has no roll/pitch gyros: gyro_x/y None.
+
+GPS (:class:`GpsModel`): horizontal error per axis = first-order Gauss-Markov
+(sigma 3.5 m, 60 s) + white (1 m), so horizontal RMS ~ 5.1 m and 2DRMS ~ 10 m:
+the GPS-9543's "10 m, 2D" (Table 1) read as 2DRMS; velocity white 0.1 m/s per
+axis; fixes on whole UTC seconds at ``gps_rate_hz``; during ``gps_outages`` the
+receiver reports NO_FIX (positions None).
+
+Compass (:class:`CompassModel`): magnetic heading = true heading - declination
+(east positive; the declination at the origin and date from pygeomag's WMM
+unless given), plus a heading-dependent residual deviation (after hard-iron
+calibration), a slow Gauss-Markov and white noise, about 0.9 deg RMS in all
+(the HMR3300's "1 deg accuracy"), quantised to its 0.1 deg resolution, 8 Hz.
+
+Deterministic per seed: every random draw comes from one numpy Generator
+seeded with ``seed``, in a fixed order.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import numpy.typing as npt
+from pygeomag import GeoMag
+from scipy.signal import lfilter
+
+from drivers.gpstime import leap_seconds_at_utc, utc_to_gps
+from drivers.records import (
+    CompassReading,
+    FixMode,
+    GpsFix,
+    ImuSample,
+    ImuVariant,
+    PpsEdge,
+    Stamp,
+    TimeQuality,
+    TruthState,
+)
+from fusion.models import load_default
+from fusion.sensor_model import AxisModel, SensorModel
+from replay.sim.clock import NS, HostClock, PpsModel, pps_edges
+from replay.sim.trajectory import Trajectory
+
+FloatArray = npt.NDArray[np.float64]
+
+G0 = 9.80665  # standard gravity: the g of the wire formats (mg, g ranges)
+OMEGA_IE = 7.292115e-5  # Earth rotation rate (rad/s), WGS-84
+WGS84_A = 6_378_137.0
+WGS84_E2 = 6.69437999014e-3
+
+
+@dataclass(frozen=True, slots=True)
+class ImuQuantisation:
+    """The wire LSB of each quantity (the RGA300CA packet: 1.5 x range / 2^15)."""
+
+    gyro_lsb_rps: float = math.radians(1.5 * 100.0 / 32768.0)
+    accel_lsb_mps2: float = 1.5 * 2.0 * G0 / 32768.0
+
+
+@dataclass(frozen=True, slots=True)
+class GpsModel:
+    horizontal_sigma_m: float = 3.5  # GM steady-state sigma, per axis (north, east)
+    correlation_time_s: float = 60.0
+    white_sigma_m: float = 1.0  # per axis
+    vertical_sigma_m: float = 6.0  # GM, same correlation time
+    velocity_sigma_mps: float = 0.1  # white, per axis
+    num_sats: int = 8
+    hdop: float = 1.1
+    output_latency_s: float = 0.35  # epoch -> last byte of the cycle on the wire (approx.)
+
+
+@dataclass(frozen=True, slots=True)
+class CompassModel:
+    white_sigma_deg: float = 0.4
+    deviation_deg: tuple[float, float, float, float] = (0.6, -0.4, 0.3, 0.2)
+    # residual deviation: a1 sin(h) + b1 cos(h) + a2 sin(2h) + b2 cos(2h), deg
+    gm_sigma_deg: float = 0.3
+    gm_correlation_time_s: float = 30.0
+    tilt_sigma_deg: float = 0.2  # pitch and roll, white
+    resolution_deg: float = 0.1
+    output_latency_s: float = 0.004  # sample -> last byte (about 20 bytes at 19200 baud)
+
+
+@dataclass(frozen=True, slots=True)
+class SimulatedDrive:
+    """Everything one simulated run produced (records sorted by measurement time)."""
+
+    imu: list[ImuSample]
+    gps: list[GpsFix]
+    compass: list[CompassReading]
+    truth: list[TruthState]
+    pps: list[PpsEdge]
+    trajectory: Trajectory
+    sensor_model: SensorModel
+    clock: HostClock
+    seed: int
+    declination_rad: float
+    origin_lat_rad: float
+    origin_lon_rad: float
+    origin_alt_m: float
+    imu_rate_hz: float
+    gps_rate_hz: float
+    compass_rate_hz: float
+    turn_on_bias: dict[str, float] = field(default_factory=dict)  # b_turn_on per axis
+    imu_errors: dict[str, FloatArray] = field(default_factory=dict)
+    # per axis: measured - true at each IMU sample (bias + turn-on + correlated + white +
+    # scale-factor x true, before quantisation)
+    gps_errors_ne_m: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+
+
+def simulate_drive(
+    trajectory: Trajectory,
+    sensor_model: SensorModel | None = None,
+    seed: int = 0,
+    *,
+    imu_rate_hz: float = 20.0,
+    gps_rate_hz: float = 1.0,
+    compass_rate_hz: float = 8.0,
+    truth_rate_hz: float = 20.0,
+    gps_outages: Sequence[tuple[float, float]] = (),
+    origin_lat_deg: float = 51.08,
+    origin_lon_deg: float = -114.13,
+    origin_alt_m: float = 1111.0,
+    declination_deg: float | None = None,
+    gravity_mps2: float = 9.8080,
+    earth_rate: bool = True,
+    quantisation: ImuQuantisation | None = ImuQuantisation(),
+    gps_model: GpsModel = GpsModel(),
+    compass_model: CompassModel = CompassModel(),
+    clock: HostClock | None = None,
+    pps_model: PpsModel | None = None,
+    imu_clock_ppm: float = 20.0,
+    compass_clock_ppm: float = -35.0,
+    imu_latency_s: float = 0.0075,
+    kind_override: str | None = None,
+) -> SimulatedDrive:
+    """Simulate the three devices on ``trajectory`` (see the module docstring).
+
+    ``sensor_model`` defaults to ``fusion.models.load_default("rga300ca-paper")``.
+    ``gps_outages`` are (start_s, end_s) from the trajectory's start.
+    ``kind_override`` simulates every IMU axis with that kind instead of the
+    model's own (e.g. ``"gauss-markov"`` to drive a GM-truth experiment).
+    ``imu_clock_ppm``/``compass_clock_ppm``: the devices' own oscillators.
+    ``gravity_mps2``: local gravity (9.8080 is the paper's Calgary lab value).
+    """
+    if sensor_model is None:
+        sensor_model = load_default("rga300ca-paper")
+    pps_model = pps_model or PpsModel()
+    rng = np.random.default_rng(seed)
+    start = trajectory.start_utc_ns
+    end = start + round(trajectory.duration_s * NS)
+    clock = clock or HostClock(utc0_ns=start)
+    lat0 = math.radians(origin_lat_deg)
+    lon0 = math.radians(origin_lon_deg)
+    if declination_deg is None:
+        declination_deg = magnetic_declination_deg(origin_lat_deg, origin_lon_deg, start)
+    to_geo = _LocalToGeodetic(lat0, lon0, origin_alt_m)
+
+    # --- IMU ------------------------------------------------------------------------------
+    imu_dt = 1.0 / (imu_rate_hz * (1.0 + imu_clock_ppm * 1e-6))
+    imu_t = np.arange(0.013, trajectory.duration_s, imu_dt)  # first sample 13 ms in
+    k = trajectory.sample(imu_t)
+    true = {
+        "accel_x": k.accel_fwd_mps2,
+        "accel_y": k.accel_lat_mps2,
+        "accel_z": np.full_like(imu_t, -gravity_mps2),
+        "gyro_z": k.yaw_rate_rps - (OMEGA_IE * math.sin(lat0) if earth_rate else 0.0),
+    }
+    measured: dict[str, FloatArray] = {}
+    errors: dict[str, FloatArray] = {}
+    turn_on: dict[str, float] = {}
+    for name in ("accel_x", "accel_y", "accel_z", "gyro_z"):
+        axis = sensor_model.axes.get(name)
+        if axis is None:
+            measured[name] = true[name].copy()
+            errors[name] = np.zeros_like(imu_t)
+            continue
+        if kind_override is not None:
+            axis = replace(axis, kind=kind_override)
+        turn_on[name] = float(rng.normal(0.0, axis.bias_sigma)) if axis.bias_sigma > 0 else 0.0
+        err = (
+            axis.scale_factor * true[name]
+            + axis.bias
+            + turn_on[name]
+            + axis_noise(axis, len(imu_t), imu_rate_hz, rng)
+        )
+        errors[name] = err
+        value = true[name] + err
+        if quantisation is not None:
+            lsb = (
+                quantisation.gyro_lsb_rps
+                if name.startswith("gyro")
+                else quantisation.accel_lsb_mps2
+            )
+            value = np.round(value / lsb) * lsb
+        measured[name] = value
+    imu_time_ns = start + np.round(imu_t * NS).astype(np.int64)
+    imu_arrival = clock.host_ns_array(imu_time_ns + round(imu_latency_s * NS))
+    imu: list[ImuSample] = []
+    for i in range(len(imu_t)):
+        imu.append(
+            ImuSample(
+                stamp=_stamp(int(imu_arrival[i]), int(imu_time_ns[i])),
+                variant=ImuVariant.SIMULATED,
+                gyro_z=float(measured["gyro_z"][i]),
+                accel_x=float(measured["accel_x"][i]),
+                accel_y=float(measured["accel_y"][i]),
+                accel_z=float(measured["accel_z"][i]),
+            )
+        )
+
+    # --- GPS ------------------------------------------------------------------------------
+    gps_dt_ns = round(NS / gps_rate_hz)
+    first_fix = -(-start // gps_dt_ns) * gps_dt_ns + gps_dt_ns  # first whole epoch after start
+    fix_ns = np.arange(first_fix, end + 1, gps_dt_ns, dtype=np.int64)
+    fix_t = (fix_ns - start) / NS
+    g = trajectory.sample(fix_t)
+    gm = gps_model
+    phi = math.exp(-(1.0 / gps_rate_hz) / gm.correlation_time_s)
+    err_ne = np.column_stack(
+        [gauss_markov(len(fix_t), gm.horizontal_sigma_m, phi, rng) for _ in range(2)]
+    ) + rng.normal(0.0, gm.white_sigma_m, (len(fix_t), 2))
+    err_d = gauss_markov(len(fix_t), gm.vertical_sigma_m, phi, rng)
+    err_v = rng.normal(0.0, gm.velocity_sigma_mps, (len(fix_t), 2))
+    gps_arrival = clock.host_ns_array(fix_ns + round(gm.output_latency_s * NS))
+    leap = leap_seconds_at_utc(start)
+    gps: list[GpsFix] = []
+    for i in range(len(fix_t)):
+        week, tow = utc_to_gps(int(fix_ns[i]), leap)
+        stamp = _stamp(int(gps_arrival[i]), int(fix_ns[i]))
+        if any(a <= fix_t[i] < b for a, b in gps_outages):
+            gps.append(
+                GpsFix(
+                    stamp=stamp,
+                    source="sim",
+                    time_utc_ns=int(fix_ns[i]),
+                    fix_mode=FixMode.NO_FIX,
+                    num_sats=0,
+                    gps_week=week,
+                    gps_tow_s=tow,
+                )
+            )
+            continue
+        lat, lon, alt = to_geo(
+            float(g.north_m[i] + err_ne[i, 0]),
+            float(g.east_m[i] + err_ne[i, 1]),
+            float(err_d[i]),
+        )
+        vn = float(g.vel_n[i] + err_v[i, 0])
+        ve = float(g.vel_e[i] + err_v[i, 1])
+        gps.append(
+            GpsFix(
+                stamp=stamp,
+                source="sim",
+                time_utc_ns=int(fix_ns[i]),
+                fix_mode=FixMode.FIX_3D,
+                lat_rad=lat,
+                lon_rad=lon,
+                alt_m=alt,
+                speed_mps=math.hypot(vn, ve),
+                track_rad=math.atan2(ve, vn) % (2.0 * math.pi),
+                vel_n=vn,
+                vel_e=ve,
+                vel_d=0.0,
+                num_sats=gm.num_sats,
+                hdop=gm.hdop,
+                gps_week=week,
+                gps_tow_s=tow,
+            )
+        )
+
+    # --- compass --------------------------------------------------------------------------
+    cm = compass_model
+    c_dt = 1.0 / (compass_rate_hz * (1.0 + compass_clock_ppm * 1e-6))
+    c_t = np.arange(0.071, trajectory.duration_s, c_dt)
+    c = trajectory.sample(c_t)
+    h = c.heading_rad
+    a1, b1, a2, b2 = (math.radians(x) for x in cm.deviation_deg)
+    deviation = a1 * np.sin(h) + b1 * np.cos(h) + a2 * np.sin(2 * h) + b2 * np.cos(2 * h)
+    c_phi = math.exp(-c_dt / cm.gm_correlation_time_s)
+    slow = gauss_markov(len(c_t), math.radians(cm.gm_sigma_deg), c_phi, rng)
+    white = rng.normal(0.0, math.radians(cm.white_sigma_deg), len(c_t))
+    tilt = rng.normal(0.0, math.radians(cm.tilt_sigma_deg), (len(c_t), 2))
+    magnetic = h - math.radians(declination_deg) + deviation + slow + white
+    heading_deg = _quantise(np.degrees(magnetic) % 360.0, cm.resolution_deg) % 360.0
+    pitch_deg = _quantise(np.degrees(tilt[:, 0]), cm.resolution_deg)
+    roll_deg = _quantise(np.degrees(tilt[:, 1]), cm.resolution_deg)
+    c_ns = start + np.round(c_t * NS).astype(np.int64)
+    c_arrival = clock.host_ns_array(c_ns + round(cm.output_latency_s * NS))
+    compass = [
+        CompassReading(
+            stamp=_stamp(int(c_arrival[i]), int(c_ns[i])),
+            heading_rad=math.radians(float(heading_deg[i])),
+            pitch_rad=math.radians(float(pitch_deg[i])),
+            roll_rad=math.radians(float(roll_deg[i])),
+        )
+        for i in range(len(c_t))
+    ]
+
+    # --- truth and PPS ----------------------------------------------------------------------
+    t_dt_ns = round(NS / truth_rate_hz)
+    truth_ns = np.arange(-(-start // t_dt_ns) * t_dt_ns, end + 1, t_dt_ns, dtype=np.int64)
+    tr = trajectory.sample((truth_ns - start) / NS)
+    truth: list[TruthState] = []
+    for i in range(len(truth_ns)):
+        lat, lon, alt = to_geo(float(tr.north_m[i]), float(tr.east_m[i]), 0.0)
+        truth.append(
+            TruthState(
+                time_ns=int(truth_ns[i]),
+                lat_rad=lat,
+                lon_rad=lon,
+                alt_m=alt,
+                vel_n=float(tr.vel_n[i]),
+                vel_e=float(tr.vel_e[i]),
+                heading_rad=float(tr.heading_rad[i]) % (2.0 * math.pi),
+            )
+        )
+    pps = pps_edges(clock, start, end, pps_model, rng)
+
+    return SimulatedDrive(
+        imu=imu,
+        gps=gps,
+        compass=compass,
+        truth=truth,
+        pps=pps,
+        trajectory=trajectory,
+        sensor_model=sensor_model,
+        clock=clock,
+        seed=seed,
+        declination_rad=math.radians(declination_deg),
+        origin_lat_rad=lat0,
+        origin_lon_rad=lon0,
+        origin_alt_m=origin_alt_m,
+        imu_rate_hz=imu_rate_hz,
+        gps_rate_hz=gps_rate_hz,
+        compass_rate_hz=compass_rate_hz,
+        turn_on_bias=turn_on,
+        imu_errors=errors,
+        gps_errors_ne_m=err_ne,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# noise processes
+
+
+def axis_noise(axis: AxisModel, n: int, rate_hz: float, rng: np.random.Generator) -> FloatArray:
+    """Correlated part (by ``axis.kind``) plus white noise, ``n`` samples at ``rate_hz``."""
+    dt = 1.0 / rate_hz
+    out = np.zeros(n)
+    if axis.kind == "gauss-markov":
+        assert axis.gm_sigma is not None and axis.gm_beta_per_s is not None
+        out += gauss_markov(n, axis.gm_sigma, math.exp(-axis.gm_beta_per_s * dt), rng)
+    elif axis.kind == "ar":
+        assert axis.ar_rate_hz is not None and axis.ar_noise_variance is not None
+        # AR runs at its own rate; held between its steps when the IMU runs faster/slower
+        steps = math.ceil(n * axis.ar_rate_hz / rate_hz) + 1
+        series = autoregressive(steps, axis.ar_coefficients, axis.ar_noise_variance, rng)
+        index = np.minimum((np.arange(n) * axis.ar_rate_hz / rate_hz).astype(np.int64), steps - 1)
+        out += series[index]
+    if axis.noise_density > 0:
+        out += rng.normal(0.0, axis.noise_density / math.sqrt(dt), n)
+    return out
+
+
+def gauss_markov(n: int, sigma: float, phi: float, rng: np.random.Generator) -> FloatArray:
+    """Stationary first-order GM: x_k = phi x_{k-1} + w_k, Var(w) = sigma^2 (1 - phi^2)."""
+    if n == 0 or sigma == 0.0:
+        return np.zeros(n)
+    w = rng.normal(0.0, sigma * math.sqrt(max(1.0 - phi * phi, 0.0)), n)
+    x0 = rng.normal(0.0, sigma)
+    out, _ = lfilter([1.0], [1.0, -phi], w, zi=[phi * x0])
+    result: FloatArray = np.asarray(out, dtype=np.float64)
+    return result
+
+
+def autoregressive(
+    n: int, coefficients: Sequence[float], noise_variance: float, rng: np.random.Generator
+) -> FloatArray:
+    """AR(p) in the paper's sign: X_t + a1 X_{t-1} + ... + ap X_{t-p} = e_t, Var(e_t) given.
+
+    Started in (close to) steady state: a burn-in of ten times the slowest
+    pole's time constant is run and dropped.
+    """
+    a = np.concatenate(([1.0], np.asarray(coefficients, dtype=np.float64)))
+    poles = np.roots(a)
+    slowest = float(np.max(np.abs(poles))) if len(poles) else 0.0
+    if slowest >= 1.0:
+        raise ValueError(f"AR coefficients {list(coefficients)} are not stable (pole {slowest})")
+    burn = min(int(10.0 / max(1.0 - slowest, 1e-9)) + 10, 500_000)
+    e = rng.normal(0.0, math.sqrt(noise_variance), n + burn)
+    out = lfilter([1.0], a, e)
+    result: FloatArray = np.asarray(out[burn:], dtype=np.float64)
+    return result
+
+
+def _quantise(x: FloatArray, step: float) -> FloatArray:
+    out: FloatArray = np.round(x / step) * step
+    return out
+
+
+def _stamp(arrival_ns: int, time_ns: int) -> Stamp:
+    return Stamp(arrival_ns=arrival_ns, time_ns=time_ns, quality=TimeQuality.PPS_LOCKED)
+
+
+# ---------------------------------------------------------------------------------------------
+# geodesy
+
+
+class _LocalToGeodetic:
+    """Local north/east/up offsets (m) around an origin -> (lat, lon, alt); small areas."""
+
+    def __init__(self, lat0: float, lon0: float, alt0: float) -> None:
+        s = math.sin(lat0)
+        w = math.sqrt(1.0 - WGS84_E2 * s * s)
+        self.r_n = WGS84_A * (1.0 - WGS84_E2) / w**3 + alt0  # meridian radius
+        self.r_e = (WGS84_A / w + alt0) * math.cos(lat0)  # prime vertical x cos(lat)
+        self.lat0 = lat0
+        self.lon0 = lon0
+        self.alt0 = alt0
+
+    def __call__(self, north_m: float, east_m: float, up_m: float) -> tuple[float, float, float]:
+        return self.lat0 + north_m / self.r_n, self.lon0 + east_m / self.r_e, self.alt0 + up_m
+
+
+def geodetic_to_local(
+    lat_rad: float, lon_rad: float, origin_lat_rad: float, origin_lon_rad: float, alt0: float = 0.0
+) -> tuple[float, float]:
+    """Inverse of the simulator's local -> geodetic mapping: (north_m, east_m)."""
+    conv = _LocalToGeodetic(origin_lat_rad, origin_lon_rad, alt0)
+    return (lat_rad - origin_lat_rad) * conv.r_n, (lon_rad - origin_lon_rad) * conv.r_e
+
+
+def magnetic_declination_deg(lat_deg: float, lon_deg: float, utc_ns: int) -> float:
+    """East-positive declination from the World Magnetic Model (pygeomag)."""
+    year = 1970.0 + utc_ns / NS / (365.2425 * 86400.0)
+    result = GeoMag().calculate(glat=lat_deg, glon=lon_deg, alt=0.0, time=year)
+    return float(result.d)
