@@ -1,0 +1,90 @@
+"""The ``[filter]`` table: model set, aids, noise, gating, initialisation.
+
+Built with ``drivers.tables.from_table(FilterConfig, table, "filter")``.  Switches that are
+``None`` take the model set's default (see ``fusion.modelsets``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from drivers.tables import from_table
+
+ModelSet = Literal["paper-rc", "paper-gm", "paper-ar", "full"]
+
+
+@dataclass(frozen=True)
+class StandstillConfig:
+    """Standstill detector from the IMU (and GPS speed when a fix is fresh).
+
+    The IMU test compares the spread of the yaw rate and of the specific-force magnitude
+    over ``window_s`` with the spread measured during the initial static period (engine
+    running), times ``factor``; it also needs the filter's own speed below
+    ``max_speed_mps``.  A fresh GPS fix (younger than ``gps_max_age_s``) must agree: speed
+    below ``max_gps_speed_mps``.
+    """
+
+    window_s: float = 1.0
+    factor: float = 2.0
+    max_speed_mps: float = 2.0
+    max_gps_speed_mps: float = 0.3
+    gps_max_age_s: float = 1.5
+    min_duration_s: float = 0.5  # standstill must hold this long before ZUPT/ZARU apply
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    model_set: ModelSet = "paper-ar"
+    declination_deg: float = 0.0  # magnetic declination, east positive (paper: 17.183)
+    mounting_rpy_deg: tuple[float, ...] = (0.0, 0.0, 0.0)  # sensor -> body, Z-Y-X
+    imu_time_offset_s: float = 0.0  # added to IMU times (negative: IMU stamps are late)
+    # measurement switches (None: model-set default)
+    gps_position: bool = True
+    gps_velocity: bool | None = None
+    compass: bool | None = None
+    nhc: bool | None = None
+    zupt: bool | None = None
+    zaru: bool | None = None
+    tilt: bool | None = None  # track roll/pitch with x/y gyros (3-axis IMUs only)
+    # measurement noise
+    gps_position_sigma_m: float | None = None  # None: the fix's sigma, else 5 m
+    gps_position_sigma_floor_m: float = 0.05
+    gps_velocity_sigma_mps: float | None = None  # None: the fix's sigma, else 0.2 m/s
+    gps_velocity_sigma_floor_mps: float = 0.05
+    gps_velocity_min_speed_mps: float = 0.0
+    compass_sigma_deg: float = 1.0
+    nhc_sigma_mps: float = 0.1
+    nhc_interval_s: float = 0.1
+    zupt_sigma_mps: float = 0.01
+    zaru_sigma_radps: float = 0.001
+    zupt_interval_s: float = 0.1
+    # gating: reject a measurement whose NIS exceeds the chi-square quantile
+    gating: bool = True
+    gate_probability: float = 0.9999
+    # process noise extras
+    velocity_noise_floor: float = 0.0  # m/s/sqrt(s), added to the accelerometer VRW
+    tilt_gyro_bias_walk: float = 1e-5  # rad/s/sqrt(s), random walk of the x/y gyro biases
+    # covariance propagation every N IMU samples (mechanization runs every sample)
+    covariance_every_n: int = 1
+    # initialisation
+    init_static_s: float = 5.0
+    heading_init: Literal["auto", "compass", "gps-course"] = "auto"
+    heading_init_speed_mps: float = 3.0
+    initial_position_sigma_m: float = 1.0
+    initial_velocity_sigma_mps: float = 0.1
+    initial_heading_sigma_deg: float = 2.0
+    standstill: StandstillConfig = field(default_factory=StandstillConfig)
+
+    def __post_init__(self) -> None:
+        if len(self.mounting_rpy_deg) != 3:
+            raise ValueError("mounting_rpy_deg must have 3 angles (roll, pitch, yaw)")
+        if self.covariance_every_n < 1:
+            raise ValueError("covariance_every_n must be >= 1")
+        if not 0.5 < self.gate_probability < 1.0:
+            raise ValueError("gate_probability must be in (0.5, 1)")
+
+
+def from_filter_table(table: Mapping[str, Any] | None, where: str = "filter") -> FilterConfig:
+    return from_table(FilterConfig, table, where)

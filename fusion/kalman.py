@@ -1,0 +1,39 @@
+"""Kalman engine: pure functions on numpy arrays (no state, ``dt`` lives in the caller's Phi/Q)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+Matrix = NDArray[np.float64]
+
+
+def propagate(P: Matrix, phi: Matrix, q: Matrix) -> Matrix:
+    """``Phi P Phi^T + Q``, symmetrised."""
+    out = phi @ P @ phi.T + q
+    return 0.5 * (out + out.T)
+
+
+def innovation(P: Matrix, H: Matrix, R: Matrix) -> Matrix:
+    """Innovation covariance ``S = H P H^T + R``."""
+    return H @ P @ H.T + R
+
+
+def nis(z: Matrix, S: Matrix) -> float:
+    """Normalised innovation squared ``z^T S^-1 z``."""
+    return float(z @ np.linalg.solve(S, z))
+
+
+def update(P: Matrix, z: Matrix, H: Matrix, R: Matrix, S: Matrix) -> tuple[Matrix, Matrix]:
+    """Error-state update from a zero prior: returns ``(dx, P+)`` (Joseph form)."""
+    K = np.linalg.solve(S, H @ P).T  # P H^T S^-1, with S and P symmetric
+    dx = K @ z
+    ikh = np.eye(P.shape[0]) - K @ H
+    P_new = ikh @ P @ ikh.T + K @ R @ K.T
+    return dx, 0.5 * (P_new + P_new.T)
+
+
+def rts_gain(P_post: Matrix, phi: Matrix, P_prior_next: Matrix) -> Matrix:
+    """Rauch-Tung-Striebel gain ``C = P_k Phi^T (P_{k+1|k})^-1``."""
+    gain: Matrix = np.linalg.solve(P_prior_next, phi @ P_post).T
+    return gain

@@ -1,0 +1,592 @@
+"""The real-time navigator: closed-loop error-state Kalman filter of Park & Gao (2008) 3.3/5.
+
+Nominal state (plain floats, advanced every IMU sample, eq. 11): north, east, v_n, v_e,
+heading psi, plus roll/pitch for 3-axis IMUs.  Error state ``dx = truth - estimate``:
+
+    [dn, de, dv_n, dv_e, dpsi, (dpitch, droll, db_gyro_y, db_gyro_x)?, accel-x block,
+     accel-y block, yaw-gyro block]
+
+The bias blocks (fusion.blocks) hold ``b - b_hat`` of each sensor's bias.  After every
+measurement update the error estimate is fed back into the nominal state and the bias
+estimates and reset to zero (closed loop), so only the covariance is propagated: once every
+``covariance_every_n`` IMU samples, with the transition ``Phi = I + F T`` (eq. 14) built from
+the window's time-averaged F and the blocks' own exact transitions.
+
+Sign convention: the sensor reads ``measured = (1 + sf) * true + bias``; our bias states are
+``b - b_hat`` so ``dv_dot = -R(psi) db``.  The paper's states ``d alpha_u, d alpha_v,
+d omega_r`` are the negatives (corrections to the measurement): same filter, flipped sign.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import scipy.stats
+from numpy.typing import NDArray
+
+from drivers.records import CompassReading, GpsFix, ImuSample, TimeQuality
+from fusion import kalman, modelsets
+from fusion.blocks import AutoRegressive, Block, GaussMarkov, White
+from fusion.config import FilterConfig
+from fusion.geodesy import from_ne, to_ne, wrap
+from fusion.pose import Pose
+from fusion.sensor_model import AxisModel, SensorModel
+from fusion.standstill import RunningSpread, StandstillDetector
+
+Matrix = NDArray[np.float64]
+N, E, VN, VE, PSI = range(5)
+G = 9.80665
+
+
+class Phase(enum.Enum):
+    STATIC_INIT = "static-init"  # averaging the static period: biases and levelling
+    WAIT_HEADING = "wait-heading"  # levelled, waiting for compass or GPS course
+    RUNNING = "running"
+
+
+class NisRecord(NamedTuple):
+    time_ns: int
+    kind: str
+    nis: float
+    dof: int
+    accepted: bool
+
+
+@dataclass(frozen=True)
+class Epoch:
+    """One covariance epoch, kept for the RTS smoother when ``record=True``."""
+
+    time_ns: int
+    phi: Matrix  # transition from the previous epoch
+    x_prior: Matrix
+    P_prior: Matrix
+    x_post: Matrix
+    P_post: Matrix
+
+
+def _rotation(roll: float, pitch: float, yaw: float) -> tuple[tuple[float, ...], ...]:
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return (
+        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        (-sp, cp * sr, cp * cr),
+    )
+
+
+class _Correction:
+    """Nominal calibration of one axis: ``true = (measured - bias) / (1 + sf)``."""
+
+    def __init__(self, axis: AxisModel | None) -> None:
+        self.bias = axis.bias if axis else 0.0
+        self.gain = 1.0 / (1.0 + axis.scale_factor) if axis else 1.0
+
+    def __call__(self, value: float) -> float:
+        return (value - self.bias) * self.gain
+
+
+class Navigator:
+    """Step-wise filter: ``predict(imu)``, ``update(gps fix | compass)``, ``pose()``."""
+
+    def __init__(self, config: FilterConfig, sensor_model: SensorModel, record: bool = False):
+        self.config = config
+        self.sensor_model = sensor_model
+        self.aids = modelsets.aids(config)
+        self.record = record
+        self.phase = Phase.STATIC_INIT
+        axes = sensor_model.axes
+        self._corr = {name: _Correction(axes.get(name)) for name in
+                      ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")}  # fmt: skip
+        self._mount = _rotation(*(math.radians(a) for a in config.mounting_rpy_deg))
+        self._offset_ns = round(config.imu_time_offset_s * 1e9)
+        ax, ay = sensor_model.axis("accel_x"), sensor_model.axis("accel_y")
+        gz = sensor_model.axis("gyro_z")
+        self.blocks: list[tuple[str, Block]] = [
+            ("accel_x", modelsets.accel_block(config.model_set, ax, "accel_x")),
+            ("accel_y", modelsets.accel_block(config.model_set, ay, "accel_y")),
+            ("gyro_z", modelsets.gyro_block(config.model_set, gz)),
+        ]
+        self._vrw2 = 0.5 * (ax.noise_density**2 + ay.noise_density**2)
+        self._vrw2 += config.velocity_noise_floor**2
+        self._arw2 = gz.noise_density**2
+        self._yaw_white = isinstance(self.blocks[2][1], White)
+        self._gx_noise = axes["gyro_x"].noise_density if "gyro_x" in axes else gz.noise_density
+        self._gy_noise = axes["gyro_y"].noise_density if "gyro_y" in axes else gz.noise_density
+        self._gate_cache: dict[int, float] = {}
+        self.nis_log: list[NisRecord] = []
+        self.epochs: list[Epoch] = []
+        # layout is fixed once the IMU kind (3-axis or yaw-only) is known, at the first sample
+        self.tilt: bool | None = None
+        self.dim = 0
+        self.P: Matrix = np.zeros((0, 0))
+        self._xb: Matrix = np.zeros(0)  # bias-block estimates (b_hat), concatenated
+        self._block_at: list[int] = []
+        # nominal state
+        self.time_ns: int | None = None
+        self.n = self.e = self.vn = self.ve = self.psi = 0.0
+        self.roll = self.pitch = 0.0
+        self.b_gx = self.b_gy = 0.0  # x/y gyro biases (3-axis IMUs)
+        self.b_gz0 = 0.0  # yaw-gyro bias from the static period (added to the block's)
+        self._bax = self._bay = self._bgz = 0.0  # element 0 of each block's b_hat
+        self.origin: tuple[float, float] | None = None
+        self.last_gps_ns: int | None = None
+        self.standstill = False
+        self._detector = StandstillDetector(config.standstill)
+        self._imu_aids = self.aids.zupt or self.aids.zaru or self.aids.nhc
+        # static-init sums
+        self._init_start_ns: int | None = None
+        self._init_sum = [0.0] * 6
+        self._init_count = 0
+        self._init_gyro = RunningSpread(1e9)
+        self._init_accel = RunningSpread(1e9)
+        self._compass_sum = [0.0, 0.0]
+        # covariance window
+        self._win = [0.0] * 9  # T, an, ae, c, s, dvn/dth, dve/dth, dvn/dph, dve/dph (x dt)
+        self._win_count = 0
+        self._ar_t0_ns = 0
+        self._ar_ticks = [0] * len(self.blocks)
+        self._last_nhc_ns = 0
+        self._last_zupt_ns = 0
+        self._yaw_sum = 0.0
+        self._yaw_count = 0
+
+    # ------------------------------------------------------------------ layout
+    def _layout(self, three_axis: bool) -> None:
+        self.tilt = three_axis and self.aids.tilt
+        nav = 5 + (4 if self.tilt else 0)
+        self._block_at = []
+        at = nav
+        for _, block in self.blocks:
+            self._block_at.append(at)
+            at += block.size
+        self.dim = at
+        self._xb = np.zeros(at - nav)
+
+    def _initial_covariance(self) -> Matrix:
+        c = self.config
+        P = np.zeros((self.dim, self.dim))
+        P[N, N] = P[E, E] = c.initial_position_sigma_m**2
+        P[VN, VN] = P[VE, VE] = c.initial_velocity_sigma_mps**2
+        P[PSI, PSI] = math.radians(c.initial_heading_sigma_deg) ** 2
+        if self.tilt:
+            P[5, 5] = P[6, 6] = math.radians(0.3) ** 2
+            P[7, 7] = P[8, 8] = math.radians(0.05) ** 2
+        for at, (_, block) in zip(self._block_at, self.blocks, strict=True):
+            P[at : at + block.size, at : at + block.size] = block.initial_covariance()
+        return P
+
+    # ------------------------------------------------------------------ state access
+    @property
+    def state(self) -> Matrix:
+        """Full estimate: [n, e, v_n, v_e, psi, (pitch, roll, b_gy, b_gx)?, b_hat blocks]."""
+        nav = [self.n, self.e, self.vn, self.ve, self.psi]
+        if self.tilt:
+            nav += [self.pitch, self.roll, self.b_gy, self.b_gx]
+        return np.concatenate([np.array(nav), self._xb])
+
+    @property
+    def covariance(self) -> Matrix:
+        return self.P.copy()
+
+    def state_names(self) -> list[str]:
+        names = ["north", "east", "v_n", "v_e", "heading"]
+        if self.tilt:
+            names += ["pitch", "roll", "b_gyro_y", "b_gyro_x"]
+        for name, block in self.blocks:
+            names += [f"b_{name}" if i == 0 else f"b_{name}[k-{i}]" for i in range(block.size)]
+        return names
+
+    def _set_state(self, x: Matrix) -> None:
+        self.n, self.e, self.vn, self.ve = (float(v) for v in x[:4])
+        self.psi = wrap(float(x[4]))
+        if self.tilt:
+            self.pitch, self.roll, self.b_gy, self.b_gx = (float(v) for v in x[5:9])
+        self._xb = np.array(x[self._block_at[0] :], dtype=np.float64)
+        self._refresh_biases()
+
+    def _refresh_biases(self) -> None:
+        base = self._block_at[0]
+        self._bax = float(self._xb[self._block_at[0] - base])
+        self._bay = float(self._xb[self._block_at[1] - base])
+        self._bgz = float(self._xb[self._block_at[2] - base])
+
+    # ------------------------------------------------------------------ IMU
+    def _body(self, imu: ImuSample) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Calibrated specific force and rates in the body frame (mounting applied)."""
+        c = self._corr
+        f = (
+            c["accel_x"](imu.accel_x or 0.0),
+            c["accel_y"](imu.accel_y or 0.0),
+            c["accel_z"](imu.accel_z) if imu.accel_z is not None else -G,
+        )
+        w = (
+            c["gyro_x"](imu.gyro_x or 0.0),
+            c["gyro_y"](imu.gyro_y or 0.0),
+            c["gyro_z"](imu.gyro_z or 0.0),
+        )
+        m = self._mount
+        fb = tuple(r[0] * f[0] + r[1] * f[1] + r[2] * f[2] for r in m)
+        wb = tuple(r[0] * w[0] + r[1] * w[1] + r[2] * w[2] for r in m)
+        return fb, wb
+
+    def predict(self, imu: ImuSample) -> None:
+        """Advance by one IMU sample (its ``stamp.time_ns`` plus the configured offset)."""
+        if imu.stamp.time_ns is None:
+            raise ValueError("ImuSample.stamp.time_ns must be set (stamp records first)")
+        t = imu.stamp.time_ns + self._offset_ns
+        if self.tilt is None:
+            self._layout(imu.gyro_x is not None and imu.gyro_y is not None)
+        fb, wb = self._body(imu)
+        if self.phase is Phase.STATIC_INIT:
+            self._static_sample(t, fb, wb)
+            return
+        if self.phase is Phase.WAIT_HEADING:
+            self.time_ns = t
+            return
+        assert self.time_ns is not None
+        dt = (t - self.time_ns) * 1e-9
+        if dt <= 0.0:
+            return
+        dt = min(dt, 0.5)  # a gap in the IMU stream: do not integrate through it blindly
+        self.time_ns = t
+        self._mechanize(t, dt, fb, wb)
+
+    def _mechanize(self, t: int, dt: float, fb: tuple[float, ...], wb: tuple[float, ...]) -> None:
+        fx, fy, fz = fb
+        r = wb[2] - self.b_gz0 - self._bgz
+        cps, sps = math.cos(self.psi), math.sin(self.psi)
+        win = self._win
+        # roll/pitch from the static levelling, tracked with the x/y gyros on 3-axis IMUs
+        cr, sr = math.cos(self.roll), math.sin(self.roll)
+        cp, sp = math.cos(self.pitch), math.sin(self.pitch)
+        fu = cp * fx + sp * (sr * fy + cr * fz)
+        fv = cr * fy - sr * fz
+        if self.tilt:
+            p, q = wb[0] - self.b_gx, wb[1] - self.b_gy
+            # partial derivatives of the levelled force w.r.t. pitch and roll
+            du_dth = -sp * fx + cp * (sr * fy + cr * fz)
+            du_dph = sp * (cr * fy - sr * fz)
+            dv_dph = -sr * fy - cr * fz
+            win[5] += cps * du_dth * dt
+            win[6] += sps * du_dth * dt
+            win[7] += (cps * du_dph - sps * dv_dph) * dt
+            win[8] += (sps * du_dph + cps * dv_dph) * dt
+            yaw_rate = (q * sr + r * cr) / cp
+            self.roll += (p + (q * sr + r * cr) * sp / cp) * dt
+            self.pitch += (q * cr - r * sr) * dt
+        else:
+            yaw_rate = r
+        fu -= self._bax
+        fv -= self._bay
+        an = cps * fu - sps * fv
+        ae = sps * fu + cps * fv
+        self.n += self.vn * dt
+        self.e += self.ve * dt
+        self.vn += an * dt
+        self.ve += ae * dt
+        self.psi = wrap(self.psi + yaw_rate * dt)
+        win[0] += dt
+        win[1] += an * dt
+        win[2] += ae * dt
+        win[3] += cps * dt
+        win[4] += sps * dt
+        self._win_count += 1
+        if self._win_count >= self.config.covariance_every_n:
+            self._flush()
+        if self._imu_aids:
+            self._aids_after_sample(t, fb, r)
+
+    # ------------------------------------------------------------------ covariance
+    def transition(self) -> tuple[Matrix, Matrix, list[int]]:
+        """Phi and Q of the current window (eq. 14 with the window's averaged F)."""
+        T, san, sae, sc, ss = self._win[:5]
+        dim = self.dim
+        phi = np.eye(dim)
+        Q = np.zeros((dim, dim))
+        phi[N, VN] = phi[E, VE] = T
+        phi[VN, PSI] = -sae
+        phi[VE, PSI] = san
+        ax, ay, gz = self._block_at
+        phi[VN, ax], phi[VN, ay] = -sc, ss
+        phi[VE, ax], phi[VE, ay] = -ss, -sc
+        phi[PSI, gz] = -T
+        Q[VN, VN] = Q[VE, VE] = self._vrw2 * T
+        if not self._yaw_white:
+            Q[PSI, PSI] = self._arw2 * T
+        if self.tilt:
+            phi[VN, 5], phi[VE, 5], phi[VN, 6], phi[VE, 6] = self._win[5:9]
+            phi[5, 7] = phi[6, 8] = -T
+            Q[5, 5] = self._gy_noise**2 * T
+            Q[6, 6] = self._gx_noise**2 * T
+            Q[7, 7] = Q[8, 8] = self.config.tilt_gyro_bias_walk**2 * T
+        ticks: list[int] = []
+        for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
+            steps = 0
+            if isinstance(block, AutoRegressive):
+                assert self.time_ns is not None
+                now = block.ticks(self._ar_t0_ns, self.time_ns)
+                steps = now - self._ar_ticks[i]
+            ticks.append(steps)
+            pb, qb = block.transition(T, steps)
+            s = slice(at, at + block.size)
+            phi[s, s] = pb
+            Q[s, s] = qb
+        return phi, Q, ticks
+
+    def _flush(self) -> None:
+        """Propagate P over the accumulated window and the bias estimates with it."""
+        if self._win_count == 0:
+            return
+        phi, Q, ticks = self.transition()
+        self.P = kalman.propagate(self.P, phi, Q)
+        base = self._block_at[0]
+        for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
+            s = slice(at - base, at - base + block.size)
+            if isinstance(block, AutoRegressive):
+                self._ar_ticks[i] += ticks[i]
+                self._xb[s] = phi[at : at + block.size, at : at + block.size] @ self._xb[s]
+            elif isinstance(block, GaussMarkov | White):
+                self._xb[s] *= phi[at, at]
+        self._refresh_biases()
+        self._win = [0.0] * 9
+        self._win_count = 0
+        if self.record:
+            assert self.time_ns is not None
+            x = self.state
+            self.epochs.append(Epoch(self.time_ns, phi, x, self.P.copy(), x, self.P.copy()))
+
+    # ------------------------------------------------------------------ measurements
+    def _gate(self, dof: int) -> float:
+        if dof not in self._gate_cache:
+            self._gate_cache[dof] = float(scipy.stats.chi2.ppf(self.config.gate_probability, dof))
+        return self._gate_cache[dof]
+
+    def _apply(self, kind: str, z: Matrix, H: Matrix, R: Matrix, gate: bool = True) -> bool:
+        self._flush()
+        S = kalman.innovation(self.P, H, R)
+        value = kalman.nis(z, S)
+        ok = not (gate and self.config.gating and value > self._gate(len(z)))
+        assert self.time_ns is not None
+        self.nis_log.append(NisRecord(self.time_ns, kind, value, len(z), ok))
+        if not ok:
+            return False
+        dx, self.P = kalman.update(self.P, z, H, R, S)
+        self._set_state(self.state + dx)
+        if self.record and self.epochs:
+            last = self.epochs[-1]
+            if last.time_ns == self.time_ns:
+                self.epochs[-1] = Epoch(
+                    last.time_ns, last.phi, last.x_prior, last.P_prior, self.state, self.P.copy()
+                )
+        return True
+
+    def update(self, record: GpsFix | CompassReading) -> bool:
+        """Apply a measurement; True when at least one part was used."""
+        if record.stamp.time_ns is None:
+            raise ValueError("record.stamp.time_ns must be set")
+        if isinstance(record, CompassReading):
+            return self._compass(record)
+        return self._gps(record)
+
+    def _gps(self, fix: GpsFix) -> bool:
+        if fix.lat_rad is None or fix.lon_rad is None or fix.fix_mode < 2:
+            return False
+        assert fix.stamp.time_ns is not None
+        if self.origin is None:
+            self.origin = (fix.lat_rad, fix.lon_rad)
+        north, east = to_ne(fix.lat_rad, fix.lon_rad, *self.origin)
+        self._detector.gps(fix.stamp.time_ns, fix.speed_mps)
+        if self.phase is Phase.STATIC_INIT:
+            self.n, self.e = north, east
+            return True
+        if self.phase is Phase.WAIT_HEADING:
+            return self._try_gps_heading(fix, north, east)
+        c = self.config
+        used = False
+        assert self.time_ns is not None
+        lead = (fix.stamp.time_ns - self.time_ns) * 1e-9  # fix time relative to the filter
+        if self.aids.gps_position:
+            sigma = c.gps_position_sigma_m
+            sn = sigma if sigma is not None else (fix.sigma_n_m or 5.0)
+            se = sigma if sigma is not None else (fix.sigma_e_m or 5.0)
+            sn, se = max(sn, c.gps_position_sigma_floor_m), max(se, c.gps_position_sigma_floor_m)
+            z = np.array([north - (self.n + self.vn * lead), east - (self.e + self.ve * lead)])
+            H = np.zeros((2, self.dim))
+            H[0, N] = H[1, E] = 1.0
+            if self._apply("gps-position", z, H, np.diag([sn * sn, se * se])):
+                used = True
+                self.last_gps_ns = fix.stamp.time_ns
+        if (
+            self.aids.gps_velocity
+            and fix.vel_n is not None
+            and fix.vel_e is not None
+            and math.hypot(fix.vel_n, fix.vel_e) >= c.gps_velocity_min_speed_mps
+        ):
+            sv = c.gps_velocity_sigma_mps
+            s = sv if sv is not None else (fix.sigma_vel_mps or 0.2)
+            s = max(s if math.isfinite(s) else 0.2, c.gps_velocity_sigma_floor_mps)
+            z = np.array([fix.vel_n - self.vn, fix.vel_e - self.ve])
+            H = np.zeros((2, self.dim))
+            H[0, VN] = H[1, VE] = 1.0
+            used |= self._apply("gps-velocity", z, H, np.eye(2) * s * s)
+        return used
+
+    def _compass(self, reading: CompassReading) -> bool:
+        if reading.heading_rad is None:
+            return False
+        heading = wrap(reading.heading_rad + math.radians(self.config.declination_deg))
+        if self.phase is Phase.STATIC_INIT:
+            self._compass_sum[0] += math.cos(heading)
+            self._compass_sum[1] += math.sin(heading)
+            return True
+        if self.phase is Phase.WAIT_HEADING:
+            if self.config.heading_init == "gps-course":
+                return False
+            self.psi = heading
+            assert reading.stamp.time_ns is not None
+            self._start(reading.stamp.time_ns)
+            return True
+        if not self.aids.compass:
+            return False
+        z = np.array([wrap(heading - self.psi)])
+        H = np.zeros((1, self.dim))
+        H[0, PSI] = 1.0
+        R = np.array([[math.radians(self.config.compass_sigma_deg) ** 2]])
+        return self._apply("compass", z, H, R)
+
+    def _aids_after_sample(self, t: int, fb: tuple[float, ...], yaw_rate: float) -> None:
+        c = self.config
+        speed = math.hypot(self.vn, self.ve)
+        norm = math.sqrt(fb[0] ** 2 + fb[1] ** 2 + fb[2] ** 2)
+        self.standstill = self._detector.add(t, yaw_rate, norm, speed)
+        if self.standstill:
+            self._yaw_sum += yaw_rate
+            self._yaw_count += 1
+            if (
+                self.aids.zupt or self.aids.zaru
+            ) and t - self._last_zupt_ns >= c.zupt_interval_s * 1e9:
+                self._last_zupt_ns = t
+                self._zero_updates()
+            return
+        self._yaw_sum, self._yaw_count = 0.0, 0
+        if self.aids.nhc and t - self._last_nhc_ns >= c.nhc_interval_s * 1e9:
+            self._last_nhc_ns = t
+            cps, sps = math.cos(self.psi), math.sin(self.psi)
+            lateral = -sps * self.vn + cps * self.ve
+            forward = cps * self.vn + sps * self.ve
+            H = np.zeros((1, self.dim))
+            H[0, VN], H[0, VE], H[0, PSI] = -sps, cps, -forward
+            self._apply("nhc", np.array([-lateral]), H, np.array([[c.nhc_sigma_mps**2]]))
+
+    def _zero_updates(self) -> None:
+        c = self.config
+        if self.aids.zupt:
+            H = np.zeros((2, self.dim))
+            H[0, VN] = H[1, VE] = 1.0
+            z = np.array([-self.vn, -self.ve])
+            self._apply("zupt", z, H, np.eye(2) * c.zupt_sigma_mps**2)
+        if self.aids.zaru and not self._yaw_white and self._yaw_count:
+            mean_rate = self._yaw_sum / self._yaw_count
+            H = np.zeros((1, self.dim))
+            H[0, self._block_at[2]] = -1.0
+            self._apply("zaru", np.array([-mean_rate]), H, np.array([[c.zaru_sigma_radps**2]]))
+            self._yaw_sum, self._yaw_count = 0.0, 0
+
+    # ------------------------------------------------------------------ initialisation
+    def _static_sample(self, t: int, fb: tuple[float, ...], wb: tuple[float, ...]) -> None:
+        if self._init_start_ns is None:
+            self._init_start_ns = t
+            self._init_gyro = RunningSpread(self.config.standstill.window_s)
+            self._init_accel = RunningSpread(self.config.standstill.window_s)
+            self._gyro_spreads: list[float] = []
+            self._accel_spreads: list[float] = []
+        for i, v in enumerate((*fb, *wb)):
+            self._init_sum[i] += v
+        self._init_count += 1
+        self._init_gyro.add(t, wb[2])
+        self._init_accel.add(t, math.sqrt(fb[0] ** 2 + fb[1] ** 2 + fb[2] ** 2))
+        if self._init_gyro.count > 10:
+            self._gyro_spreads.append(self._init_gyro.std)
+            self._accel_spreads.append(self._init_accel.std)
+        self.time_ns = t
+        if t - self._init_start_ns >= self.config.init_static_s * 1e9:
+            self._finish_static(t)
+
+    def _finish_static(self, t: int) -> None:
+        k = 1.0 / self._init_count
+        fx, fy, fz, wx, wy, wz = (s * k for s in self._init_sum)
+        self.pitch = math.atan2(fx, math.hypot(fy, fz))
+        self.roll = math.atan2(-fy, -fz)
+        self.b_gz0 = wz  # turn-on yaw-rate bias (includes the earth rate component)
+        if self.tilt:
+            self.b_gx, self.b_gy = wx, wy
+        if self._gyro_spreads:
+            self._detector.calibrate(
+                float(np.median(self._gyro_spreads)), float(np.median(self._accel_spreads))
+            )
+        self.P = self._initial_covariance()
+        self._ar_t0_ns = t
+        self.time_ns = t
+        self.phase = Phase.WAIT_HEADING
+        heading = self.config.heading_init
+        if heading != "gps-course" and any(self._compass_sum):
+            self.psi = math.atan2(self._compass_sum[1], self._compass_sum[0])
+            self._start(t)
+
+    def _try_gps_heading(self, fix: GpsFix, north: float, east: float) -> bool:
+        if self.config.heading_init == "compass":
+            self.n, self.e = north, east
+            return True
+        if fix.vel_n is None or fix.vel_e is None:
+            self.n, self.e = north, east
+            return True
+        speed = math.hypot(fix.vel_n, fix.vel_e)
+        self.n, self.e, self.vn, self.ve = north, east, fix.vel_n, fix.vel_e
+        if speed < self.config.heading_init_speed_mps:
+            return True
+        self.psi = math.atan2(fix.vel_e, fix.vel_n)
+        sigma_v = (
+            fix.sigma_vel_mps if fix.sigma_vel_mps and math.isfinite(fix.sigma_vel_mps) else 0.2
+        )
+        self.P[PSI, PSI] = max((sigma_v / speed) ** 2, math.radians(1.0) ** 2)
+        assert fix.stamp.time_ns is not None
+        self._start(fix.stamp.time_ns)
+        return True
+
+    def _start(self, t: int) -> None:
+        self.phase = Phase.RUNNING
+        if self.time_ns is None or t > self.time_ns:
+            self.time_ns = t
+
+    # ------------------------------------------------------------------ output
+    def pose(self) -> Pose | None:
+        if self.phase is not Phase.RUNNING or self.origin is None or self.time_ns is None:
+            return None
+        lat, lon = from_ne(self.n, self.e, *self.origin)
+        P = self.P
+        age = None if self.last_gps_ns is None else (self.time_ns - self.last_gps_ns) * 1e-9
+        return Pose(
+            time_ns=self.time_ns,
+            lat_rad=lat,
+            lon_rad=lon,
+            north_m=self.n,
+            east_m=self.e,
+            vel_n=self.vn,
+            vel_e=self.ve,
+            heading_rad=self.psi % (2 * math.pi),
+            sigma_north_m=math.sqrt(P[N, N]),
+            sigma_east_m=math.sqrt(P[E, E]),
+            sigma_vel_n=math.sqrt(P[VN, VN]),
+            sigma_vel_e=math.sqrt(P[VE, VE]),
+            sigma_heading_rad=math.sqrt(P[PSI, PSI]),
+            model_set=self.config.model_set,
+            gps_age_s=age,
+            time_quality=TimeQuality.PPS_LOCKED,
+            origin_lat_rad=self.origin[0],
+            origin_lon_rad=self.origin[1],
+        )
