@@ -1,0 +1,474 @@
+"""NMEA sentences -> records: GpsFix per receiver cycle, GpsTimeMark, SatelliteView.
+
+pynmea2 supplies the sentence classes (which types exist, their field
+layout); the framer has already enforced the checksum, so sentences are
+built with the pynmea2 class directly instead of re-parsing the text.
+Every field is converted strictly: what does not convert, or is out of
+range, is ``None`` and counted in :attr:`NmeaDecoder.stats`.
+
+The epoch assembler merges the sentences of one receiver cycle (same UTC
+time of day; GSA/GSV/VTG carry no time and join the open cycle) into one
+:class:`GpsFix`, like gpsd's TPV.  A cycle is emitted when the next one
+starts, or as soon as the sentence that ended the last two cycles arrives.
+
+Time and date follow gpsd, so that fixes agree with gpsd's on its captures:
+
+* a date comes only from RMC with status ``A`` and from ZDA; it is carried
+  to later cycles and advanced by a day when the time of day wraps past
+  midnight (GGA at 00:00:00 after RMC at 23:59:59);
+* a time of day is trusted from GGA, GLL, ZDA and RMC ``A``, not from RMC
+  ``V`` (receivers send their unset clock there);
+* a cycle's time is the first trusted time of day it gets, dated with the
+  date in force at that moment; without a known date it is ``None``.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import pynmea2
+
+from drivers.base import Frame
+from drivers.gpstime import NS_PER_S
+from drivers.nmea.spec import GSV_SATS_PER_SENTENCE, KMH_TO_MPS, KNOTS_TO_MPS, index
+from drivers.records import (
+    FixMode,
+    GpsFix,
+    GpsTimeMark,
+    Record,
+    SatelliteInfo,
+    SatelliteView,
+    Stamp,
+)
+
+DAY_NS = 86_400 * NS_PER_S
+_HALF_DAY_NS = DAY_NS // 2
+_EPOCH_DATE = dt.date(1970, 1, 1)
+_ENDER_CONFIRMATIONS = 2  # cycles that must end with the same sentence before we trust it
+
+
+# --- strict field conversions: None for empty or invalid -------------------------------
+
+
+def to_float(text: str) -> float | None:
+    if not text:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def to_int(text: str) -> int | None:
+    if not text or not text.isdigit():
+        return None
+    return int(text)
+
+
+def time_of_day_ns(text: str) -> int | None:
+    """``hhmmss[.sss]`` -> ns since midnight."""
+    if len(text) < 6 or not text[:6].isdigit():
+        return None
+    hh, mm, ss = int(text[0:2]), int(text[2:4]), int(text[4:6])
+    if hh > 23 or mm > 59 or ss > 60:
+        return None
+    frac_ns = 0
+    if len(text) > 6:
+        if text[6] != "." or not (text[7:].isdigit() or text[7:] == ""):
+            return None
+        digits = text[7:16]
+        frac_ns = int(digits.ljust(9, "0")) if digits else 0
+    return ((hh * 60 + mm) * 60 + ss) * NS_PER_S + frac_ns
+
+
+def date_ddmmyy(text: str) -> dt.date | None:
+    if len(text) != 6 or not text.isdigit():
+        return None
+    yy = int(text[4:6])
+    year = 1900 + yy if yy >= 80 else 2000 + yy  # NMEA's two-digit year: 1980..2079
+    try:
+        return dt.date(year, int(text[2:4]), int(text[0:2]))
+    except ValueError:
+        return None
+
+
+def angle_deg(value: str, hemisphere: str, negative: str, max_deg: float) -> float | None:
+    """``(d)ddmm.mmmm`` + hemisphere letter -> signed degrees."""
+    number = to_float(value)
+    if number is None or number < 0 or hemisphere not in ("N", "S", "E", "W"):
+        return None
+    degrees = int(number // 100)
+    minutes = number - degrees * 100
+    if minutes >= 60.0:
+        return None
+    deg = degrees + minutes / 60.0
+    if deg > max_deg:
+        return None
+    return -deg if hemisphere == negative else deg
+
+
+def _radians(deg: float | None) -> float | None:
+    return None if deg is None else math.radians(deg)
+
+
+def _date_ns(date: dt.date) -> int:
+    return (date - _EPOCH_DATE).days * DAY_NS
+
+
+# --- the cycle being assembled ---------------------------------------------------------
+
+
+@dataclass(slots=True)
+class _Epoch:
+    tod_ns: int | None  # time of day that identifies the cycle (from any timed sentence)
+    time_ns: int | None = None  # trusted, dated UTC of the cycle
+    kinds: list[str] = field(default_factory=list)
+    no_fix: bool = False  # some sentence of the cycle said "no fix"
+    valid_2d: bool = False  # RMC/GLL status A
+    gsa_mode: int | None = None
+    gga_quality: int | None = None
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_m: float | None = None
+    speed_mps: float | None = None
+    track_deg: float | None = None
+    num_sats: int | None = None
+    hdop: float | None = None
+    pdop: float | None = None
+    last_arrival_ns: int = 0
+
+    def fix(self) -> GpsFix:
+        if self.no_fix:
+            mode = FixMode.NO_FIX
+        elif self.gsa_mode in (2, 3):
+            mode = FixMode(self.gsa_mode)
+        elif self.gga_quality:
+            mode = FixMode.FIX_3D if self.alt_m is not None else FixMode.FIX_2D
+        elif self.valid_2d:
+            mode = FixMode.FIX_2D
+        else:
+            mode = FixMode.NO_FIX
+        kinds = "+".join(sorted(set(self.kinds)))
+        stamp = Stamp(arrival_ns=self.last_arrival_ns)
+        if mode == FixMode.NO_FIX:
+            return GpsFix(
+                stamp, f"nmea:{kinds}", self.time_ns, mode,
+                num_sats=self.num_sats, hdop=self.hdop, pdop=self.pdop,
+            )  # fmt: skip
+        speed, track = self.speed_mps, _radians(self.track_deg)
+        vel_n = vel_e = None
+        if speed is not None and track is not None:
+            vel_n, vel_e = speed * math.cos(track), speed * math.sin(track)
+        return GpsFix(
+            stamp,
+            f"nmea:{kinds}",
+            self.time_ns,
+            mode,
+            lat_rad=_radians(self.lat_deg),
+            lon_rad=_radians(self.lon_deg),
+            alt_m=self.alt_m if mode == FixMode.FIX_3D else None,
+            speed_mps=speed,
+            track_rad=track,
+            vel_n=vel_n,
+            vel_e=vel_e,
+            num_sats=self.num_sats,
+            hdop=self.hdop,
+            pdop=self.pdop,
+        )
+
+
+class NmeaDecoder:
+    """Stateful: carries the date, the open cycle and the GSV parts between sentences."""
+
+    def __init__(self) -> None:
+        self.stats: Counter[str] = Counter()
+        self._date: dt.date | None = None
+        self._last_tod_ns: int | None = None
+        self._epoch: _Epoch | None = None
+        self._ender: str | None = None  # sentence type that ends a cycle, once learned
+        self._ender_votes: tuple[str | None, int] = (None, 0)
+        self._gsv_sats: list[SatelliteInfo] = []
+        self._gsv_next = 1
+        self._used_prns: frozenset[int] | None = None
+        self._handlers: dict[str, Callable[[list[str], Frame, list[Record]], None]] = {
+            "GGA": self._gga,
+            "RMC": self._rmc,
+            "GSA": self._gsa,
+            "GSV": self._gsv,
+            "VTG": self._vtg,
+            "ZDA": self._zda,
+            "GLL": self._gll,
+        }
+
+    # -- entry points
+
+    def decode(self, frame: Frame) -> list[Record]:
+        handler = self._handlers.get(frame.kind)
+        if handler is None:
+            self.stats[f"ignored:{frame.kind}"] += 1
+            return []
+        body = frame.data[1:-3].decode("ascii")
+        comma = body.find(",")
+        if comma < 0:
+            self.stats[f"invalid:{frame.kind}"] += 1
+            return []
+        cls = pynmea2.TalkerSentence.sentence_types[frame.kind]
+        sentence = cls(body[:2], frame.kind, body[comma + 1 :].split(","))
+        fields: list[str] = sentence.data
+        out: list[Record] = []
+        handler(fields, frame, out)
+        epoch = self._epoch
+        if epoch is not None and frame.kind == self._ender and epoch.kinds[-1:] == [frame.kind]:
+            self._emit(out)
+        return out
+
+    def flush(self) -> list[Record]:
+        """End of input: the open cycle as a fix."""
+        out: list[Record] = []
+        self._emit(out)
+        return out
+
+    # -- cycle bookkeeping
+
+    def _emit(self, out: list[Record]) -> None:
+        if self._epoch is not None:
+            out.append(self._epoch.fix())
+            self._epoch = None
+
+    def _open(
+        self, tod_ns: int | None, frame: Frame, out: list[Record], timed: bool = True
+    ) -> _Epoch | None:
+        """The cycle a sentence belongs to; a new time of day (even "none") closes the open one.
+
+        Untimed sentences (``timed=False``: GSA, GSV, VTG) join the open cycle.
+        """
+        epoch = self._epoch
+        if timed and (epoch is None or epoch.tod_ns != tod_ns):
+            if epoch is not None:
+                self._learn_ender(epoch.kinds[-1])
+                self._emit(out)
+            epoch = self._epoch = _Epoch(tod_ns)
+        if epoch is None:
+            self.stats[f"outside-cycle:{frame.kind}"] += 1
+            return None
+        epoch.kinds.append(frame.kind)
+        epoch.last_arrival_ns = frame.arrival_ns
+        return epoch
+
+    def _learn_ender(self, kind: str) -> None:
+        last, votes = self._ender_votes
+        votes = votes + 1 if kind == last else 1
+        self._ender_votes = (kind, votes)
+        self._ender = kind if votes >= _ENDER_CONFIRMATIONS else None
+
+    def _trusted_time(
+        self, epoch: _Epoch, tod_ns: int, own_date: dt.date | None, frame: Frame, out: list[Record]
+    ) -> None:
+        last = self._last_tod_ns
+        if self._date is not None and last is not None and tod_ns < last - _HALF_DAY_NS:
+            self._date += dt.timedelta(days=1)  # the time of day wrapped past midnight
+        self._last_tod_ns = tod_ns
+        date = own_date if own_date is not None else self._date
+        if epoch.time_ns is None and date is not None:
+            epoch.time_ns = _date_ns(date) + tod_ns
+            out.append(
+                GpsTimeMark(Stamp(arrival_ns=frame.arrival_ns), f"nmea:{frame.kind}", epoch.time_ns)
+            )
+        if own_date is not None:
+            self._date = own_date
+
+    def _bad(self, kind: str, what: str) -> None:
+        self.stats[f"invalid-field:{kind}.{what}"] += 1
+
+    def _position(self, epoch: _Epoch, f: list[str], i_lat: int, kind: str) -> None:
+        lat = angle_deg(f[i_lat], f[i_lat + 1], "S", 90.0)
+        lon = angle_deg(f[i_lat + 2], f[i_lat + 3], "W", 180.0)
+        if lat is None or lon is None:
+            self._bad(kind, "position")
+            return
+        epoch.lat_deg, epoch.lon_deg = lat, lon
+
+    # -- sentences
+
+    def _gga(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        if len(f) < _GGA_ALT + 1:
+            self._bad("GGA", "count")
+            return
+        tod = time_of_day_ns(f[_GGA_TIME])
+        epoch = self._open(tod, frame, out)
+        if epoch is None:
+            return
+        if tod is not None:
+            self._trusted_time(epoch, tod, None, frame, out)
+        quality = to_int(f[_GGA_QUAL])
+        epoch.gga_quality = quality
+        epoch.num_sats = to_int(f[_GGA_SATS])
+        hdop = to_float(f[_GGA_HDOP])
+        if hdop is not None:
+            epoch.hdop = hdop
+        if not quality:
+            epoch.no_fix = True
+            return
+        self._position(epoch, f, _GGA_LAT, "GGA")
+        epoch.alt_m = to_float(f[_GGA_ALT])
+
+    def _rmc(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        if len(f) < _RMC_DATE + 1:
+            self._bad("RMC", "count")
+            return
+        tod = time_of_day_ns(f[_RMC_TIME])
+        epoch = self._open(tod, frame, out)
+        if epoch is None:
+            return
+        if f[_RMC_STATUS] != "A":
+            epoch.no_fix = True
+            return
+        epoch.valid_2d = True
+        if tod is not None:
+            self._trusted_time(epoch, tod, date_ddmmyy(f[_RMC_DATE]), frame, out)
+        self._position(epoch, f, _RMC_LAT, "RMC")
+        knots = to_float(f[_RMC_SPEED])
+        if knots is not None:
+            epoch.speed_mps = knots * KNOTS_TO_MPS
+        track = to_float(f[_RMC_TRACK])
+        if track is not None:
+            epoch.track_deg = track
+
+    def _gll(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        if len(f) < _GLL_STATUS + 1:
+            self._bad("GLL", "count")
+            return
+        tod = time_of_day_ns(f[_GLL_TIME])
+        epoch = self._open(tod, frame, out)
+        if epoch is None:
+            return
+        if tod is not None:
+            self._trusted_time(epoch, tod, None, frame, out)
+        if f[_GLL_STATUS] != "A":
+            epoch.no_fix = True
+            return
+        epoch.valid_2d = True
+        if epoch.lat_deg is None:
+            self._position(epoch, f, _GLL_LAT, "GLL")
+
+    def _zda(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        if len(f) < _ZDA_YEAR + 1:
+            self._bad("ZDA", "count")
+            return
+        tod = time_of_day_ns(f[_ZDA_TIME])
+        epoch = self._open(tod, frame, out)
+        if epoch is None or tod is None:
+            return
+        day, month, year = to_int(f[_ZDA_DAY]), to_int(f[_ZDA_MONTH]), to_int(f[_ZDA_YEAR])
+        date = None
+        if day is not None and month is not None and year is not None:
+            try:
+                date = dt.date(year, month, day)
+            except ValueError:
+                self._bad("ZDA", "date")
+        self._trusted_time(epoch, tod, date, frame, out)
+
+    def _gsa(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        if len(f) < _GSA_PDOP + 2:
+            self._bad("GSA", "count")
+            return
+        prns = {p for p in (to_int(x) for x in f[_GSA_PRN0 : _GSA_PRN0 + 12]) if p}
+        self._used_prns = frozenset(prns)
+        epoch = self._open(None, frame, out, timed=False)
+        if epoch is None:
+            return
+        mode = to_int(f[_GSA_MODE])
+        if mode == 1:
+            epoch.no_fix = True
+        elif mode in (2, 3):
+            epoch.gsa_mode = mode
+        epoch.pdop = to_float(f[_GSA_PDOP])
+        hdop = to_float(f[_GSA_PDOP + 1])
+        if hdop is not None:
+            epoch.hdop = hdop
+
+    def _vtg(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        if len(f) < _VTG_KMH + 1:
+            self._bad("VTG", "count")
+            return
+        epoch = self._open(None, frame, out, timed=False)
+        if epoch is None:
+            return
+        if len(f) > _VTG_MODE and f[_VTG_MODE] == "N":
+            return  # NMEA 2.3 "not valid"
+        track = to_float(f[_VTG_TRACK])
+        if track is not None:
+            epoch.track_deg = track
+        knots = to_float(f[_VTG_KNOTS])
+        kmh = to_float(f[_VTG_KMH])
+        if knots is not None:
+            epoch.speed_mps = knots * KNOTS_TO_MPS
+        elif kmh is not None:
+            epoch.speed_mps = kmh * KMH_TO_MPS
+
+    def _gsv(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        self._open(None, frame, out, timed=False)
+        total, number = to_int(f[0]) if f else None, to_int(f[1]) if len(f) > 1 else None
+        if total is None or number is None or number < 1 or number > total:
+            self._bad("GSV", "count")
+            return
+        if number == 1:
+            self._gsv_sats = []
+        elif number != self._gsv_next:
+            self.stats["gsv-incomplete"] += 1
+            self._gsv_next = 1
+            return
+        for g in range(GSV_SATS_PER_SENTENCE):
+            at = 3 + 4 * g
+            if at >= len(f):
+                break
+            prn = to_int(f[at])
+            if not prn:
+                continue
+            group = [*f[at + 1 : at + 4], "", "", ""]
+            elev, az, snr = to_float(group[0]), to_float(group[1]), to_float(group[2])
+            if elev is not None and not -90.0 <= elev <= 90.0:
+                elev = None
+            if az is not None and not 0.0 <= az <= 360.0:
+                az = None
+            used = None if self._used_prns is None else prn in self._used_prns
+            self._gsv_sats.append(SatelliteInfo(prn, _radians(elev), _radians(az), snr, used))
+        self._gsv_next = number + 1
+        if number == total:
+            self._gsv_next = 1
+            stamp = Stamp(arrival_ns=frame.arrival_ns)
+            out.append(SatelliteView(stamp, "nmea:GSV", tuple(self._gsv_sats)))
+            self._gsv_sats = []
+
+
+_GGA_TIME = index("GGA", "timestamp")
+_GGA_LAT = index("GGA", "lat")
+_GGA_QUAL = index("GGA", "gps_qual")
+_GGA_SATS = index("GGA", "num_sats")
+_GGA_HDOP = index("GGA", "horizontal_dil")
+_GGA_ALT = index("GGA", "altitude")
+_RMC_TIME = index("RMC", "timestamp")
+_RMC_STATUS = index("RMC", "status")
+_RMC_LAT = index("RMC", "lat")
+_RMC_SPEED = index("RMC", "spd_over_grnd")
+_RMC_TRACK = index("RMC", "true_course")
+_RMC_DATE = index("RMC", "datestamp")
+_GLL_LAT = index("GLL", "lat")
+_GLL_TIME = index("GLL", "timestamp")
+_GLL_STATUS = index("GLL", "status")
+_ZDA_TIME = index("ZDA", "timestamp")
+_ZDA_DAY = index("ZDA", "day")
+_ZDA_MONTH = index("ZDA", "month")
+_ZDA_YEAR = index("ZDA", "year")
+_GSA_MODE = index("GSA", "mode_fix_type")
+_GSA_PRN0 = index("GSA", "sv_id01")
+_GSA_PDOP = index("GSA", "pdop")
+_VTG_TRACK = index("VTG", "true_track")
+_VTG_KNOTS = index("VTG", "spd_over_grnd_kts")
+_VTG_KMH = index("VTG", "spd_over_grnd_kmph")
+_VTG_MODE = index("VTG", "faa_mode")

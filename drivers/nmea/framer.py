@@ -1,0 +1,144 @@
+"""Sans-IO NMEA-0183 framer: bytes in, checksum-valid sentences out.
+
+A sentence runs from ``$`` to the first CR or LF.  What does not fit is
+counted and skipped, never raised:
+
+* bytes outside sentences (junk before ``$``, NUL padding): ``junk``;
+* a new ``$`` before the line ended (two sentences glued): ``unterminated``;
+* a control or non-ASCII byte inside a sentence: ``non-printable``;
+* no ``*hh`` at the end: ``no-checksum``; a wrong one: ``bad-checksum``;
+* longer than ``max_sentence_bytes`` without a line end: ``too-long``;
+* an address that is not 2+ upper-case letters/digits: ``bad-address``.
+
+These rules reproduce the set of sentences gpsd accepts on its regression
+captures (``tests/drivers/test_gpsd_corpus.py``).  The hot path uses
+``bytes.find`` and one compiled regex per sentence, no per-byte loop.
+"""
+
+from __future__ import annotations
+
+import re
+
+from drivers.base import Frame, FramerStats
+from drivers.nmea.spec import checksum
+
+# The first byte that cannot continue a sentence: anything outside printable
+# ASCII, and '$' (the start of the next sentence).
+_STOP = re.compile(rb"[^\x20-\x23\x25-\x7e]")
+_HEX = frozenset(b"0123456789ABCDEFabcdef")
+_ADDRESS = re.compile(rb"[A-Z][A-Z0-9]+")
+CR, LF, DOLLAR = 0x0D, 0x0A, 0x24
+_TALKER_LEN = 5  # GPGGA: 2-letter talker + 3-letter sentence type
+
+
+def sentence_kind(address: bytes) -> str:
+    """``GPGGA`` -> ``GGA``; proprietary (``P...``) and odd addresses stay whole."""
+    text = address.decode("ascii")
+    if len(text) == _TALKER_LEN and text[0] != "P":
+        return text[2:]
+    return text
+
+
+class NmeaFramer:
+    """Splits a byte stream into NMEA sentences; see the module docstring for the rules."""
+
+    protocol = "nmea"
+
+    def __init__(self, max_sentence_bytes: int = 120) -> None:
+        self.stats = FramerStats()
+        self.max_sentence_bytes = max_sentence_bytes
+        self._buf = b""
+
+    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
+        self.stats.bytes_in += len(data)
+        buf = self._buf + data if self._buf else data
+        frames: list[Frame] = []
+        pos = self.scan(buf, 0, len(buf), arrival_ns, frames)
+        self._buf = buf[pos:]
+        return frames
+
+    def flush(self) -> list[Frame]:
+        if self._buf:
+            self.stats.reject("truncated", len(self._buf))
+            self._buf = b""
+        return []
+
+    def junk(self, buf: bytes, start: int, end: int) -> None:
+        """Count bytes between sentences as dropped; line ends there are not junk."""
+        if end > start:
+            n = end - start - buf.count(b"\r", start, end) - buf.count(b"\n", start, end)
+            if n:
+                self.stats.bytes_dropped["junk"] += n
+
+    def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
+        """Frame ``buf[pos:end]``; return where unconsumed input starts."""
+        while pos < end:
+            start = buf.find(b"$", pos, end)
+            if start < 0:
+                self.junk(buf, pos, end)
+                return end
+            self.junk(buf, pos, start)
+            after = self.step(buf, start, end, arrival_ns, out)
+            if after is None:
+                return start  # wait for the rest of the line
+            pos = after
+        return pos
+
+    def step(
+        self, buf: bytes, start: int, end: int, arrival_ns: int, out: list[Frame]
+    ) -> int | None:
+        """One sentence at ``buf[start] == '$'``: where to go on, or None: "need more"."""
+        stop = _STOP.search(buf, start + 1, end)
+        if stop is None:
+            if end - start > self.max_sentence_bytes:
+                self.stats.reject("too-long", end - start)
+                return end
+            return None
+        stop_at = stop.start()
+        byte = buf[stop_at]
+        if byte in (CR, LF):
+            self.sentence(buf, start, stop_at, arrival_ns, out)
+            return stop_at + 1
+        # '$' (glued) or a control/binary byte: the sentence so far is lost; the
+        # stop byte itself is looked at again (it may start the next frame).
+        self.broken(start, stop_at, "unterminated" if byte == DOLLAR else "non-printable")
+        return stop_at
+
+    def broken(self, start: int, stop: int, reason: str) -> None:
+        if stop - start <= 1:  # a lone '$' (e.g. "$$GPGGA"): junk, not a sentence
+            self.stats.bytes_dropped["junk"] += stop - start
+        else:
+            self.stats.reject(reason, stop - start)
+
+    def sentence(
+        self, buf: bytes, start: int, stop: int, arrival_ns: int, out: list[Frame]
+    ) -> None:
+        """Validate ``buf[start:stop]`` (``$`` to before the line end)."""
+        n = stop - start
+        if n <= 1:
+            self.stats.bytes_dropped["junk"] += n
+            return
+        if n > self.max_sentence_bytes:
+            self.stats.reject("too-long", n)
+            return
+        star = stop - 3
+        if (
+            star <= start
+            or buf[star] != 0x2A
+            or buf[star + 1] not in _HEX
+            or buf[star + 2] not in _HEX
+        ):
+            self.stats.reject("no-checksum", n)
+            return
+        body = buf[start + 1 : star]
+        if checksum(body) != int(buf[star + 1 : stop], 16):
+            self.stats.reject("bad-checksum", n)
+            return
+        comma = body.find(b",")
+        address = body if comma < 0 else body[:comma]
+        if _ADDRESS.fullmatch(address) is None:
+            self.stats.reject("bad-address", n)
+            return
+        kind = sentence_kind(address)
+        self.stats.frames[kind] += 1
+        out.append(Frame("nmea", kind, buf[start:stop], arrival_ns))
