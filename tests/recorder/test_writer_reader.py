@@ -1,0 +1,173 @@
+"""Write every kind of message, read it back identical; the independent reader agrees."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from drivers.records import ClockState, PpsEdge, RawChunk, TruthState
+from fusion.pose import Pose
+from recorder.config import RecorderConfig
+from recorder.mcapscan import McapScan, is_finished
+from recorder.reader import read_messages
+from recorder.writer import Recorder, write_file
+from tests.recorder import samples
+from tests.recorder.helpers import assert_independent_reader_agrees
+
+
+def _expected_topic(item: object) -> str:
+    if isinstance(item, RawChunk):
+        return f"/{item.port}/raw"
+    if isinstance(item, PpsEdge):
+        return "/pps"
+    if isinstance(item, ClockState):
+        return "/clock"
+    if isinstance(item, Pose):
+        return "/pose"
+    if isinstance(item, TruthState):
+        return "/truth"
+    raise AssertionError(item)
+
+
+def test_every_record_type_round_trips(tmp_path: Path) -> None:
+    items = [it for seed in range(20) for it in samples.every_kind(10**9 * (seed + 1), seed)]
+    path = tmp_path / "all.mcap"
+    write_file(path, items, to_utc=lambda ns: samples.UTC0 + ns)
+    assert is_finished(path)
+    own = [
+        m
+        for m in read_messages(path)
+        if not m.topic.endswith("/location") and m.topic not in ("/pose/local", "/tf")
+    ]
+    assert len(own) == len(items)
+    for m, item in zip(own, items, strict=True):
+        if isinstance(item, tuple):
+            assert m.record == item[1]
+            assert m.topic.startswith(f"/{item[0]}/")
+            assert m.log_time_ns == samples.UTC0 + item[1].stamp.arrival_ns
+            expected_pub = item[1].stamp.time_ns or m.log_time_ns
+            assert m.publish_time_ns == expected_pub
+        else:
+            assert m.record == item
+            assert m.topic == _expected_topic(item)
+    assert_independent_reader_agrees(path)
+
+
+def test_foxglove_views_and_filters(tmp_path: Path) -> None:
+    items = samples.every_kind(5 * 10**9, seed=3)
+    path = tmp_path / "v.mcap"
+    write_file(path, items, to_utc=lambda ns: samples.UTC0 + ns)
+    pose = next(i for i in items if isinstance(i, Pose))
+    views = {m.topic: m.record for m in read_messages(path, topics=["/pose/location", "/tf"])}
+    assert set(views) == {"/pose/location", "/tf"}
+    assert views["/pose/location"].latitude == pytest.approx(57.29577951308232 * pose.lat_rad)
+    assert views["/tf"].translation.x == pose.east_m  # ENU
+    # time filter: start inclusive, end exclusive, on log time
+    all_msgs = list(read_messages(path))
+    t = sorted({m.log_time_ns for m in all_msgs})
+    window = list(read_messages(path, start_ns=t[2], end_ns=t[5]))
+    assert window and all(t[2] <= m.log_time_ns < t[5] for m in window)
+    assert len(window) == sum(1 for m in all_msgs if t[2] <= m.log_time_ns < t[5])
+
+
+def test_metadata_and_config_attachment(tmp_path: Path) -> None:
+    cfg = b"[recorder]\ndirectory = 'x'\n"
+    cfg_dir = tmp_path / "rec"
+    rec = Recorder(
+        RecorderConfig(directory=str(cfg_dir), min_free_mb=0),
+        metadata={"device.imu": {"serial": "0123", "firmware": "v1.2"}, "sensor_model": {"a": "1"}},
+        attachments={"memsnav.toml": cfg},
+    )
+    rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"abc"))
+    summary = rec.close()
+    (path,) = summary["files"]
+    with open(path, "rb") as f:
+        scan = McapScan(f)
+        list(scan.messages())
+    names = [m.name for m in scan.metadata]
+    assert names[:3] == ["memsnav", "device.imu", "sensor_model"]
+    assert scan.metadata[0].metadata["software_version"]
+    assert scan.metadata[1].metadata == {"serial": "0123", "firmware": "v1.2"}
+    assert [(a.name, a.data) for a in scan.attachments] == [("memsnav.toml", cfg)]
+    report = assert_independent_reader_agrees(path)
+    assert report["attachments"] == ["memsnav.toml"]
+    assert "device.imu" in report["metadata"]
+
+
+def test_recorder_normal_file(tmp_path: Path) -> None:
+    statuses: list[dict[str, object]] = []
+    rec = Recorder(
+        RecorderConfig(directory=str(tmp_path), min_free_mb=0, flush_interval_s=0.05),
+        on_status=statuses.append,
+    )
+    t0 = time.monotonic_ns()
+    written = []
+    for i in range(2000):
+        item = samples.kill_item(i, t0 + i * 1000)
+        written.append(item)
+        if isinstance(item, RawChunk):
+            rec.write_raw(item)
+        elif isinstance(item, Pose):
+            rec.write_pose(item)
+        else:
+            rec.write_record(*item)
+    rec.write_status({"daemon": "ok"})
+    rec.write_log(30, "memsnav.test", "a warning", time.time_ns())
+    summary = rec.close()
+    assert summary["dropped"] == 0
+    assert summary["errors"] == []
+    (path,) = summary["files"]
+    assert Path(path).name.startswith("memsnav-") and is_finished(path)
+    events = [s["event"] for s in statuses]
+    assert events == ["file_opened", "file_closed", "closed"]
+    logs = [m.record for m in read_messages(path, topics=["/log"])]
+    assert logs[0]["message"] == "a warning" and logs[0]["level"] == 30
+    status = [m.record for m in read_messages(path, topics=["/status"])]
+    assert {"daemon": "ok"} in status
+    from tests.recorder.helpers import primary_items
+
+    assert primary_items(path) == written
+    report = assert_independent_reader_agrees(path)
+    assert summary["messages_by_topic"] == {t: c["messages"] for t, c in report["channels"].items()}
+
+
+def test_rotation_by_size_and_duration_and_on_request(tmp_path: Path) -> None:
+    cfg = RecorderConfig(
+        directory=str(tmp_path),
+        min_free_mb=0,
+        flush_interval_s=0.02,
+        rotate_size_mb=0.02,  # ~20 kB
+        rotate_duration_s=0.3,
+    )
+    rec = Recorder(cfg)
+    t0 = time.monotonic_ns()
+    written = []
+    for i in range(3000):
+        item = samples.kill_item(i, t0 + i * 1000)
+        written.append(item)
+        if isinstance(item, RawChunk):
+            rec.write_raw(item)
+        elif isinstance(item, Pose):
+            rec.write_pose(item)
+        else:
+            rec.write_record(*item)
+        if i % 100 == 0:
+            time.sleep(0.01)
+        if i == 1500:
+            rec.rotate()
+    time.sleep(0.4)  # an idle file: rotated by duration
+    rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"last"))
+    summary = rec.close()
+    files = summary["files"]
+    assert len(files) >= 4
+    assert files == sorted(files)  # names sort in time order
+    assert sorted(Path(p).name for p in tmp_path.glob("*.mcap")) == [Path(p).name for p in files]
+    from tests.recorder.helpers import primary_items
+
+    together = [it for p in files for it in primary_items(p)]
+    assert together == [*written, RawChunk("imu", together[-1].arrival_ns, b"last")]
+    for p in files:
+        assert is_finished(p)
+        assert_independent_reader_agrees(p)
