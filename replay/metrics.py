@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from fusion import geodesy
+
 # (model set, update interval s) -> (north RMS, east RMS, horizontal RMS), metres.
 PAPER_TABLE4: dict[tuple[str, int], tuple[float, float, float]] = {
     ("paper-ar", 1): (2.2643, 4.5664, 5.0970),
@@ -33,20 +35,13 @@ PAPER_TABLE4: dict[tuple[str, int], tuple[float, float, float]] = {
 }
 PAPER_INTERVALS = (1, 5, 10, 20, 30, 60)
 
-# WGS-84, for the local tangent plane.
-_A = 6378137.0
-_E2 = 6.69437999014e-3
-
 
 def local_ne(
     lat_rad: NDArray[np.float64], lon_rad: NDArray[np.float64], lat0: float, lon0: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """North/east metres of points relative to an origin (small-area tangent plane)."""
-    s = math.sin(lat0)
-    w = math.sqrt(1.0 - _E2 * s * s)
-    r_meridian = _A * (1.0 - _E2) / w**3
-    r_normal = _A / w
-    return (lat_rad - lat0) * r_meridian, (lon_rad - lon0) * r_normal * math.cos(lat0)
+    """North/east metres of points relative to an origin (fusion's tangent plane, vectorised)."""
+    per_rad_lat, per_rad_lon = geodesy.radii(lat0)
+    return (lat_rad - lat0) * per_rad_lat, (lon_rad - lon0) * per_rad_lon
 
 
 @dataclass(frozen=True, slots=True)

@@ -117,3 +117,6 @@ class Pacer:
             self.waited_ns += due - now
         elif due < now:
             self.late += 1
+
+
+MAX_SPEED = Speed(None)
