@@ -1,6 +1,6 @@
 #!/usr/bin/env node
 // Independent check of an MCAP file with Foxglove's TypeScript reader (@mcap/core).
-// usage: node count.js FILE.mcap   -> JSON on stdout:
+// usage: node count.js FILE.mcap...   -> one JSON line per file on stdout:
 //   mode: "indexed" (McapIndexedReader accepted the summary and indexes) or "stream"
 //         (McapStreamReader, the fallback for files without a valid summary),
 //   indexedError, channels: {topic: {messages, schema, messageEncoding, decodeErrors}},
@@ -101,22 +101,25 @@ async function readStream(path, decompressHandlers) {
 }
 
 async function main() {
-  const path = process.argv[2];
-  if (!path) {
-    process.stderr.write("usage: node count.js FILE.mcap\n");
+  const paths = process.argv.slice(2);
+  if (paths.length === 0) {
+    process.stderr.write("usage: node count.js FILE.mcap...\n");
     process.exit(2);
   }
   const decompressHandlers = await loadDecompressHandlers();
-  let result;
-  try {
-    result = await readIndexed(path, decompressHandlers);
-    result.indexedError = null;
-  } catch (e) {
-    result = await readStream(path, decompressHandlers);
-    result.indexedError = String(e && e.message ? e.message : e);
-  }
   const replacer = (_k, v) => (typeof v === "bigint" ? v.toString() : v);
-  process.stdout.write(JSON.stringify(result, replacer) + "\n");
+  for (const path of paths) {
+    let result;
+    try {
+      result = await readIndexed(path, decompressHandlers);
+      result.indexedError = null;
+    } catch (e) {
+      result = await readStream(path, decompressHandlers);
+      result.indexedError = String(e && e.message ? e.message : e);
+    }
+    result.path = path;
+    process.stdout.write(JSON.stringify(result, replacer) + "\n");
+  }
 }
 
 main().catch((e) => {

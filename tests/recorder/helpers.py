@@ -10,7 +10,7 @@ from drivers.records import RawChunk
 from fusion.pose import Pose
 from recorder.info import summarize
 from recorder.reader import read_messages
-from tests.support.mcapjs import channel_counts, read_mcap
+from tests.support.mcapjs import channel_counts, read_mcaps
 
 
 def our_counts(path: str | Path) -> dict[str, int]:
@@ -20,14 +20,25 @@ def our_counts(path: str | Path) -> dict[str, int]:
 def assert_independent_reader_agrees(path: str | Path, indexed: bool = True) -> dict[str, Any]:
     """@mcap/core reads ``path`` with the same per-channel counts as ours, decoding every
     payload; finished files must open with the indexed reader (as the Foxglove app does)."""
-    report = read_mcap(path)
+    return assert_independent_reader_agrees_all([path], indexed)[0]
+
+
+def assert_independent_reader_agrees_all(
+    paths: list[str] | list[Path], indexed: bool = True
+) -> list[dict[str, Any]]:
+    reports = read_mcaps(paths)
+    for path, report in zip(paths, reports, strict=True):
+        _check(path, report, indexed)
+    return reports
+
+
+def _check(path: str | Path, report: dict[str, Any], indexed: bool) -> None:
     if indexed:
         assert report["mode"] == "indexed", report["indexedError"]
     assert channel_counts(report) == our_counts(path)
     assert channel_counts(report) == {c.topic: c.messages for c in summarize(path).channels}
     errors = {t: c["decodeErrors"] for t, c in report["channels"].items() if c["decodeErrors"]}
     assert not errors
-    return report
 
 
 def key_of(item: Any) -> tuple[str, int]:

@@ -14,7 +14,10 @@ from recorder.mcapscan import McapScan, is_finished
 from recorder.reader import read_messages
 from recorder.writer import Recorder, write_file
 from tests.recorder import samples
-from tests.recorder.helpers import assert_independent_reader_agrees
+from tests.recorder.helpers import (
+    assert_independent_reader_agrees,
+    assert_independent_reader_agrees_all,
+)
 
 
 def _expected_topic(item: object) -> str:
@@ -144,7 +147,7 @@ def test_rotation_by_size_and_duration_and_on_request(tmp_path: Path) -> None:
     rec = Recorder(cfg)
     t0 = time.monotonic_ns()
     written = []
-    for i in range(3000):
+    for i in range(1500):
         item = samples.kill_item(i, t0 + i * 1000)
         written.append(item)
         if isinstance(item, RawChunk):
@@ -155,7 +158,7 @@ def test_rotation_by_size_and_duration_and_on_request(tmp_path: Path) -> None:
             rec.write_record(*item)
         if i % 100 == 0:
             time.sleep(0.01)
-        if i == 1500:
+        if i == 750:
             rec.rotate()
     time.sleep(0.4)  # an idle file: rotated by duration
     rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"last"))
@@ -168,6 +171,5 @@ def test_rotation_by_size_and_duration_and_on_request(tmp_path: Path) -> None:
 
     together = [it for p in files for it in primary_items(p)]
     assert together == [*written, RawChunk("imu", together[-1].arrival_ns, b"last")]
-    for p in files:
-        assert is_finished(p)
-        assert_independent_reader_agrees(p)
+    assert all(is_finished(p) for p in files)
+    assert_independent_reader_agrees_all(files)

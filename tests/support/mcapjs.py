@@ -29,17 +29,26 @@ def _node() -> str:
 
 def read_mcap(path: str | Path, timeout_s: float = 60.0) -> dict[str, Any]:
     """The reader's JSON report of ``path`` (mode, per-channel counts, decode errors, ...)."""
+    return read_mcaps([path], timeout_s)[0]
+
+
+def read_mcaps(
+    paths: list[str | Path] | list[Path] | list[str], timeout_s: float = 60.0
+) -> list[dict[str, Any]]:
+    """Reports of several files from one node process (saves its start-up time)."""
     proc = subprocess.run(
-        [_node(), str(SCRIPT), str(path)],
+        [_node(), str(SCRIPT), *map(str, paths)],
         capture_output=True,
         text=True,
         timeout=timeout_s,
         check=False,
     )
     if proc.returncode != 0:
-        raise RuntimeError(f"count.js failed on {path} ({proc.returncode}): {proc.stderr}")
-    result: dict[str, Any] = json.loads(proc.stdout)
-    return result
+        raise RuntimeError(f"count.js failed on {paths} ({proc.returncode}): {proc.stderr}")
+    results: list[dict[str, Any]] = [json.loads(line) for line in proc.stdout.splitlines()]
+    if len(results) != len(paths):
+        raise RuntimeError(f"count.js printed {len(results)} reports for {len(paths)} files")
+    return results
 
 
 def channel_counts(report: dict[str, Any]) -> dict[str, int]:
