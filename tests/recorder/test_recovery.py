@@ -1,0 +1,113 @@
+"""Truncated and damaged files: read tolerantly, recovered into valid files (CLI and at start)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from drivers.records import RawChunk
+from memsnav.cli import main as memsnav
+from recorder.config import RecorderConfig
+from recorder.mcapscan import is_finished
+from recorder.reader import read_messages
+from recorder.recovery import recover
+from recorder.writer import FileWriter, Recorder, write_file
+from tests.recorder import samples
+from tests.recorder.helpers import (
+    assert_independent_reader_agrees_all,
+    our_counts,
+    primary_items,
+)
+from tests.support.mcapjs import channel_counts, read_mcaps
+
+
+def _flushed_file(path: Path, n: int, flush_every: int) -> list[object]:
+    """A file as a killed writer leaves it: flushed chunks, no summary, no footer."""
+    items = [samples.kill_item(i, 10**9 + i * 10**6) for i in range(n)]
+    with open(path, "wb") as f:
+        w = FileWriter(f, to_utc=lambda ns: samples.UTC0 + ns, attachments={"a.toml": b"x=1"})
+        for i, item in enumerate(items):
+            if isinstance(item, RawChunk):
+                w.write_raw(item)
+            elif isinstance(item, tuple):
+                w.write_record(*item)
+            else:
+                w.write_pose(item)
+            if (i + 1) % flush_every == 0:
+                w.flush()
+    return items
+
+
+def test_truncated_file_read_and_recovered(tmp_path: Path) -> None:
+    full = tmp_path / "full.mcap"
+    items = _flushed_file(full, 400, flush_every=50)  # 8 chunks; the summary never written
+    assert not is_finished(full)
+    assert primary_items(full) == items  # the tolerant reader gets every flushed message
+    data = full.read_bytes()
+    cuts = {
+        "whole": len(data),
+        "mid": len(data) // 2,
+        "end-3": len(data) - 3,
+        "tiny": 40,
+    }
+    sources, recovered = [], []
+    for name, cut in cuts.items():
+        src = tmp_path / f"{name}.mcap"
+        src.write_bytes(data[:cut])
+        out = tmp_path / f"{name}-recovered.mcap"
+        report = recover(src, out)
+        assert is_finished(out)
+        got = primary_items(out)
+        assert got == items[: len(got)]  # a prefix, message for message
+        assert report.messages == sum(our_counts(out).values()) == sum(our_counts(src).values())
+        assert report.attachments == (1 if cut > 200 else 0)
+        sources.append(src)
+        recovered.append(out)
+    assert len(primary_items(recovered[0])) == 400
+    # The independent reader: recovered files open indexed with our counts; the truncated
+    # sources fall back to its stream reader and still agree with our tolerant reader.
+    assert_independent_reader_agrees_all(recovered)
+    for src, report in zip(sources, read_mcaps(sources), strict=True):
+        assert report["mode"] == "stream"
+        assert channel_counts(report) == our_counts(src)
+
+
+def test_damaged_chunk_is_skipped(tmp_path: Path) -> None:
+    src = tmp_path / "bad.mcap"
+    items = [it for s in range(10) for it in samples.every_kind(10**9 * (s + 1), s)]
+    write_file(src, items)
+    data = bytearray(src.read_bytes())
+    pos = data.find(b"zstd") + 60  # inside the first chunk's compressed data
+    data[pos] ^= 0xFF
+    src.write_bytes(bytes(data))
+    out = tmp_path / "out.mcap"
+    report = recover(src, out)
+    assert report.skipped_chunks == 1
+    assert is_finished(out)
+
+
+def test_memsnav_recover_cli(tmp_path: Path, capsys: object) -> None:
+    src = tmp_path / "drive.mcap"
+    items = _flushed_file(src, 120, flush_every=25)
+    assert memsnav(["recover", str(src)]) == 0
+    out = tmp_path / "drive-recovered.mcap"
+    assert primary_items(out) == items[:100]
+    assert memsnav(["recover", str(src), "-o", str(tmp_path / "x.mcap")]) == 0
+    assert memsnav(["recover", str(src), "--in-place"]) == 0
+    assert is_finished(src) and primary_items(src) == items[:100]
+
+
+def test_unfinished_files_recovered_at_start(tmp_path: Path) -> None:
+    left = tmp_path / "memsnav-20200101T000000.000Z-0000.mcap"
+    items = _flushed_file(left, 60, flush_every=20)
+    statuses: list[dict[str, object]] = []
+    rec = Recorder(
+        RecorderConfig(directory=str(tmp_path), min_free_mb=0), on_status=statuses.append
+    )
+    rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"new"))
+    summary = rec.close()
+    assert summary["recovered"] == [str(left)]
+    assert is_finished(left) and primary_items(left) == items
+    assert statuses[0]["event"] == "recovered"
+    assert statuses[0]["messages"] == sum(our_counts(left).values())
+    assert [m.record.data for m in read_messages(summary["files"][0], ["/imu/raw"])] == [b"new"]
