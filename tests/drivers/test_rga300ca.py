@@ -1,0 +1,285 @@
+"""RGA300CA driver: known packets, checksums, resync, replies, timer, options, commands."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivers import registry, rga300ca
+from drivers.records import DeviceReply, ImuSample, ImuVariant, Stamp
+from drivers.rga300ca import commands, spec
+from drivers.tables import ConfigError
+
+
+def aa55_packet(words: tuple[int, ...]) -> bytes:
+    body = struct.pack(">hhhhhhHHHH", *words)
+    return b"\xaa\x55" + body + struct.pack(">H", sum(body) & 0xFFFF)
+
+
+def dmu_packet(words: tuple[int, ...]) -> bytes:
+    body = struct.pack(">hhhhhhHH", *words)
+    return b"\xff" + body + bytes([sum(body) & 0xFF])
+
+
+def decode_all(data: bytes, options: dict[str, object] | None = None) -> list[object]:
+    framer = rga300ca.make_framer(options)
+    decoder = rga300ca.make_decoder(options)
+    frames = framer.feed(data, 77) + framer.flush()
+    return [r for f in frames for r in decoder.decode(f)]
+
+
+def test_spec_tables_add_up() -> None:
+    assert spec.AA55.body.size == 20
+    assert spec.DMU_SCALED.body.size == 16
+    assert [f.offset for f in spec.AA55.fields] == list(range(2, 22, 2))
+
+
+def test_aa55_known_packet_in_si_units() -> None:
+    # roll 4096 -> 22.5 deg; yaw 8192 -> 37.5 deg/s (AR 100); accel 16384 -> 1.5 g (GR 2)
+    packet = aa55_packet((4096, -4096, 8192, 16384, -16384, 0, 1234, 1200, 300, 5))
+    (sample,) = decode_all(packet)
+    assert isinstance(sample, ImuSample)
+    assert sample.variant is ImuVariant.AA55
+    assert sample.stamp == Stamp(arrival_ns=77)
+    assert sample.roll == pytest.approx(math.radians(22.5))
+    assert sample.pitch == pytest.approx(math.radians(-22.5))
+    assert sample.gyro_z == pytest.approx(math.radians(37.5))
+    assert sample.gyro_x is None and sample.gyro_y is None  # a yaw-rate gyro only
+    assert sample.accel_x == pytest.approx(1.5 * 9.80665)
+    assert sample.accel_y == pytest.approx(-1.5 * 9.80665)
+    assert sample.accel_z == 0.0
+    assert sample.temperature_c == pytest.approx((1200 * 5 / 4096 - 1.375) * 44.44)
+    assert (sample.timer_raw, sample.timer_ticks) == (1234, 0)
+    assert (sample.part_number, sample.status) == (300, 5)
+
+
+def test_dmu_known_packet_and_configured_ranges() -> None:
+    packet = dmu_packet((8192, -8192, 32767, 16384, 0, -32768, 1126, 65535))
+    options = {"variant": "dmu-scaled", "rate_range_dps": 200, "g_range": 4, "divisor": 32767}
+    (sample,) = decode_all(packet, options)
+    assert isinstance(sample, ImuSample)
+    assert sample.variant is ImuVariant.DMU_SCALED
+    assert sample.gyro_x == pytest.approx(math.radians(8192 * 300 / 32767))
+    assert sample.gyro_z == pytest.approx(math.radians(300.0))
+    assert sample.accel_x == pytest.approx(16384 * 6 / 32767 * 9.80665)
+    assert sample.accel_z == pytest.approx(-32768 * 6 / 32767 * 9.80665)
+    assert sample.roll is None and sample.pitch is None
+    assert sample.timer_raw == 65535
+
+
+def test_configurable_gravity() -> None:
+    packet = aa55_packet((0, 0, 0, 16384, 0, 0, 0, 0, 0, 0))
+    (sample,) = decode_all(packet, {"gravity_mps2": 9.808})  # the paper's lab g
+    assert isinstance(sample, ImuSample)
+    assert sample.accel_x == pytest.approx(1.5 * 9.808)
+
+
+def test_checksum_failure_is_rejected_and_next_packet_recovered() -> None:
+    good = aa55_packet((1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
+    bad = bytearray(good)
+    bad[5] ^= 0x01
+    framer = rga300ca.make_framer()
+    frames = framer.feed(bytes(bad) + good) + framer.flush()
+    assert [f.data for f in frames] == [good]
+    assert framer.stats.rejected["checksum"] == 1
+    assert framer.stats.bytes_dropped["checksum"] == 1  # advanced one byte
+    assert framer.stats.bytes_dropped["garbage"] == 23
+    assert framer.stats.bytes_in == 48
+
+
+def test_header_inside_garbage_costs_one_byte() -> None:
+    good = dmu_packet((1, 2, 3, 4, 5, 6, 7, 8))
+    framer = rga300ca.make_framer({"variant": "dmu-scaled"})
+    stream = b"\x00\xff\x10\x20" + good + good
+    frames = framer.feed(stream) + framer.flush()
+    assert [f.data for f in frames] == [good, good]
+    stats = framer.stats
+    assert sum(stats.bytes_dropped.values()) + 2 * len(good) == len(stream)
+
+
+def test_truncated_packet_at_flush_is_counted() -> None:
+    good = aa55_packet((1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
+    framer = rga300ca.make_framer()
+    assert framer.feed(good + good[:10]) == [rga300ca.make_framer().feed(good)[0]]
+    assert framer.flush() == []
+    assert framer.stats.rejected["truncated"] == 1
+    assert framer.stats.bytes_dropped["truncated"] == 10
+
+
+def test_partial_header_across_chunks() -> None:
+    good = aa55_packet((1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
+    framer = rga300ca.make_framer()
+    assert framer.feed(b"\x13\x37" + good[:1]) == []  # garbage, then a lone 0xAA
+    frames = framer.feed(good[1:])
+    assert [f.data for f in frames] == [good]
+
+
+def test_timer_unwraps_counting_down_by_default() -> None:
+    timers = [100, 50, 65500, 65000]  # down-counter wrapping through zero
+    stream = b"".join(aa55_packet((0, 0, 0, 0, 0, 0, t, 0, 0, 0)) for t in timers)
+    samples = decode_all(stream)
+    assert [s.timer_raw for s in samples] == timers  # type: ignore[attr-defined]
+    assert [s.timer_ticks for s in samples] == [0, 50, 136, 636]  # type: ignore[attr-defined]
+
+
+def test_timer_unwraps_counting_up_when_configured() -> None:
+    timers = [65000, 65500, 50, 100]
+    stream = b"".join(aa55_packet((0, 0, 0, 0, 0, 0, t, 0, 0, 0)) for t in timers)
+    samples = decode_all(stream, {"timer_direction": "up"})
+    assert [s.timer_ticks for s in samples] == [0, 500, 586, 636]  # type: ignore[attr-defined]
+
+
+def test_replies_in_the_byte_stream() -> None:
+    serial = b"\xff" + struct.pack(">I", 0x01020304) + bytes([10])
+    packet = aa55_packet((1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
+    # VRPN's identify exchange: 'H', serial packet, version up to '$'; then data, then 'Z'
+    stream = b"H" + serial + b"\xffRGA300CA v1.2$" + b"C" + packet + b"Z"
+    records = decode_all(stream)
+    replies = [r for r in records if isinstance(r, DeviceReply)]
+    assert [(r.kind, r.text, r.value) for r in replies] == [
+        ("ping", "H", None),
+        ("serial", str(0x01020304), 0x01020304),
+        ("version", "RGA300CA v1.2", None),
+        ("scaled-mode", "C", None),
+        ("bias-zeroed", "Z", None),
+    ]
+    assert all(r.device == "rga300ca" for r in replies)
+    assert sum(isinstance(r, ImuSample) for r in records) == 1
+
+
+def test_replies_in_the_dmu_variant_and_version_without_prefix() -> None:
+    serial = b"\xff" + struct.pack(">I", 42) + bytes([42])
+    packet = dmu_packet((1, 2, 3, 4, 5, 6, 7, 8))
+    records = decode_all(packet + serial + b"DMU 2.0$" + packet, {"variant": "dmu-scaled"})
+    kinds = [r.kind if isinstance(r, DeviceReply) else "sample" for r in records]
+    assert kinds == ["sample", "serial", "version", "sample"]
+
+
+def test_reply_bytes_after_garbage_are_not_believed() -> None:
+    framer = rga300ca.make_framer()
+    frames = framer.feed(b"\x01\x02H") + framer.flush()
+    assert frames == []
+    framer.resync()  # the session flushed the port: the next byte starts a frame
+    assert [f.kind for f in framer.feed(b"H")] == ["ping"]
+
+
+def test_resync_drops_the_buffer() -> None:
+    framer = rga300ca.make_framer()
+    framer.feed(b"\xaa\x55\x00")
+    framer.resync()
+    assert framer.stats.bytes_dropped["resync"] == 3
+    assert [f.kind for f in framer.feed(b"H")] == ["ping"]
+
+
+def test_version_reply_waits_for_its_terminator_across_chunks() -> None:
+    framer = rga300ca.make_framer()
+    assert framer.feed(b"\xffRGA3") == []
+    assert [f.kind for f in framer.feed(b"00CA$")] == ["version"]
+
+
+def test_overlong_text_is_not_a_version() -> None:
+    framer = rga300ca.make_framer({"version_max_length": 8})
+    frames = framer.feed(b"ABCDEFGHIJKL$") + framer.flush()
+    assert frames == []
+
+
+reply_records = st.one_of(
+    st.sampled_from([("ping", "H"), ("bias-zeroed", "Z"), ("scaled-mode", "C")]).map(
+        lambda kt: DeviceReply(Stamp(0), "rga300ca", kt[0], kt[1])
+    ),
+    st.integers(0, 2**32 - 1).map(lambda v: DeviceReply(Stamp(0), "rga300ca", "serial", str(v), v)),
+    st.text(st.characters(min_codepoint=0x20, max_codepoint=0x7E, exclude_characters="$"))
+    .filter(bool)
+    .map(lambda t: DeviceReply(Stamp(0), "rga300ca", "version", t[:80])),
+)
+
+
+@settings(max_examples=80, deadline=None)
+@given(replies=st.lists(reply_records, min_size=1, max_size=6), data=st.data())
+def test_reply_round_trip_and_chunking(replies: list[DeviceReply], data: st.DataObject) -> None:
+    stream = b"".join(rga300ca.encode(r) for r in replies)
+    cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=6)))
+    framer = rga300ca.make_framer()
+    decoder = rga300ca.make_decoder()
+    frames = []
+    for a, b in zip([0, *cuts], [*cuts, len(stream)], strict=True):
+        frames += framer.feed(stream[a:b], 5)
+    frames += framer.flush()
+    got = [r for f in frames for r in decoder.decode(f)]
+    assert [(r.kind, r.text, r.value) for r in got] == [  # type: ignore[union-attr]
+        (r.kind, r.text, r.value) for r in replies
+    ]
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    words=st.tuples(*[st.integers(-32768, 32767)] * 6, *[st.integers(0, 65535)] * 4),
+    variant=st.sampled_from(["aa55", "dmu-scaled"]),
+    divisor=st.sampled_from([32768, 32767]),
+)
+def test_encode_of_decode_is_byte_exact(words: tuple[int, ...], variant: str, divisor: int) -> None:
+    packet = aa55_packet(words) if variant == "aa55" else dmu_packet(words[:8])
+    options = {"variant": variant, "divisor": divisor, "rate_range_dps": 150, "g_range": 4}
+    (sample,) = decode_all(packet, options)
+    assert isinstance(sample, ImuSample)
+    assert rga300ca.encode(sample, options) == packet
+
+
+def test_encoder_quantises_and_clips() -> None:
+    sample = ImuSample(Stamp(0), ImuVariant.SIMULATED, gyro_z=100.0, accel_x=-1e9)
+    packet = rga300ca.encode(sample)
+    _, _, yaw, ax, *_ = struct.unpack(">hhhhhhHHHH", packet[2:22])
+    assert (yaw, ax) == (32767, -32768)  # clipped to the word
+    assert packet[:2] == b"\xaa\x55"
+
+
+def test_encoder_refuses_what_it_cannot_speak() -> None:
+    with pytest.raises(TypeError):
+        rga300ca.encode(object())  # type: ignore[arg-type]
+    with pytest.raises(ValueError):
+        rga300ca.encode(DeviceReply(Stamp(0), "rga300ca", "serial"))
+    with pytest.raises(ValueError):
+        rga300ca.encode(DeviceReply(Stamp(0), "rga300ca", "version", "a$b"))
+    with pytest.raises(ValueError):
+        rga300ca.encode(DeviceReply(Stamp(0), "rga300ca", "banner", "x"))
+
+
+def test_options_are_strict() -> None:
+    with pytest.raises(ConfigError, match=r"rga300ca\.colour"):
+        rga300ca.make_framer({"colour": "red"})
+    with pytest.raises(ConfigError, match=r"rga300ca\.divisor"):
+        rga300ca.make_decoder({"divisor": 1000})
+    with pytest.raises(ConfigError, match=r"rga300ca\.variant"):
+        rga300ca.make_decoder({"variant": "angle"})
+    with pytest.raises(ConfigError, match=r"rga300ca\.g_range"):
+        rga300ca.make_decoder({"g_range": 0})
+
+
+def test_registered() -> None:
+    packet = aa55_packet((1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
+    framer = registry.make_framer("rga300ca")
+    (frame,) = framer.feed(packet)
+    (sample,) = registry.make_decoder("rga300ca").decode(frame)
+    assert registry.encode("rga300ca", sample) == packet
+
+
+def test_commands() -> None:
+    assert commands.POLL == b"G"
+    assert commands.CONTINUOUS == b"C"
+    assert commands.POLLED_MODE == b"P"
+    assert commands.PING == b"R"
+    assert commands.SCALED_MODE == b"c"
+    assert commands.SERIAL_NUMBER == b"S"
+    assert commands.VERSION == b"v"
+    assert commands.IDENTIFY == b"RSv"
+    assert commands.zero_bias(1000) == b"z\x0a"
+    assert commands.zero_bias(25500) == b"z\xff"
+    with pytest.raises(ValueError):
+        commands.zero_bias(50)  # x = 0 would erase the biases on a VG700M
+    with pytest.raises(ValueError):
+        commands.zero_bias(30000)
+    assert commands.REPLY_TO[commands.PING] == "ping"

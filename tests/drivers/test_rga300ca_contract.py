@@ -1,0 +1,97 @@
+"""The shared framer contract (tests/drivers/contract.py) for both RGA300CA packet variants."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import strategies as st
+
+from drivers.records import ImuSample, ImuVariant, Stamp
+from tests.drivers.contract import FramerContract, ProtocolCase
+
+G = 9.80665
+RATE_FS = math.radians(1.5 * 100.0)  # rad/s at the default AR = 100 deg/s
+ACCEL_FS = 1.5 * 2.0 * G  # m/s^2 at the default GR = 2 g
+ANGLE_FS = math.pi
+
+
+def _scaled(full_scale: float) -> st.SearchStrategy[float]:
+    return st.floats(-0.999 * full_scale, 0.999 * full_scale, allow_nan=False)
+
+
+def aa55_samples() -> st.SearchStrategy[ImuSample]:
+    return st.builds(
+        ImuSample,
+        stamp=st.just(Stamp(0)),
+        variant=st.just(ImuVariant.AA55),
+        gyro_z=_scaled(RATE_FS),
+        accel_x=_scaled(ACCEL_FS),
+        accel_y=_scaled(ACCEL_FS),
+        accel_z=_scaled(ACCEL_FS),
+        roll=_scaled(ANGLE_FS),
+        pitch=_scaled(ANGLE_FS),
+        temperature_c=st.floats(-40.0, 85.0),
+        timer_raw=st.integers(0, 65535),
+        status=st.integers(0, 65535),
+        part_number=st.integers(0, 65535),
+    )
+
+
+def dmu_samples() -> st.SearchStrategy[ImuSample]:
+    return st.builds(
+        ImuSample,
+        stamp=st.just(Stamp(0)),
+        variant=st.just(ImuVariant.DMU_SCALED),
+        gyro_x=_scaled(RATE_FS),
+        gyro_y=_scaled(RATE_FS),
+        gyro_z=_scaled(RATE_FS),
+        accel_x=_scaled(ACCEL_FS),
+        accel_y=_scaled(ACCEL_FS),
+        accel_z=_scaled(ACCEL_FS),
+        temperature_c=st.floats(-40.0, 85.0),
+        timer_raw=st.integers(0, 65535),
+    )
+
+
+# half a count of each quantity (divisor 2^15), plus float slack
+_TOL = {
+    "gyro": RATE_FS / 32768 / 2 * 1.0001,
+    "accel": ACCEL_FS / 32768 / 2 * 1.0001,
+    "angle": ANGLE_FS / 32768 / 2 * 1.0001,
+    "temperature_c": 5 / 4096 * 44.44 / 2 * 1.0001,
+}
+
+
+def _close(a: float | None, b: float | None, tol: float) -> bool:
+    if a is None or b is None:
+        return a is b
+    return abs(a - b) <= tol
+
+
+def same_sample(got: ImuSample, want: ImuSample) -> bool:
+    return (
+        got.variant == want.variant
+        and all(_close(getattr(got, n), getattr(want, n), _TOL["gyro"]) for n in _GYROS)
+        and all(_close(getattr(got, n), getattr(want, n), _TOL["accel"]) for n in _ACCELS)
+        and _close(got.roll, want.roll, _TOL["angle"])
+        and _close(got.pitch, want.pitch, _TOL["angle"])
+        and _close(got.temperature_c, want.temperature_c, _TOL["temperature_c"])
+        and got.timer_raw == want.timer_raw
+        and got.timer_ticks == 0  # the first packet of a stream
+        and got.status == want.status
+        and got.part_number == want.part_number
+    )
+
+
+_GYROS = ("gyro_x", "gyro_y", "gyro_z")
+_ACCELS = ("accel_x", "accel_y", "accel_z")
+
+
+class TestRga300caAa55Contract(FramerContract):
+    case = ProtocolCase("rga300ca", records=aa55_samples(), same=same_sample)
+
+
+class TestRga300caDmuScaledContract(FramerContract):
+    case = ProtocolCase(
+        "rga300ca", records=dmu_samples(), same=same_sample, options={"variant": "dmu-scaled"}
+    )
