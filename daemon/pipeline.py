@@ -1,0 +1,357 @@
+"""The synchronous, deterministic core shared by the live daemon and replay.
+
+bytes -> framers -> records -> timebase stamps -> filter -> outputs.
+
+No asyncio and no clock reads in here: every time comes in as an argument
+(``arrival_ns`` of a chunk, ``host_ns`` of a PPS edge or a status request),
+so replaying a recording gives the same poses bit for bit.  The live runtime
+(:mod:`daemon.runtime`) calls :meth:`Pipeline.feed` from its readers and
+:meth:`Pipeline.pps` from its PPS source; replay calls the same methods from
+an MCAP file.
+
+The filter predicts on every IMU sample and is updated by every GPS fix and
+compass reading (records handed to it carry ``stamp.time_ns``, and never go
+back in time).  Poses leave at ``[daemon] pose_rate_hz`` on a grid of the
+measurement time, each right after the IMU sample that crosses a grid line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+from daemon.arrival import PeriodicSmoother, first_byte_host_ns, frame_end_offsets
+from daemon.config import Config, DeviceConfig
+from daemon.timebase import Timebase
+from drivers import registry
+from drivers.base import Decoder, Framer
+from drivers.records import (
+    ClockState,
+    CompassReading,
+    GpsFix,
+    GpsTimeMark,
+    ImuSample,
+    PpsEdge,
+    RawChunk,
+    Record,
+    Stamp,
+    TimeQuality,
+)
+from fusion import models as fusion_models
+from fusion import sensor_model as fusion_sensor_model
+from fusion.navigator import Navigator
+from fusion.pose import Pose
+
+MAX_GPS_TIME_DISAGREEMENT_NS = 2_000_000_000  # a fix whose own time is further off: arrival used
+
+
+class PipelineOutput(Protocol):
+    """Where the pipeline's results go (recorder, MQTT, replay's collectors)."""
+
+    def on_raw(self, chunk: RawChunk) -> None: ...
+    def on_record(self, port: str, record: Record) -> None: ...
+    def on_pps(self, edge: PpsEdge) -> None: ...
+    def on_clock(self, state: ClockState) -> None: ...
+    def on_pose(self, pose: Pose) -> None: ...
+    def on_status(self, status: dict[str, object]) -> None: ...
+
+
+class NullOutput:
+    """An output that ignores everything; subclass and override what you need."""
+
+    def on_raw(self, chunk: RawChunk) -> None:
+        pass
+
+    def on_record(self, port: str, record: Record) -> None:
+        pass
+
+    def on_pps(self, edge: PpsEdge) -> None:
+        pass
+
+    def on_clock(self, state: ClockState) -> None:
+        pass
+
+    def on_pose(self, pose: Pose) -> None:
+        pass
+
+    def on_status(self, status: dict[str, object]) -> None:
+        pass
+
+
+@dataclass(slots=True)
+class PortState:
+    """One device's framer, decoder, smoothing and counters."""
+
+    name: str
+    device: DeviceConfig
+    framer: Framer
+    decoder: Decoder
+    smoothers: dict[str, PeriodicSmoother] = field(default_factory=dict)
+    chunks: int = 0
+    bytes_in: int = 0
+    records: Counter[str] = field(default_factory=Counter)
+    last_arrival_ns: int | None = None
+    last_record_ns: int | None = None  # arrival of the newest decoded record
+    decode_errors: int = 0
+
+
+@dataclass(slots=True)
+class FilterCounters:
+    predicts: int = 0
+    updates: Counter[str] = field(default_factory=Counter)
+    rejected_updates: Counter[str] = field(default_factory=Counter)
+    skipped_untimed: int = 0  # before the clock gave any time
+    skipped_backwards: int = 0  # measurement time not after the filter's last
+    poses: int = 0
+    errors: int = 0
+
+
+def load_sensor_model(name_or_path: str) -> fusion_sensor_model.SensorModel:
+    """A shipped model by name, or a model TOML file by path."""
+    if name_or_path.endswith(".toml") or "/" in name_or_path:
+        return fusion_sensor_model.load(Path(name_or_path))
+    return fusion_models.load_default(name_or_path)
+
+
+class Pipeline:
+    """framers -> records -> timebase -> filter -> outputs, driven by the caller's times."""
+
+    def __init__(
+        self,
+        config: Config,
+        outputs: Sequence[PipelineOutput] = (),
+        *,
+        free_running_offset_ns: int | None = None,
+        navigator: Navigator | None = None,
+        sensor_model: fusion_sensor_model.SensorModel | None = None,
+    ) -> None:
+        self.config = config
+        self.outputs = list(outputs)
+        self.timebase = Timebase(config.timebase, free_running_offset_ns)
+        self.ports: dict[str, PortState] = {}
+        for name, device in config.devices.items():
+            options = device.options
+            self.ports[name] = PortState(
+                name=name,
+                device=device,
+                framer=registry.make_framer(device.protocol, options),
+                decoder=registry.make_decoder(device.protocol, options),
+            )
+        self.navigator: Navigator | None = navigator
+        if self.navigator is None and config.daemon.run_filter:
+            model = sensor_model or load_sensor_model(config.daemon.sensor_model)
+            self.navigator = Navigator(config.filter, model)
+        self.filter = FilterCounters()
+        self.pps_edges = 0
+        self.last_pose: Pose | None = None
+        self.last_imu_host_ns: int | None = None
+        self._filter_time_ns: int | None = None
+        self._next_pose_ns: int | None = None
+        rate = config.daemon.pose_rate_hz
+        self._pose_period_ns = round(1e9 / rate) if rate > 0 else 0
+        self._last_clock_quality = TimeQuality.NONE
+        self.closed = False
+
+    # -- inputs --------------------------------------------------------------
+
+    def feed(self, port: str, arrival_ns: int, data: bytes) -> None:
+        """One chunk of bytes as read from ``port`` at host time ``arrival_ns``."""
+        state = self.ports[port]
+        state.chunks += 1
+        state.bytes_in += len(data)
+        state.last_arrival_ns = arrival_ns
+        chunk = RawChunk(port=port, arrival_ns=arrival_ns, data=data)
+        for out in self.outputs:
+            out.on_raw(chunk)
+        frames = state.framer.feed(data, arrival_ns)
+        if not frames:
+            return
+        device = state.device
+        for frame, after in zip(frames, frame_end_offsets(data, frames), strict=True):
+            first_byte = first_byte_host_ns(
+                arrival_ns, after, len(frame.data), device.baud, device.latency_ns
+            )
+            try:
+                records = list(state.decoder.decode(frame))
+            except Exception:  # a decoder bug must not stop the vehicle: count it
+                state.decode_errors += 1
+                continue
+            for record in records:
+                self._record(state, record, first_byte)
+
+    def pps(self, edge: PpsEdge) -> None:
+        """One PPS assert edge (``host_ns`` on the host monotonic scale)."""
+        self.pps_edges += 1
+        for out in self.outputs:
+            out.on_pps(edge)
+        accepted = self.timebase.pps(edge)
+        quality = self.timebase.quality(edge.host_ns)
+        if accepted or quality != self._last_clock_quality:
+            self._last_clock_quality = quality
+            clock = self.timebase.state(edge.host_ns)
+            for out in self.outputs:
+                out.on_clock(clock)
+
+    def status(self, host_ns: int) -> dict[str, object]:
+        """The pipeline's health at host time ``host_ns``; also sent to the outputs."""
+        status = self.status_dict(host_ns)
+        for out in self.outputs:
+            out.on_status(status)
+        return status
+
+    def status_dict(self, host_ns: int) -> dict[str, object]:
+        ports: dict[str, object] = {}
+        for name, st in self.ports.items():
+            stats = st.framer.stats
+            ports[name] = {
+                "protocol": st.device.protocol,
+                "bytes": st.bytes_in,
+                "records": dict(sorted(st.records.items())),
+                "frames": sum(stats.frames.values()),
+                "rejected": sum(stats.rejected.values()),
+                "bytes_dropped": sum(stats.bytes_dropped.values()),
+                "decode_errors": st.decode_errors,
+                "age_s": None
+                if st.last_record_ns is None
+                else round((host_ns - st.last_record_ns) / 1e9, 3),
+            }
+        pose = self.last_pose
+        return {
+            "ports": ports,
+            "clock": self.timebase.as_dict(host_ns),
+            "filter": {
+                "running": self.navigator is not None,
+                "predicts": self.filter.predicts,
+                "updates": dict(self.filter.updates),
+                "rejected_updates": dict(self.filter.rejected_updates),
+                "skipped_untimed": self.filter.skipped_untimed,
+                "skipped_backwards": self.filter.skipped_backwards,
+                "errors": self.filter.errors,
+                "poses": self.filter.poses,
+                "gps_age_s": None if pose is None else pose.gps_age_s,
+            },
+            "imu_age_s": None
+            if self.last_imu_host_ns is None
+            else round((host_ns - self.last_imu_host_ns) / 1e9, 3),
+        }
+
+    def close(self) -> dict[str, object]:
+        """End of input: flush the framers; the summary of the run."""
+        if not self.closed:
+            self.closed = True
+            for state in self.ports.values():
+                for frame in state.framer.flush():
+                    arrival = state.last_arrival_ns or 0
+                    for record in state.decoder.decode(frame):
+                        self._record(state, record, arrival)
+        host = max((s.last_arrival_ns or 0 for s in self.ports.values()), default=0)
+        summary = self.status_dict(host)
+        summary["framers"] = {n: s.framer.stats.as_dict() for n, s in self.ports.items()}
+        summary["pps_edges_in"] = self.pps_edges
+        return summary
+
+    # -- internals -----------------------------------------------------------
+
+    def _record(self, state: PortState, record: Record, first_byte_ns: int) -> None:
+        stamped = self._stamp(state, record, first_byte_ns)
+        state.records[type(record).__name__] += 1
+        state.last_record_ns = record.stamp.arrival_ns
+        for out in self.outputs:
+            out.on_record(state.name, stamped)
+        if isinstance(stamped, ImuSample):
+            self.last_imu_host_ns = record.stamp.arrival_ns
+            self._predict(stamped)
+        elif isinstance(stamped, GpsFix | CompassReading):
+            self._update(stamped)
+
+    def _stamp(self, state: PortState, record: Record, first_byte_ns: int) -> Record:
+        """The record with its measurement time, quality and sigma."""
+        measured_host = first_byte_ns
+        smoothing_sigma: float | None = None
+        if isinstance(record, GpsTimeMark):
+            self.timebase.time_mark(record, first_byte_ns)
+        elif state.device.timing == "periodic" and isinstance(record, ImuSample | CompassReading):
+            kind = type(record).__name__
+            smoother = state.smoothers.get(kind)
+            if smoother is None:
+                smoother = state.smoothers[kind] = PeriodicSmoother()
+            measured_host, smoothing_sigma = smoother.update(first_byte_ns)
+        found = self.timebase.to_utc(measured_host)
+        if found is None:
+            return record
+        time_ns, quality, sigma = found
+        # The receiver says when its fix was valid: that is the measurement time.
+        if (
+            isinstance(record, GpsFix)
+            and record.time_utc_ns is not None
+            and quality >= TimeQuality.NMEA_ONLY
+            and abs(record.time_utc_ns - time_ns) < MAX_GPS_TIME_DISAGREEMENT_NS
+        ):
+            time_ns = record.time_utc_ns
+        if smoothing_sigma is not None and sigma is not None:
+            sigma = round((sigma**2 + smoothing_sigma**2) ** 0.5)
+        stamp = Stamp(
+            arrival_ns=record.stamp.arrival_ns, time_ns=time_ns, quality=quality, sigma_ns=sigma
+        )
+        return dataclasses.replace(record, stamp=stamp)
+
+    def _usable(self, record: ImuSample | GpsFix | CompassReading) -> int | None:
+        time_ns = record.stamp.time_ns
+        if time_ns is None or self.navigator is None:
+            self.filter.skipped_untimed += 1
+            return None
+        if record.stamp.quality < TimeQuality.NMEA_ONLY:
+            self.filter.skipped_untimed += 1
+            return None
+        return time_ns
+
+    def _predict(self, imu: ImuSample) -> None:
+        time_ns = self._usable(imu)
+        if time_ns is None or self.navigator is None:
+            return
+        if self._filter_time_ns is not None and time_ns <= self._filter_time_ns:
+            self.filter.skipped_backwards += 1
+            return
+        try:
+            self.navigator.predict(imu)
+        except Exception:  # a filter bug must not stop recording: count it, go on
+            self.filter.errors += 1
+            return
+        self._filter_time_ns = time_ns
+        self.filter.predicts += 1
+        self._maybe_pose(time_ns)
+
+    def _update(self, record: GpsFix | CompassReading) -> None:
+        time_ns = self._usable(record)
+        if time_ns is None or self.navigator is None:
+            return
+        kind = type(record).__name__
+        try:
+            used = self.navigator.update(record)
+        except Exception:
+            self.filter.errors += 1
+            return
+        if used:
+            self.filter.updates[kind] += 1
+        else:
+            self.filter.rejected_updates[kind] += 1
+
+    def _maybe_pose(self, time_ns: int) -> None:
+        period = self._pose_period_ns
+        if period and self._next_pose_ns is not None and time_ns < self._next_pose_ns:
+            return
+        if self.navigator is None:
+            return
+        pose = self.navigator.pose()
+        if pose is None:
+            return
+        if period:
+            self._next_pose_ns = (time_ns // period + 1) * period
+        self.last_pose = pose
+        self.filter.poses += 1
+        for out in self.outputs:
+            out.on_pose(pose)

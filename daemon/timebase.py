@@ -1,0 +1,388 @@
+"""Host monotonic time -> GPS-locked UTC: a line fitted on PPS edges.
+
+The model is kept on the GPS time scale (continuous: no leap seconds), so a
+leap second, midnight or a week rollover is just another second.  UTC comes
+out at the edge with the leap second count in force (receiver-stated when the
+receiver states it, else the built-in table); during an inserted leap second
+the POSIX UTC value repeats, as POSIX time does.
+
+Whole seconds come from the receiver's time marks (NMEA ZDA/RMC/GGA, SiRF MID
+41/52) with gpsd's rule: a PPS edge is labelled with the second of the last
+fix seen before it, plus one, and rejected when that fix is more than 1.1 s
+old (protocols.md section 5.5).  Once the line is fitted, edges are labelled
+by the line itself (it predicts each edge to microseconds), and the marks
+only cross-check it.
+
+Time qualities, best first: PPS_LOCKED (an edge accepted within
+``lock_timeout_s``), PPS_HOLDOVER (extrapolated, sigma growing at
+``holdover_drift_ppb``), NMEA_ONLY (a line fitted on the arrival of the
+receiver's first time message of each second, with ``nmea_sigma_ms``
+stated), FREE_RUNNING (host clock + an offset known at start), NONE.
+Whichever of PPS holdover and NMEA-only has the smaller sigma is used.
+
+Pure and deterministic: time only comes in through the arguments.
+"""
+
+from __future__ import annotations
+
+import bisect
+import datetime as dt
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, leap_seconds_at_utc
+from drivers.records import ClockState, GpsTimeMark, PpsEdge, TimeQuality
+
+MAX_RATE_ERROR = 500e-6  # a host clock is never off by more than this (crystal + NTP slew)
+
+
+@dataclass(frozen=True, slots=True)
+class TimebaseConfig:
+    """The ``[timebase]`` table."""
+
+    pps_latency_us: float = 0.0  # true PPS edge -> its host stamp (subtracted)
+    max_fix_age_s: float = 1.1  # gpsd: no current GPS seconds when the last fix is older
+    window: int = 32  # PPS edges (or NMEA seconds) in the line fit
+    lock_timeout_s: float = 2.5  # PPS_LOCKED while the last accepted edge is younger
+    holdover_drift_ppb: float = 1000.0  # assumed host oscillator wander once PPS is lost
+    pps_tolerance_us: float = 200.0  # an edge further than this (or 6 sigma) off the line: rejected
+    reacquire_after: int = 5  # consecutive off-line edges before the line is dropped
+    nmea_delay_ms: float = (
+        0.0  # top of the second -> first byte of the receiver's first time message
+    )
+    nmea_sigma_ms: float = 100.0  # stated 1-sigma of NMEA-only time
+    leap_seconds: int | None = None  # override GPS-UTC; else receiver-stated, else table
+
+    def __post_init__(self) -> None:
+        if self.window < 2:
+            raise ValueError("window must be >= 2")
+        if self.max_fix_age_s <= 0 or self.lock_timeout_s <= 0:
+            raise ValueError("max_fix_age_s and lock_timeout_s must be > 0")
+        if self.nmea_sigma_ms <= 0 or self.pps_tolerance_us <= 0:
+            raise ValueError("nmea_sigma_ms and pps_tolerance_us must be > 0")
+
+
+@dataclass(slots=True)
+class _Line:
+    """Least-squares line gps = g0 + slope * (host - h0) over a window of points."""
+
+    points: deque[tuple[int, int]]
+    h0: int = 0
+    g0: int = 0
+    slope: float = 1.0
+    mean_x: float = 0.0
+    sxx: float = 0.0
+    rms_ns: float = 0.0
+
+    def add(self, host_ns: int, gps_ns: int) -> None:
+        self.points.append((host_ns, gps_ns))
+        self._fit()
+
+    def _fit(self) -> None:
+        pts = self.points
+        self.h0, self.g0 = pts[-1]
+        n = len(pts)
+        xs = [float(h - self.h0) for h, _ in pts]
+        ys = [float(g - self.g0) for _, g in pts]
+        mx, my = sum(xs) / n, sum(ys) / n
+        sxx = sum((x - mx) ** 2 for x in xs)
+        if n >= 2 and sxx > 0:
+            slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sxx
+        else:
+            slope = 1.0
+        # The offset through the centroid, re-expressed at the newest point.
+        offset = my - slope * mx
+        self.g0 += round(offset)
+        self.slope = slope
+        self.mean_x, self.sxx = mx, sxx
+        res = [y - offset - slope * x for x, y in zip(xs, ys, strict=True)]
+        self.rms_ns = math.sqrt(sum(r * r for r in res) / max(1, n - 2)) if n > 2 else 0.0
+
+    def gps(self, host_ns: int) -> int:
+        return self.g0 + round((host_ns - self.h0) * self.slope)
+
+    def sigma_ns(self, host_ns: int, floor_ns: float) -> float:
+        """1-sigma of the line at host_ns (fit residuals, floored)."""
+        n = len(self.points)
+        s = max(self.rms_ns, floor_ns)
+        x = float(host_ns - self.h0)
+        lever = (x - self.mean_x) ** 2 / self.sxx if self.sxx > 0 else 0.0
+        return s * math.sqrt(1.0 / n + lever)
+
+
+@dataclass(slots=True)
+class TimebaseStats:
+    pps_edges: int = 0
+    pps_accepted: int = 0
+    pps_rejected: dict[str, int] = field(default_factory=dict)
+    marks: int = 0
+    marks_disagreeing: int = 0  # mark-derived label != line label (counted, line wins)
+    reacquisitions: int = 0
+    leap_changes: int = 0
+
+    def reject(self, reason: str) -> None:
+        self.pps_rejected[reason] = self.pps_rejected.get(reason, 0) + 1
+
+
+class Timebase:
+    """The clock model.  Feed it PPS edges and time marks; ask it for UTC of host times."""
+
+    def __init__(self, config: TimebaseConfig, free_running_offset_ns: int | None = None) -> None:
+        self.config = config
+        self.free_running_offset_ns = free_running_offset_ns  # UTC - monotonic at start
+        self.stats = TimebaseStats()
+        self._pps = _Line(deque(maxlen=config.window))
+        self._nmea = _Line(deque(maxlen=config.window))
+        self._last_edge_host: int | None = None
+        self._last_label_s: int | None = None
+        self._off_line = 0
+        # Recent marks as (host_ns of first arrival, gps second): the latch of gpsd.
+        self._marks: deque[tuple[int, int, int]] = deque(maxlen=8)  # (host, gps_s, frac_ns)
+        self._last_mark_s: int | None = None
+        # Leap schedule on the GPS scale: (gps_ns from which it holds, GPS-UTC).
+        self._leaps = _table_schedule()
+
+    # -- inputs --------------------------------------------------------------
+
+    def time_mark(self, mark: GpsTimeMark, host_ns: int) -> None:
+        """A receiver's statement of time; ``host_ns`` = first byte of its message."""
+        self.stats.marks += 1
+        if mark.leap_seconds is not None and self.config.leap_seconds is None:
+            self._note_stated_leap(mark)
+        gps_ns = self._mark_gps_ns(mark)
+        sec, frac = divmod(gps_ns, NS_PER_S)
+        if self._last_mark_s is not None and sec <= self._last_mark_s:
+            return  # the same second again (GGA after RMC): gpsd latches only the first
+        self._last_mark_s = sec
+        self._marks.append((host_ns, sec, frac))
+        if frac == 0 or mark.pps_aligned:
+            # A whole-second epoch time: its message started nmea_delay after that second.
+            delay = round(self.config.nmea_delay_ms * 1e6)
+            self._nmea.add(host_ns, sec * NS_PER_S + delay)
+
+    def pps(self, edge: PpsEdge) -> bool:
+        """One PPS assert edge; True when it was accepted into the line."""
+        self.stats.pps_edges += 1
+        h = edge.host_ns - round(self.config.pps_latency_us * 1e3)
+        if self._last_edge_host is not None and h <= self._last_edge_host:
+            self.stats.reject("not-after-previous")
+            return False
+        label = self._label(h)
+        if label is None:
+            return False
+        if self._last_label_s is not None and label <= self._last_label_s:
+            self.stats.reject("second-already-used")
+            return False
+        self._pps.add(h, label * NS_PER_S)
+        self._last_edge_host = h
+        self._last_label_s = label
+        self.stats.pps_accepted += 1
+        return True
+
+    # -- outputs -------------------------------------------------------------
+
+    @property
+    def last_edge_gps_s(self) -> int | None:
+        """The whole GPS second the last accepted edge was labelled with."""
+        return self._last_label_s
+
+    @property
+    def last_edge_utc_ns(self) -> int | None:
+        """UTC of the whole second the last accepted edge was labelled with."""
+        if self._last_label_s is None:
+            return None
+        return self.gps_to_utc(self._last_label_s * NS_PER_S)
+
+    def to_utc(self, host_ns: int) -> tuple[int, TimeQuality, int | None] | None:
+        """(UTC ns, quality, 1-sigma ns) of a host monotonic instant, or None before any time."""
+        found = self._gps(host_ns)
+        if found is None:
+            if self.free_running_offset_ns is None:
+                return None
+            return host_ns + self.free_running_offset_ns, TimeQuality.FREE_RUNNING, None
+        gps_ns, quality, sigma = found
+        return self.gps_to_utc(gps_ns), quality, sigma
+
+    def quality(self, host_ns: int) -> TimeQuality:
+        found = self.to_utc(host_ns)
+        return TimeQuality.NONE if found is None else found[1]
+
+    def gps_to_utc(self, gps_ns: int) -> int:
+        return GPS_EPOCH_UTC_NS + gps_ns - self.leap_at_gps(gps_ns) * NS_PER_S
+
+    def utc_to_gps(self, utc_ns: int) -> int:
+        """UTC (POSIX) -> GPS ns; in a repeated POSIX second the later meaning is taken."""
+        guess = utc_ns - GPS_EPOCH_UTC_NS
+        if self.config.leap_seconds is not None:
+            return guess + self.config.leap_seconds * NS_PER_S
+        for start, value in reversed(self._leaps):
+            if guess + value * NS_PER_S >= start:
+                return guess + value * NS_PER_S
+        return guess
+
+    def leap_at_gps(self, gps_ns: int) -> int:
+        if self.config.leap_seconds is not None:
+            return self.config.leap_seconds
+        i = bisect.bisect_right(self._leaps, (gps_ns, 1 << 30)) - 1
+        return self._leaps[max(i, 0)][1]
+
+    def state(self, host_ns: int) -> ClockState:
+        """The model as a ClockState record (for the recorder and status)."""
+        found = self._gps(host_ns)
+        if found is None:
+            offset = self.free_running_offset_ns
+            quality = TimeQuality.NONE if offset is None else TimeQuality.FREE_RUNNING
+            epoch_utc = host_ns + (offset or 0)
+            rate_ppb, sigma = 0.0, None
+            leap = self.leap_at_gps(self.utc_to_gps(epoch_utc))
+        else:
+            gps_ns, quality, sigma = found
+            line = self._pps if quality >= TimeQuality.PPS_HOLDOVER else self._nmea
+            rate_ppb = (line.slope - 1.0) * 1e9
+            epoch_utc = self.gps_to_utc(gps_ns)
+            leap = self.leap_at_gps(gps_ns)
+        return ClockState(
+            host_ns=host_ns,
+            epoch_host_ns=host_ns,
+            epoch_utc_ns=epoch_utc,
+            rate_ppb=rate_ppb,
+            quality=quality,
+            sigma_ns=sigma,
+            pps_edges=self.stats.pps_accepted,
+            pps_rejected=sum(self.stats.pps_rejected.values()),
+            last_pps_host_ns=self._last_edge_host,
+            leap_seconds=leap,
+        )
+
+    def as_dict(self, host_ns: int) -> dict[str, object]:
+        state = self.state(host_ns)
+        return {
+            "quality": state.quality.name,
+            "sigma_ns": state.sigma_ns,
+            "rate_ppb": round(state.rate_ppb, 1),
+            "leap_seconds": state.leap_seconds,
+            "pps_edges": self.stats.pps_edges,
+            "pps_accepted": self.stats.pps_accepted,
+            "pps_rejected": dict(self.stats.pps_rejected),
+            "pps_age_s": None
+            if self._last_edge_host is None
+            else round((host_ns - self._last_edge_host) / 1e9, 3),
+            "time_marks": self.stats.marks,
+            "marks_disagreeing": self.stats.marks_disagreeing,
+            "reacquisitions": self.stats.reacquisitions,
+        }
+
+    # -- internals -----------------------------------------------------------
+
+    def _gps(self, host_ns: int) -> tuple[int, TimeQuality, int] | None:
+        cfg = self.config
+        best: tuple[int, TimeQuality, int] | None = None
+        if len(self._pps.points) >= 2 and self._last_edge_host is not None:
+            since = host_ns - self._last_edge_host
+            sigma = self._pps.sigma_ns(host_ns, floor_ns=1000.0)
+            if since <= cfg.lock_timeout_s * 1e9:
+                best = (self._pps.gps(host_ns), TimeQuality.PPS_LOCKED, round(sigma))
+            else:
+                sigma += cfg.holdover_drift_ppb * 1e-9 * max(0, since)
+                best = (self._pps.gps(host_ns), TimeQuality.PPS_HOLDOVER, round(sigma))
+        if self._nmea.points and (best is None or best[2] > cfg.nmea_sigma_ms * 1e6):
+            line = self._nmea
+            gps_ns = line.gps(host_ns) if len(line.points) >= 2 else _offset_only(line, host_ns)
+            best = (gps_ns, TimeQuality.NMEA_ONLY, round(cfg.nmea_sigma_ms * 1e6))
+        return best
+
+    def _label(self, h: int) -> int | None:
+        """The whole GPS second of an edge at host time h, or None (rejected, counted)."""
+        from_fix, why_not = self._fix_label(h)
+        line = self._pps
+        if len(line.points) >= 2 and self._last_edge_host is not None:
+            predicted = line.gps(h)
+            sec = (predicted + NS_PER_S // 2) // NS_PER_S
+            off = abs(predicted - sec * NS_PER_S)
+            since = max(0, h - self._last_edge_host)
+            sigma = line.sigma_ns(h, 1000.0) + self.config.holdover_drift_ppb * 1e-9 * since
+            tolerance = max(self.config.pps_tolerance_us * 1e3, 6 * sigma)
+            if off <= tolerance:
+                self._off_line = 0
+                if from_fix is not None and from_fix != sec:
+                    self.stats.marks_disagreeing += 1
+                return int(sec)
+            self.stats.reject("off-line")
+            self._off_line += 1
+            if self._off_line < self.config.reacquire_after:
+                return None
+            # The line no longer describes the edges (host clock stepped? wrong start?).
+            self.stats.reacquisitions += 1
+            self._off_line = 0
+            line.points.clear()
+            self._last_edge_host = None
+            self._last_label_s = None
+        if from_fix is None:
+            self.stats.reject(why_not)
+            return None
+        if len(line.points) == 1:
+            # A second edge must sit a whole number of seconds after the first.
+            h1, g1 = line.points[0]
+            elapsed = (h - h1) / 1e9
+            whole = from_fix - g1 // NS_PER_S
+            if whole <= 0:
+                self.stats.reject("second-already-used")
+                return None
+            if abs(elapsed - whole) > max(0.002, elapsed * MAX_RATE_ERROR):
+                self.stats.reject("inconsistent-start")
+                line.points.clear()
+                self._last_edge_host = None
+                self._last_label_s = None
+        return from_fix
+
+    def _fix_label(self, h: int) -> tuple[int | None, str]:
+        """gpsd's rule: the second of the last fix before the edge, plus one."""
+        last = None
+        for mark in self._marks:
+            if mark[0] <= h:
+                last = mark
+        if last is None:
+            return None, "no-fix"
+        host, sec, frac = last
+        if h - host > self.config.max_fix_age_s * 1e9:
+            return None, "fix-too-old"
+        return sec + (2 if frac > 0.9 * NS_PER_S else 1), ""
+
+    def _mark_gps_ns(self, mark: GpsTimeMark) -> int:
+        if mark.gps_week is not None and mark.gps_tow_s is not None:
+            return mark.gps_week * WEEK_NS + round(mark.gps_tow_s * NS_PER_S)
+        if mark.leap_seconds is not None:
+            return mark.utc_ns - GPS_EPOCH_UTC_NS + mark.leap_seconds * NS_PER_S
+        return self.utc_to_gps(mark.utc_ns)
+
+    def _note_stated_leap(self, mark: GpsTimeMark) -> None:
+        assert mark.leap_seconds is not None
+        if mark.gps_week is not None and mark.gps_tow_s is not None:
+            gps_ns = mark.gps_week * WEEK_NS + round(mark.gps_tow_s * NS_PER_S)
+        else:
+            gps_ns = mark.utc_ns - GPS_EPOCH_UTC_NS + mark.leap_seconds * NS_PER_S
+        if self.leap_at_gps(gps_ns) == mark.leap_seconds:
+            return
+        # The receiver knows better than the table: its count holds from this second on.
+        self.stats.leap_changes += 1
+        start = gps_ns - gps_ns % NS_PER_S
+        self._leaps = [entry for entry in self._leaps if entry[0] < start]
+        self._leaps.append((start, mark.leap_seconds))
+
+
+def _table_schedule() -> list[tuple[int, int]]:
+    """The built-in leap second table as (GPS ns from which it holds, GPS-UTC)."""
+    schedule = [(-(2**62), 0)]
+    for year in range(1980, dt.datetime.now(dt.UTC).year + 2):
+        for month in (1, 7):
+            utc_ns = int(dt.datetime(year, month, 1, tzinfo=dt.UTC).timestamp()) * NS_PER_S
+            leap = leap_seconds_at_utc(utc_ns)
+            if leap != schedule[-1][1]:
+                schedule.append((utc_ns - GPS_EPOCH_UTC_NS + leap * NS_PER_S, leap))
+    return schedule
+
+
+def _offset_only(line: _Line, host_ns: int) -> int:
+    h, g = line.points[-1]
+    return g + (host_ns - h)

@@ -1,0 +1,180 @@
+"""Timebase on simulated data: host 50 ppm fast, PPS jitter 5 us, serial jitter 2 ms."""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+
+from daemon.arrival import PeriodicSmoother
+from daemon.timebase import Timebase, TimebaseConfig
+from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, utc_datetime_to_ns
+from drivers.records import GpsTimeMark, PpsEdge, Stamp, TimeQuality
+from tests.daemon.clocksim import ClockSim
+
+
+def _gps_ns(date: tuple[int, int, int, int, int], s: float, leap: int) -> int:
+    utc = utc_datetime_to_ns(dt.datetime(*date, tzinfo=dt.UTC))
+    return utc + round(s * NS_PER_S) - GPS_EPOCH_UTC_NS + leap * NS_PER_S
+
+
+def run_sim(sim: ClockSim, config: TimebaseConfig | None = None) -> dict[str, list[tuple]]:
+    """Feed the simulation through Timebase + smoother like the pipeline does."""
+    tb = Timebase(config or TimebaseConfig())
+    smoother = PeriodicSmoother()
+    out: dict[str, list[tuple]] = {"imu": [], "edges": []}
+    for ev in sim.events():
+        if ev.kind == "pps":
+            assert ev.edge is not None
+            if tb.pps(ev.edge):
+                assert tb.last_edge_gps_s is not None
+                out["edges"].append((ev.edge.host_ns, tb.last_edge_gps_s))
+        elif ev.kind == "mark":
+            assert ev.mark is not None
+            tb.time_mark(ev.mark, ev.mark_first_byte_ns)
+        else:
+            measured, _ = smoother.update(ev.imu_first_byte_ns - sim.imu_latency_ns)
+            found = tb.to_utc(measured)
+            if found is None:
+                continue
+            utc, quality, sigma = found
+            since = (ev.true_gps_ns - sim.start_gps_ns) / NS_PER_S
+            out["imu"].append((since, utc - sim.utc_of(ev.true_gps_ns), quality, sigma))
+    # Labels in UTC with what the receiver has said by the end (a future leap second
+    # is known only once the receiver states it).
+    out["edges"] = [(h, tb.gps_to_utc(sec * NS_PER_S)) for h, sec in out["edges"]]
+    out["tb"] = [(tb,)]
+    return out
+
+
+def _rms(values: list[float]) -> float:
+    return math.sqrt(sum(v * v for v in values) / len(values))
+
+
+START = _gps_ns((2026, 3, 10, 12, 0), 0.3, 18)
+
+
+def test_time_error_rms_with_pps_within_100_us() -> None:
+    sim = ClockSim(start_gps_ns=START, duration_s=90)
+    out = run_sim(sim)
+    locked = [(err, s) for t, err, q, s in out["imu"] if t > 10 and q == TimeQuality.PPS_LOCKED]
+    assert len(locked) > 1500
+    rms = _rms([err for err, _ in locked])
+    assert rms <= 100_000, f"RMS {rms / 1e3:.1f} us"
+    # The stated sigma is of the right order (not claiming nanoseconds, not milliseconds).
+    sigmas = sorted(s for _, s in locked)
+    assert 1_000 <= sigmas[len(sigmas) // 2] <= 300_000
+
+
+def test_host_rate_is_measured() -> None:
+    sim = ClockSim(start_gps_ns=START, duration_s=40)
+    out = run_sim(sim)
+    tb = out["tb"][0][0]
+    state = tb.state(sim.host(START + 40 * NS_PER_S))
+    # utc = epoch + dh * (1 + rate_ppb 1e-9): a host 50 ppm fast needs -50 ppm.
+    assert abs(state.rate_ppb - (-50e3 / 1.00005)) < 300
+    assert state.quality == TimeQuality.PPS_LOCKED
+
+
+def test_error_after_60_s_of_pps_loss_within_1_ms() -> None:
+    sim = ClockSim(start_gps_ns=START, duration_s=110, pps_gap=(40.0, 200.0))
+    out = run_sim(sim)
+    late = [(err, q, s) for t, err, q, s in out["imu"] if 95 <= t <= 101]
+    assert late, "no samples 55-61 s after the loss"
+    assert all(q == TimeQuality.PPS_HOLDOVER for _, q, _ in late)
+    worst = max(abs(err) for err, _, _ in late)
+    assert worst <= 1_000_000, f"worst {worst / 1e3:.1f} us"
+    # Holdover states a growing uncertainty.
+    early_sigma = next(s for t, _, q, s in out["imu"] if t > 43 and q == TimeQuality.PPS_HOLDOVER)
+    assert late[-1][2] > early_sigma
+
+
+def test_pps_restored_relocks() -> None:
+    sim = ClockSim(start_gps_ns=START, duration_s=100, pps_gap=(30.0, 70.0))
+    out = run_sim(sim)
+    after = [(err, q) for t, err, q, _ in out["imu"] if t > 75]
+    assert all(q == TimeQuality.PPS_LOCKED for _, q in after)
+    assert _rms([e for e, _ in after]) <= 100_000
+
+
+def test_nmea_only_states_its_larger_uncertainty() -> None:
+    sim = ClockSim(start_gps_ns=START, duration_s=40, pps_gap=(0.0, 1e9))
+    cfg = TimebaseConfig(nmea_delay_ms=175.0, nmea_sigma_ms=50.0)
+    out = run_sim(sim, cfg)
+    samples = [(err, q, s) for t, err, q, s in out["imu"] if t > 5]
+    assert all(q == TimeQuality.NMEA_ONLY for _, q, _ in samples)
+    assert all(s == 50_000_000 for _, _, s in samples)
+    assert _rms([e for e, _, _ in samples]) < 50_000_000
+
+
+def _edge_labels_ok(sim: ClockSim) -> list[tuple[int, int]]:
+    out = run_sim(sim)
+    edges = out["edges"]
+    assert len(edges) >= sim.duration_s - 3
+    for host_ns, utc in edges:
+        # Each accepted edge is labelled with the UTC of the true second it marks.
+        true_gps = round((host_ns - sim.host(sim.start_gps_ns)) / (1 + sim.host_ppm * 1e-6))
+        true_gps = (sim.start_gps_ns + true_gps + NS_PER_S // 2) // NS_PER_S * NS_PER_S
+        assert abs(utc - sim.utc_of(true_gps)) < 100_000, (utc, sim.utc_of(true_gps))
+    return edges
+
+
+def test_labels_across_utc_midnight_nmea() -> None:
+    start = _gps_ns((2026, 7, 14, 23, 59), 40.5, 18)
+    _edge_labels_ok(ClockSim(start_gps_ns=start, duration_s=40, mark_style="utc"))
+
+
+def test_labels_across_gps_week_rollover() -> None:
+    week_end = 2400 * WEEK_NS
+    sim = ClockSim(start_gps_ns=week_end - 20 * NS_PER_S + 300_000_000, duration_s=40)
+    edges = _edge_labels_ok(sim)
+    utcs = [u for _, u in edges]
+    assert sim.utc_of(week_end) in utcs
+
+
+def test_labels_across_a_receiver_stated_leap_second() -> None:
+    # A future leap second the built-in table does not know: the receiver states it.
+    leap_gps_s = _gps_ns((2026, 12, 31, 23, 59), 59, 18) // NS_PER_S + 1  # 23:59:60
+    start = (leap_gps_s - 20) * NS_PER_S + 400_000_000
+    sim = ClockSim(start_gps_ns=start, duration_s=40, leap_change_gps_s=leap_gps_s + 1)
+    edges = _edge_labels_ok(sim)
+    utcs = [u for _, u in edges]
+    midnight = utc_datetime_to_ns(dt.datetime(2027, 1, 1, tzinfo=dt.UTC))
+    # 23:59:59, then the leap second (POSIX repeats 00:00:00), then 00:00:00, 00:00:01.
+    assert utcs.count(midnight) == 2
+    assert midnight - NS_PER_S in utcs and midnight + NS_PER_S in utcs
+
+
+def test_labels_across_the_2016_leap_second_with_nmea_utc() -> None:
+    # NMEA states UTC only; the built-in table knows 2016-12-31T23:59:60.
+    leap_gps_s = _gps_ns((2016, 12, 31, 23, 59), 59, 17) // NS_PER_S + 1
+    start = (leap_gps_s - 20) * NS_PER_S + 400_000_000
+    sim = ClockSim(
+        start_gps_ns=start,
+        duration_s=40,
+        mark_style="utc",
+        leap_seconds=17,
+        leap_change_gps_s=leap_gps_s + 1,
+    )
+    edges = _edge_labels_ok(sim)
+    assert len({u for _, u in edges}) == len(edges) - 1  # one repeated POSIX second
+
+
+def _mark(host_ns: int, utc_ns: int) -> GpsTimeMark:
+    return GpsTimeMark(stamp=Stamp(arrival_ns=host_ns), source="nmea:RMC", utc_ns=utc_ns)
+
+
+def test_gpsd_rule_rejects_edges_without_a_current_fix() -> None:
+    tb = Timebase(TimebaseConfig())
+    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, 0, tzinfo=dt.UTC))
+    h0 = 10 * NS_PER_S
+    assert not tb.pps(PpsEdge(host_ns=h0, sequence=0, source="t"))
+    assert tb.stats.pps_rejected == {"no-fix": 1}
+    tb.time_mark(_mark(h0 + 200_000_000, utc0), h0 + 200_000_000)
+    # The next edge 1.3 s after the fix: too old.
+    assert not tb.pps(PpsEdge(host_ns=h0 + 1_500_000_000, sequence=1, source="t"))
+    assert tb.stats.pps_rejected["fix-too-old"] == 1
+    tb.time_mark(_mark(h0 + 1_700_000_000, utc0 + NS_PER_S), h0 + 1_700_000_000)
+    assert tb.pps(PpsEdge(host_ns=h0 + 2_500_000_000, sequence=2, source="t"))
+    assert tb.last_edge_utc_ns == utc0 + 2 * NS_PER_S
+    # The same second again: rejected.
+    assert not tb.pps(PpsEdge(host_ns=h0 + 2_600_000_000, sequence=3, source="t"))
