@@ -1,0 +1,93 @@
+"""``memsnav evaluate FILE.mcap... [--intervals 1,5,10,20,30,60] [--models ...] [--report DIR]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from replay.evaluate import evaluate
+from replay.metrics import format_table4, parse_intervals
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        metavar="FILE.mcap",
+        help="recordings with a truth channel (simulated, or imported with RTK)",
+    )
+    parser.add_argument(
+        "--intervals",
+        default="1,5,10,20,30,60",
+        help="GPS position update intervals, whole seconds (default: the paper's)",
+    )
+    parser.add_argument(
+        "--models",
+        default="paper-gm,paper-ar,full",
+        help="filter model sets (paper-rc, paper-gm, paper-ar, full)",
+    )
+    parser.add_argument(
+        "--report",
+        type=Path,
+        metavar="DIR",
+        help="write table4.txt/.md, results.json and the figures (PNG) here",
+    )
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE",
+        help="memsnav config: devices/timebase to decode, [filter] (default: recorded)",
+    )
+    parser.add_argument(
+        "--sensor-model",
+        type=Path,
+        metavar="FILE",
+        help="sensor-model TOML (default: the shipped RGA300CA paper model)",
+    )
+    parser.add_argument("--workers", type=int, help="processes (default: all cores)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        intervals = parse_intervals(args.intervals)
+        models = tuple(m.strip() for m in args.models.split(",") if m.strip())
+    except ValueError as exc:
+        print(f"memsnav evaluate: {exc}", file=sys.stderr)
+        return 2
+    missing = [
+        str(f) for f in [*args.files, args.config, args.sensor_model] if f and not f.is_file()
+    ]
+    if missing:
+        print(f"memsnav evaluate: no such file: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    result = evaluate(
+        args.files,
+        config_path=args.config,
+        sensor_model_path=args.sensor_model,
+        models=models,
+        intervals=intervals,
+        report_dir=args.report,
+        workers=args.workers,
+        progress=None if args.quiet else sys.stderr,
+    )
+    if args.json:
+        print(json.dumps(result.as_json(), indent=2))
+    else:
+        print(
+            f"Kinematic position errors (m) over {len(result.drives)} drive(s); "
+            "paper: Park & Gao (2008) Table 4"
+        )
+        print(format_table4(result.rows))
+    if not args.quiet:
+        rate = result.imu_samples / result.filter_seconds if result.filter_seconds else 0.0
+        print(
+            f"[evaluate] done in {result.seconds:.1f} s ({rate:,.0f} IMU samples/s per core)"
+            + (f"; report in {args.report}" if args.report else ""),
+            file=sys.stderr,
+        )
+    return 0

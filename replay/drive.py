@@ -1,0 +1,114 @@
+"""One recording made ready for evaluation: time-stamped measurements and the truth.
+
+A recording with raw device channels (a field drive, a simulated drive) is
+decoded and time-stamped by the daemon's own pipeline, filter off, exactly as
+in the vehicle; a recording with decoded channels only (an imported dataset)
+is taken as recorded.  The filter settings come with the drive: its recorded
+config (or the one given), because things like the magnetic declination and
+the IMU mounting belong to the vehicle and the place.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from daemon.config import Config
+from daemon.pipeline import Pipeline, load_sensor_model
+from drivers.records import (
+    CompassReading,
+    GpsFix,
+    ImuSample,
+    PpsEdge,
+    RawChunk,
+    TimeQuality,
+    TruthState,
+)
+from fusion.config import FilterConfig
+from fusion.sensor_model import SensorModel
+from recorder.reader import read_messages
+from replay.metrics import Track
+from replay.runner import PoseCollector, recording_config
+from replay.source import RECORD_TYPES
+
+Measurement = ImuSample | GpsFix | CompassReading
+
+
+@dataclass(frozen=True, slots=True)
+class DriveData:
+    name: str
+    records: list[Measurement]  # with stamp.time_ns, in the order the filter takes them
+    truth: Track
+    gps: Track  # every GPS fix with a position (for the trajectory plots)
+    filter_config: FilterConfig
+    sensor_model: SensorModel
+    mode: str  # "raw" (decoded by the pipeline here) or "decoded" (as recorded)
+
+    @property
+    def imu_samples(self) -> int:
+        return sum(isinstance(r, ImuSample) for r in self.records)
+
+
+def load_drive(
+    path: Path, config_path: Path | None = None, sensor_model: SensorModel | None = None
+) -> DriveData:
+    """Read ``path`` once; decode its raw channels through the pipeline if it has any."""
+    config = recording_config(path, config_path)
+    raw: list[RawChunk | PpsEdge] = []
+    decoded: list[Measurement] = []
+    truth: list[TruthState] = []
+    for message in read_messages(path):
+        item = message.record
+        if isinstance(item, RawChunk | PpsEdge):
+            raw.append(item)
+        elif isinstance(item, TruthState):
+            truth.append(item)
+        elif isinstance(item, ImuSample | GpsFix | CompassReading) and isinstance(
+            item, RECORD_TYPES
+        ):
+            decoded.append(item)
+    if raw:
+        records, mode = stamp_raw(raw, config), "raw"
+    else:
+        records, mode = decoded, "decoded"
+    # as the pipeline's filter: only records with a GPS-locked (or NMEA) time
+    records = [
+        r
+        for r in records
+        if r.stamp.time_ns is not None and r.stamp.quality >= TimeQuality.NMEA_ONLY
+    ]
+    truth.sort(key=lambda t: t.time_ns)
+    fixes = [r for r in records if isinstance(r, GpsFix) and r.lat_rad is not None]
+    model = sensor_model or load_sensor_model(config.daemon.sensor_model)
+    return DriveData(
+        name=path.stem,
+        records=records,
+        truth=Track.of(
+            [t.time_ns for t in truth], [t.lat_rad for t in truth], [t.lon_rad for t in truth]
+        ),
+        gps=Track.of(
+            [f.stamp.time_ns or 0 for f in fixes],
+            [f.lat_rad or 0.0 for f in fixes],
+            [f.lon_rad or 0.0 for f in fixes],
+        ),
+        filter_config=config.filter,
+        sensor_model=model,
+        mode=mode,
+    )
+
+
+def stamp_raw(raw: list[RawChunk | PpsEdge], config: Config) -> list[Measurement]:
+    """Raw chunks and PPS edges -> the measurements the daemon's filter would get."""
+    no_filter = dataclasses.replace(
+        config, daemon=dataclasses.replace(config.daemon, run_filter=False)
+    )
+    collector = PoseCollector(keep_records=True)
+    pipeline = Pipeline(no_filter, [collector])
+    for item in raw:
+        if isinstance(item, RawChunk):
+            pipeline.feed(item.port, item.arrival_ns, item.data)
+        else:
+            pipeline.pps(item)
+    pipeline.close()
+    return [r for _, r in collector.records if isinstance(r, ImuSample | GpsFix | CompassReading)]

@@ -1,0 +1,322 @@
+"""The paper's Table 4 experiment, on any set of recordings with a truth channel.
+
+For every recording, every model set and every GPS update interval, the
+filter runs over the whole drive with GPS updates withheld to one every
+``interval`` seconds (it coasts on the IMU in between) and its track is
+compared with the truth channel (the simulator's truth, or RTK for real
+drives).  Errors are pooled over all recordings into north, east and
+horizontal RMS per (model, interval): the layout of Park & Gao (2008)
+Table 4.  Figures 14-19 analogs are drawn for the first recording.
+
+The work fans out over all cores: first each recording is decoded once
+(raw device bytes through the daemon's pipeline, or its decoded channels),
+then the (recording, model, interval) jobs run in a process pool.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import pickle
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TextIO, cast, get_args
+
+import numpy as np
+
+from fusion import offline
+from fusion import sensor_model as fusion_sensor_model
+from fusion.config import FilterConfig, ModelSet
+from fusion.pose import Pose
+from fusion.sensor_model import SensorModel
+from replay import plots
+from replay.drive import DriveData, load_drive
+from replay.metrics import (
+    ErrorSeries,
+    RmsRow,
+    Track,
+    format_table4,
+    markdown_table4,
+    position_errors,
+    rms_row,
+)
+
+DEFAULT_MODELS = ("paper-gm", "paper-ar", "full")
+DEFAULT_INTERVALS = (1, 5, 10, 20, 30, 60)
+PLOT_RATE_HZ = 10.0  # estimate tracks kept for plots are thinned to this rate
+
+
+@dataclass(frozen=True, slots=True)
+class Job:
+    drive_index: int
+    drive_file: str  # pickled DriveData written by the loading phase
+    model: str
+    interval_s: int
+    keep_track: bool  # return the estimate track (for the plots)
+
+
+@dataclass(frozen=True, slots=True)
+class JobResult:
+    drive_index: int
+    model: str
+    interval_s: int
+    errors: ErrorSeries
+    track: Track | None
+    imu_samples: int
+    seconds: float
+
+
+@dataclass(slots=True)
+class Evaluation:
+    rows: list[RmsRow]
+    drives: list[str]
+    figures: list[Path] = field(default_factory=list)
+    per_run: dict[tuple[str, int], list[float]] = field(default_factory=dict)  # horiz RMS
+    seconds: float = 0.0
+    filter_seconds: float = 0.0
+    imu_samples: int = 0
+
+    def as_json(self) -> dict[str, object]:
+        return {"results": [row.as_json() for row in self.rows]}
+
+
+# --- the two phases, as process-pool workers ---------------------------------
+
+_worker_cache: dict[str, DriveData] = {}
+
+
+def _load_job(args: tuple[int, str, str, str | None, str | None]) -> tuple[int, str, DriveSummary]:
+    index, path, out_dir, config_path, model_path = args
+    model = fusion_sensor_model.load(Path(model_path)) if model_path else None
+    drive = load_drive(Path(path), Path(config_path) if config_path else None, model)
+    out = str(Path(out_dir) / f"drive{index:04d}.pickle")
+    with open(out, "wb") as f:
+        pickle.dump(drive, f, protocol=pickle.HIGHEST_PROTOCOL)
+    return index, out, DriveSummary.of(drive)
+
+
+def _drive(path: str) -> DriveData:
+    drive = _worker_cache.get(path)
+    if drive is None:
+        _worker_cache.clear()  # jobs come grouped by drive: keep one in memory
+        with open(path, "rb") as f:
+            drive = pickle.load(f)
+        _worker_cache[path] = drive
+    return drive
+
+
+def _run_job(job: Job) -> JobResult:
+    drive = _drive(job.drive_file)
+    config = replace(drive.filter_config, model_set=cast(ModelSet, job.model))
+    start = time.perf_counter()
+    poses = run_filter(drive, config, drive.sensor_model, job.interval_s)
+    seconds = time.perf_counter() - start
+    estimate = pose_track(poses)
+    errors = position_errors(estimate, drive.truth)
+    track = thin(estimate, PLOT_RATE_HZ) if job.keep_track else None
+    return JobResult(
+        job.drive_index, job.model, job.interval_s, errors, track, drive.imu_samples, seconds
+    )
+
+
+def run_filter(
+    drive: DriveData, config: FilterConfig, sensor_model: SensorModel, interval_s: int
+) -> list[Pose]:
+    """The filter over one drive with GPS position updates every ``interval_s``."""
+    return list(offline.run(drive.records, config, sensor_model, float(interval_s)))
+
+
+# --- helpers -------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class DriveSummary:
+    """What the parent keeps of a drive: its name and the tracks for the plots."""
+
+    name: str
+    truth: Track
+    gps: Track
+    imu_samples: int
+    mode: str
+
+    @staticmethod
+    def of(drive: DriveData) -> DriveSummary:
+        return DriveSummary(drive.name, drive.truth, drive.gps, drive.imu_samples, drive.mode)
+
+
+def pose_track(poses: Sequence[Pose]) -> Track:
+    return Track.of(
+        [p.time_ns for p in poses], [p.lat_rad for p in poses], [p.lon_rad for p in poses]
+    )
+
+
+def thin(track: Track, rate_hz: float) -> Track:
+    """Keep about ``rate_hz`` points per second (first point of each slot)."""
+    if len(track) == 0:
+        return track
+    slot = ((track.time_ns - track.time_ns[0]) * rate_hz // 1_000_000_000).astype(np.int64)
+    keep = np.concatenate(([True], slot[1:] != slot[:-1]))
+    return Track(track.time_ns[keep], track.lat_rad[keep], track.lon_rad[keep])
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    # fork: workers start at once and inherit the imported modules; spawn elsewhere
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
+class Progress:
+    """One line per step on stderr: ``[evaluate] 12/180 paper-ar 10 s drive03 (4.1 s)``."""
+
+    def __init__(self, total: int, stream: TextIO | None, label: str) -> None:
+        self.total, self.done, self.stream, self.label = total, 0, stream, label
+        self.start = time.perf_counter()
+
+    def step(self, what: str) -> None:
+        self.done += 1
+        if self.stream is not None:
+            elapsed = time.perf_counter() - self.start
+            print(
+                f"[evaluate] {self.label} {self.done}/{self.total} {what} ({elapsed:.1f} s)",
+                file=self.stream,
+                flush=True,
+            )
+
+
+# --- the experiment ------------------------------------------------------------
+
+
+def evaluate(
+    paths: Sequence[Path],
+    *,
+    config_path: Path | None = None,
+    sensor_model_path: Path | None = None,
+    models: Sequence[str] = DEFAULT_MODELS,
+    intervals: Sequence[int] = DEFAULT_INTERVALS,
+    report_dir: Path | None = None,
+    workers: int | None = None,
+    progress: TextIO | None = sys.stderr,
+) -> Evaluation:
+    """Run the experiment; write table, JSON and figures into ``report_dir`` if given.
+
+    ``config_path``: a memsnav config whose devices/timebase decode the raw
+    channels and whose ``[filter]`` table is used (default: each recording's
+    own recorded config).  ``sensor_model_path``: a sensor-model TOML
+    (default: the config's ``[daemon] sensor_model``).
+    """
+    if not paths:
+        raise ValueError("no recordings to evaluate")
+    unknown = [m for m in models if m not in get_args(ModelSet)]
+    if unknown or not models:
+        raise ValueError(f"models {unknown}: known are {', '.join(get_args(ModelSet))}")
+    if not intervals:
+        raise ValueError("no update intervals")
+    started = time.perf_counter()
+    jobs_total = len(paths) * len(models) * len(intervals)
+    workers = max(1, min(workers or os.cpu_count() or 1, jobs_total))
+    with (
+        tempfile.TemporaryDirectory(prefix="memsnav-evaluate-") as tmp,
+        _pool_context().Pool(workers) as pool,
+    ):
+        loading = Progress(len(paths), progress, "decoded")
+        drive_files: dict[int, str] = {}
+        summaries: dict[int, DriveSummary] = {}
+        load_args = [
+            (i, str(p), tmp, _opt(config_path), _opt(sensor_model_path))
+            for i, p in enumerate(paths)
+        ]
+        for index, drive_file, summary in pool.imap_unordered(_load_job, load_args):
+            drive_files[index], summaries[index] = drive_file, summary
+            loading.step(f"{summary.name}: {summary.imu_samples} IMU samples ({summary.mode})")
+        for index, summary in summaries.items():
+            if len(summary.truth) == 0:
+                raise ValueError(f"{paths[index]}: no truth channel to evaluate against")
+        jobs = [
+            Job(i, drive_files[i], model, interval, keep_track=(i == 0))
+            for i in range(len(paths))
+            for model in models
+            for interval in intervals
+        ]
+        running = Progress(len(jobs), progress, "ran")
+        results: list[JobResult] = []
+        for result in pool.imap(_run_job, jobs):
+            results.append(result)
+            name = summaries[result.drive_index].name
+            running.step(f"{result.model} {result.interval_s} s {name} ({result.seconds:.1f} s)")
+    names = [summaries[i].name for i in range(len(paths))]
+    evaluation = summarise(results, names, models, intervals)
+    evaluation.seconds = time.perf_counter() - started
+    if report_dir is not None:
+        write_report(report_dir, evaluation, results, summaries[0])
+    return evaluation
+
+
+def _opt(path: Path | None) -> str | None:
+    return None if path is None else str(path)
+
+
+def summarise(
+    results: Iterable[JobResult],
+    drives: list[str],
+    models: Sequence[str],
+    intervals: Sequence[int],
+) -> Evaluation:
+    by_key: dict[tuple[str, int], list[JobResult]] = {}
+    filter_seconds, samples = 0.0, 0
+    for r in results:
+        by_key.setdefault((r.model, r.interval_s), []).append(r)
+        filter_seconds += r.seconds
+        samples += r.imu_samples
+    rows, per_run = [], {}
+    for model in models:
+        for interval in intervals:
+            group = sorted(by_key.get((model, interval), []), key=lambda r: r.drive_index)
+            rows.append(rms_row(model, interval, [r.errors for r in group]))
+            per_run[(model, interval)] = [
+                rms_row(model, interval, [r.errors]).rms_h_m for r in group
+            ]
+    return Evaluation(
+        rows, drives, per_run=per_run, filter_seconds=filter_seconds, imu_samples=samples
+    )
+
+
+def figure_names(interval_s: int) -> tuple[str, str]:
+    """File names of the trajectory and error figures for one interval.
+
+    The paper's own figures keep their numbers (14-15 trajectories for 1 and
+    5 s, 16-19 errors for 1, 5, 10 and 20 s); the other intervals get the
+    same figures without a number.
+    """
+    trajectory = {1: "fig14", 5: "fig15"}.get(interval_s, "fig")
+    error = {1: "fig16", 5: "fig17", 10: "fig18", 20: "fig19"}.get(interval_s, "fig")
+    return (f"{trajectory}_trajectory_{interval_s}s.png", f"{error}_errors_{interval_s}s.png")
+
+
+def write_report(
+    report_dir: Path, evaluation: Evaluation, results: Sequence[JobResult], first: DriveSummary
+) -> None:
+    report_dir.mkdir(parents=True, exist_ok=True)
+    (report_dir / "table4.txt").write_text(format_table4(evaluation.rows) + "\n")
+    (report_dir / "table4.md").write_text(markdown_table4(evaluation.rows) + "\n")
+    (report_dir / "results.json").write_text(json.dumps(evaluation.as_json(), indent=2) + "\n")
+    figures: list[Path] = []
+    intervals = sorted({r.interval_s for r in results})
+    n = len(evaluation.drives)
+    title = first.name if n == 1 else f"{first.name} (1 of {n})"
+    for interval in intervals:
+        mine = [r for r in results if r.drive_index == 0 and r.interval_s == interval]
+        traj_name, err_name = figure_names(interval)
+        tracks = {r.model: r.track for r in mine if r.track is not None}
+        plots.plot_trajectory(
+            report_dir / traj_name, first.truth, first.gps, tracks, interval_s=interval, title=title
+        )
+        plots.plot_errors(report_dir / err_name, {r.model: r.errors for r in mine}, interval, title)
+        figures += [report_dir / traj_name, report_dir / err_name]
+    plots.plot_rms(report_dir / "rms_vs_interval.png", evaluation.rows)
+    figures.append(report_dir / "rms_vs_interval.png")
+    evaluation.figures = figures

@@ -1,0 +1,253 @@
+"""Replay: a recording through the daemon's pipeline into a new recording.
+
+Raw replay feeds every recorded chunk to :meth:`daemon.pipeline.Pipeline.feed`
+with its recorded arrival time and every PPS edge to ``Pipeline.pps``: the
+same framers, decoders, timebase and filter as in the vehicle, so a replay of
+a daemon's recording with the daemon's config gives back its poses exactly.
+Decoded replay (``decoded=True``) hands the recorded records, with their
+recorded measurement times, straight to the filter (imported datasets have
+nothing else).  The truth channel is copied through.
+
+Deterministic: same input + config -> byte-identical output.  Nothing reads
+a clock except the pacer, which only delays; the output's log times come
+from the input (``to_utc`` is the input's arrival -> log-time offset), the
+pipeline's status is sampled on the input's own time, and the file's
+creation time is the input's first log time.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from daemon.config import Config, load_config, parse_config
+from daemon.pipeline import Pipeline, PipelineOutput
+from drivers.records import (
+    ClockState,
+    CompassReading,
+    GpsFix,
+    ImuSample,
+    PpsEdge,
+    RawChunk,
+    Record,
+    TruthState,
+)
+from fusion.pose import Pose
+from recorder.writer import FileWriter
+from replay import source
+from replay.pacer import MAX_SPEED, Clock, Pacer, Speed
+
+CONFIG_METADATA = "config"  # metadata record holding the daemon's config: {"text": TOML}
+
+
+class RecordingOutput:
+    """A :class:`PipelineOutput` writing everything into one MCAP file."""
+
+    def __init__(self, writer: FileWriter) -> None:
+        self.writer = writer
+        self.status_log_time_ns = 0  # set by the runner before it asks for a status
+        self.poses = 0
+
+    def on_raw(self, chunk: RawChunk) -> None:
+        self.writer.write_raw(chunk)
+
+    def on_record(self, port: str, record: Record) -> None:
+        self.writer.write_record(port, record)
+
+    def on_pps(self, edge: PpsEdge) -> None:
+        self.writer.write_pps(edge)
+
+    def on_clock(self, state: ClockState) -> None:
+        self.writer.write_clock(state)
+
+    def on_pose(self, pose: Pose) -> None:
+        self.poses += 1
+        self.writer.write_pose(pose)
+
+    def on_status(self, status: dict[str, object]) -> None:
+        self.writer.write_status(status, log_time_ns=self.status_log_time_ns)
+
+
+class PoseCollector:
+    """A :class:`PipelineOutput` keeping the poses (and, on request, the stamped records)."""
+
+    def __init__(self, keep_records: bool = False) -> None:
+        self.poses: list[Pose] = []
+        self.records: list[tuple[str, Record]] = []
+        self.keep_records = keep_records
+
+    def on_raw(self, chunk: RawChunk) -> None:
+        pass
+
+    def on_record(self, port: str, record: Record) -> None:
+        if self.keep_records:
+            self.records.append((port, record))
+
+    def on_pps(self, edge: PpsEdge) -> None:
+        pass
+
+    def on_clock(self, state: ClockState) -> None:
+        pass
+
+    def on_pose(self, pose: Pose) -> None:
+        self.poses.append(pose)
+
+    def on_status(self, status: dict[str, object]) -> None:
+        pass
+
+
+def recording_config(path: Path, config_path: Path | None = None) -> Config:
+    """``config_path`` if given, else the config stored in the recording, else defaults."""
+    if config_path is not None:
+        return load_config(config_path)
+    text = source.metadata(path).get(CONFIG_METADATA, {}).get("text")
+    if text:
+        return parse_config(text, f"{path} (recorded config)")
+    return Config()
+
+
+def host_time(event: source.Event) -> int:
+    """The host monotonic time of an input event (what the daemon's clock read)."""
+    item = event.item
+    if isinstance(item, RawChunk):
+        return item.arrival_ns
+    if isinstance(item, PpsEdge):
+        return item.host_ns
+    if isinstance(item, TruthState):
+        return item.time_ns
+    return item.stamp.arrival_ns
+
+
+def feed_decoded(pipeline: Pipeline, port: str, record: Record) -> None:
+    """A record decoded and stamped already: to the outputs and the filter, as the
+    pipeline does after its own decoding and stamping."""
+    for out in pipeline.outputs:
+        out.on_record(port, record)
+    if isinstance(record, ImuSample):
+        pipeline._predict(record)
+    elif isinstance(record, GpsFix | CompassReading):
+        pipeline._update(record)
+
+
+@dataclass(slots=True)
+class ReplaySummary:
+    input: str
+    output: str | None
+    mode: str  # "raw" or "decoded"
+    speed: str
+    events: int = 0
+    raw_chunks: int = 0
+    pps_edges: int = 0
+    records: int = 0
+    truth: int = 0
+    imu_samples: int = 0
+    poses: int = 0
+    late: int = 0
+    wall_s: float = 0.0
+    pipeline: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.__slots__}
+
+
+def replay(
+    input_path: Path,
+    output_path: Path | None,
+    config: Config,
+    *,
+    speed: Speed = MAX_SPEED,
+    clock: Clock | None = None,
+    decoded: bool = False,
+    outputs: Sequence[PipelineOutput] = (),
+) -> ReplaySummary:
+    """Run ``input_path`` through a pipeline built from ``config``; record into ``output_path``."""
+    summary = ReplaySummary(
+        str(input_path), None if output_path is None else str(output_path),
+        "decoded" if decoded else "raw", str(speed),
+    )  # fmt: skip
+    started = time.perf_counter()
+    stream = source.events(input_path, decoded=decoded)
+    first = next(stream, None)
+    if first is None:
+        summary.wall_s = time.perf_counter() - started
+        return summary
+    offset = first.log_time_ns - host_time(first)
+    writer_file = None if output_path is None else open(output_path, "wb")  # noqa: SIM115
+    try:
+        writer = None
+        recording: RecordingOutput | None = None
+        if writer_file is not None:
+            writer = FileWriter(
+                writer_file,
+                to_utc=lambda ns: ns + offset,
+                metadata={
+                    "replay": {"input": input_path.name, "mode": summary.mode},
+                    CONFIG_METADATA: {"text": config.text, "source": config.source},
+                },
+                file_info={"created_utc_ns": str(first.log_time_ns)},
+            )
+            recording = RecordingOutput(writer)
+        pipeline = Pipeline(config, [*([recording] if recording else []), *outputs])
+        _run(pipeline, itertools.chain([first], stream), summary, Pacer(speed, clock), recording)
+        summary.pipeline = pipeline.close()
+        if writer is not None and recording is not None:
+            last_host = max(
+                (s.last_arrival_ns for s in pipeline.ports.values() if s.last_arrival_ns),
+                default=host_time(first),
+            )
+            recording.status_log_time_ns = last_host + offset
+            pipeline.status(last_host)  # the final status, as the daemon writes on stop
+            writer.finish()
+    finally:
+        if writer_file is not None:
+            writer_file.close()
+    summary.wall_s = time.perf_counter() - started
+    return summary
+
+
+def _run(
+    pipeline: Pipeline,
+    stream: Iterator[source.Event],
+    summary: ReplaySummary,
+    pacer: Pacer,
+    recording: RecordingOutput | None,
+) -> None:
+    period = round(pipeline.config.daemon.status_interval_s * 1e9)
+    next_status: int | None = None
+    for event in stream:
+        pacer.wait(event.log_time_ns)
+        summary.events += 1
+        item = event.item
+        host = host_time(event)
+        if isinstance(item, RawChunk):
+            summary.raw_chunks += 1
+            pipeline.feed(item.port, item.arrival_ns, item.data)
+        elif isinstance(item, PpsEdge):
+            summary.pps_edges += 1
+            pipeline.pps(item)
+        elif isinstance(item, TruthState):
+            summary.truth += 1
+            if recording is not None:
+                recording.writer.write_truth(item, log_time_ns=event.log_time_ns)
+            continue
+        else:
+            assert event.port is not None
+            summary.records += 1
+            summary.imu_samples += isinstance(item, ImuSample)
+            feed_decoded(pipeline, event.port, item)
+        # the daemon's status, on the recording's own clock
+        if recording is not None and period:
+            if next_status is None:
+                next_status = host + period
+            elif host >= next_status:
+                recording.status_log_time_ns = event.log_time_ns
+                pipeline.status(host)
+                next_status += period * ((host - next_status) // period + 1)
+    summary.late = pacer.late
+    if summary.mode == "raw":
+        summary.imu_samples = sum(p.records["ImuSample"] for p in pipeline.ports.values())
+    summary.poses = pipeline.filter.poses

@@ -1,0 +1,64 @@
+"""Reading a recording for replay: its raw channels, or its decoded ones on request.
+
+A recording holds, per device port, the bytes exactly as read (``/<port>/raw``,
+each chunk with its host monotonic arrival time) and the records decoded from
+them (``/<port>/imu``, ``/<port>/fix``, ...), plus PPS edges, clock states,
+poses and, for simulated or imported drives, the truth.  Replaying raw
+channels re-runs everything from the bytes (framers, decoders, timebase,
+filter); replaying decoded channels skips the drivers and the timebase and
+takes the recorded measurement times as they are (the only way for imported
+datasets, which have no device bytes).
+
+Events come in file order, which is the order the recorder received them:
+the order the daemon saw them in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from drivers.records import PpsEdge, RawChunk, Record, TruthState
+from recorder import topics
+from recorder.mcapscan import McapScan
+from recorder.reader import read_messages
+
+RECORD_TYPES: tuple[type[Record], ...] = tuple(topics.RECORD_KINDS)
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """One input of a replay at its recorded log time (UTC ns).
+
+    ``item`` is a RawChunk or PpsEdge (raw replay), a decoded record of
+    ``port`` (decoded replay), or a TruthState (both).
+    """
+
+    log_time_ns: int
+    item: RawChunk | PpsEdge | Record | TruthState
+    port: str | None = None
+
+
+def events(path: Path, decoded: bool = False) -> Iterator[Event]:
+    """The recording's raw chunks and PPS edges (or its decoded records), and its truth."""
+    for message in read_messages(path):
+        item = message.record
+        if isinstance(item, TruthState):
+            if message.topic == topics.TRUTH:
+                yield Event(message.log_time_ns, item)
+        elif decoded:
+            if isinstance(item, RECORD_TYPES):
+                port = topics.port_of(message.topic)
+                if port is not None:
+                    yield Event(message.log_time_ns, item, port)
+        elif isinstance(item, RawChunk | PpsEdge):
+            yield Event(message.log_time_ns, item)
+
+
+def metadata(path: Path) -> dict[str, dict[str, str]]:
+    """The recording's metadata records (written before its first message), by name."""
+    with open(path, "rb") as f:
+        scan = McapScan(f)
+        next(scan.messages(), None)
+        return {m.name: dict(m.metadata) for m in scan.metadata}
