@@ -533,15 +533,13 @@ class Recorder:
         self._open_file(reason)
 
     def _report_drops(self) -> None:
-        dropped = self.stats.dropped
+        """Report queue overflows as they happen (drops while stopped were reported
+        by the stop itself and are only counted)."""
+        dropped = self.stats.dropped_queue_full
         if dropped != self._reported_drops:
             self._reported_drops = dropped
-            log.warning("recorder dropped %d messages so far", dropped)
-            self._report(
-                "dropped",
-                dropped_queue_full=self.stats.dropped_queue_full,
-                dropped_not_recording=self.stats.dropped_not_recording,
-            )
+            log.warning("recorder queue full: %d messages dropped so far", dropped)
+            self._report("dropped", dropped_queue_full=dropped)
 
     def _enough_space(self, directory: Path) -> bool:
         try:

@@ -1,0 +1,150 @@
+"""Write errors and full disks: recording stops cleanly or falls back; nothing crashes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from drivers.records import RawChunk
+from recorder.config import RecorderConfig
+from recorder.recovery import recover
+from recorder.writer import Recorder
+from tests.recorder.helpers import key_of, primary_items
+from tests.recorder.samples import kill_item
+
+REPO = Path(__file__).resolve().parents[2]
+EFBIG = 27
+MARGIN_NS = 250_000_000  # 5 flush intervals of the child
+
+
+def _child(directory: Path, limit: int, fallback: Path | None = None) -> dict[str, Any]:
+    args = [sys.executable, "-m", "tests.recorder.diskfull_child", str(directory), str(limit)]
+    if fallback is not None:
+        args.append(str(fallback))
+    proc = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr  # no crash
+    result: dict[str, Any] = json.loads(proc.stdout)
+    return result
+
+
+def _check_prefix_intact(file: Path, tmp: Path, logged: list[list[int]], before_ns: int) -> int:
+    out = tmp / (file.stem + "-recovered.mcap")
+    recover(file, out)
+    expected = [kill_item(i, arrival) for i, arrival in logged]
+    got = primary_items(out)
+    assert got == expected[: len(got)]  # identical, in order, no holes
+    early = [
+        key_of(x) for (i, arrival), x in zip(logged, expected, strict=True) if arrival < before_ns
+    ]
+    assert {key_of(x) for x in got} >= set(early)
+    return len(got)
+
+
+def test_file_size_limit_stops_recording_cleanly(tmp_path: Path) -> None:
+    rec_dir = tmp_path / "rec"
+    result = _child(rec_dir, limit=120_000)
+    events = [s["event"] for s in result["statuses"]]
+    assert events[:3] == ["file_opened", "error", "stopped"]
+    error = result["statuses"][1]
+    assert error["errno"] == EFBIG and "File too large" in error["error"]
+    summary = result["summary"]
+    assert summary["state"] == "closed" and summary["errors"]
+    assert summary["dropped_not_recording"] > 0  # later writes are counted, not raised
+    (file,) = rec_dir.glob("*.mcap")
+    assert file.stat().st_size == 120_000
+    n = _check_prefix_intact(file, tmp_path, result["logged"], error["mono_ns"] - MARGIN_NS)
+    assert n > 100
+
+
+def test_file_size_limit_switches_to_fallback(tmp_path: Path) -> None:
+    rec_dir, fallback = tmp_path / "rec", tmp_path / "fallback"
+    result = _child(rec_dir, limit=100_000, fallback=fallback)
+    events = [s["event"] for s in result["statuses"]]
+    assert events[:4] == ["file_opened", "error", "fallback", "file_opened"]
+    assert result["statuses"][3]["path"].startswith(str(fallback))
+    (first,) = rec_dir.glob("*.mcap")
+    error_ns = result["statuses"][1]["mono_ns"]
+    n = _check_prefix_intact(first, tmp_path, result["logged"], error_ns - MARGIN_NS)
+    (second,) = fallback.glob("*.mcap")
+    out = tmp_path / "second.mcap"
+    recover(second, out)  # the fallback file may itself have hit the limit
+    from recorder.reader import read_messages
+
+    status = [m.record for m in read_messages(out, ["/status"])]
+    assert status[0]["event"] == "file_opened" and status[0]["reason"] == "fallback"
+    got = primary_items(out)
+    logged_keys = [key_of(kill_item(i, a)) for i, a in result["logged"]]
+    start = logged_keys.index(key_of(got[0]))
+    assert start >= n  # continues after what the first file holds
+    assert [key_of(x) for x in got] == logged_keys[start : start + len(got)]
+
+
+def test_unwritable_directory_falls_back(tmp_path: Path) -> None:
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("a file where the directory should be")
+    statuses: list[dict[str, Any]] = []
+    rec = Recorder(
+        RecorderConfig(
+            directory=str(blocker / "rec"), fallback_directory=str(tmp_path / "fb"), min_free_mb=0
+        ),
+        on_status=statuses.append,
+    )
+    rec.write_raw(RawChunk("gps", time.monotonic_ns(), b"$GP"))
+    summary = rec.close()
+    assert [s["event"] for s in statuses[:3]] == ["error", "fallback", "file_opened"]
+    (path,) = summary["files"]
+    assert path.startswith(str(tmp_path / "fb"))
+    assert [x.data for x in primary_items(path)] == [b"$GP"]
+
+
+def test_min_free_space_guard(tmp_path: Path) -> None:
+    statuses: list[dict[str, Any]] = []
+    rec = Recorder(
+        RecorderConfig(directory=str(tmp_path), min_free_mb=1e12), on_status=statuses.append
+    )
+    rec.write_raw(RawChunk("gps", time.monotonic_ns(), b"x"))
+    summary = rec.close()
+    assert [s["event"] for s in statuses[:2]] == ["low_disk_space", "stopped"]
+    assert summary["files"] == [] and summary["dropped_not_recording"] == 1
+    assert not list(tmp_path.glob("*.mcap"))
+
+
+def test_queue_overflow_is_counted_and_reported(tmp_path: Path) -> None:
+    statuses: list[dict[str, Any]] = []
+    rec = Recorder(
+        RecorderConfig(directory=str(tmp_path), min_free_mb=0, queue_size=5, flush_interval_s=0.01),
+        on_status=statuses.append,
+    )
+    t0 = time.monotonic_ns()
+    for i in range(5000):
+        rec.write_raw(RawChunk("imu", t0 + i, b"x" * 100))
+    time.sleep(0.05)
+    summary = rec.close()
+    assert summary["dropped_queue_full"] > 0
+    assert summary["items_written"] + summary["dropped_queue_full"] == 5000
+    assert any(s["event"] == "dropped" for s in statuses)
+
+
+def test_no_drops_at_design_rates(tmp_path: Path) -> None:
+    """IMU 100 Hz (raw + decoded), compass 8 Hz, GPS 5 Hz, poses 100 Hz, for 1.5 s."""
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
+    start = time.monotonic()
+    i = 0
+    while time.monotonic() - start < 1.5:
+        now = time.monotonic_ns()
+        item = kill_item(4 * i + 1, now)
+        rec.write_raw(RawChunk("imu", now, b"\xaa\x55" + bytes(22)))
+        rec.write_record(*item)
+        rec.write_pose(kill_item(4 * i + 3, now))
+        if i % 12 == 0:
+            rec.write_raw(RawChunk("compass", now, b"$12.3,4.5,-6.7\r\n"))
+        if i % 20 == 0:
+            rec.write_record(*kill_item(4 * i + 2, now))
+        i += 1
+        time.sleep(0.01)
+    summary = rec.close()
+    assert summary["dropped"] == 0 and summary["queue_high_water"] < 50
