@@ -26,10 +26,11 @@ class StandstillConfig:
     below ``max_gps_speed_mps``.
     """
 
-    window_s: float = 1.0
+    window_s: float = 0.5
     factor: float = 2.0
     max_speed_mps: float = 2.0
     max_gps_speed_mps: float = 0.3
+    max_accel_mps2: float = 0.3  # mean levelled horizontal force over the window
     gps_max_age_s: float = 1.5
     min_duration_s: float = 0.5  # standstill must hold this long before ZUPT/ZARU apply
 
@@ -63,9 +64,11 @@ class FilterConfig:
     # gating: reject a measurement whose NIS exceeds the chi-square quantile
     gating: bool = True
     gate_probability: float = 0.9999
+    gps_gate_probability: float = 0.999999  # GPS: only gross outliers (a multipath jump)
+    gate_max_rejections: int = 1  # then accept a GPS fix anyway: never lock the filter out
     # process noise extras
     velocity_noise_floor: float = 0.0  # m/s/sqrt(s), added to the accelerometer VRW
-    tilt_gyro_bias_walk: float = 1e-5  # rad/s/sqrt(s), random walk of the x/y gyro biases
+    tilt_gyro_bias_walk: float = 1e-4  # rad/s/sqrt(s), random walk of the x/y gyro biases
     # covariance propagation every N IMU samples (mechanization runs every sample)
     covariance_every_n: int = 1
     # initialisation
@@ -82,8 +85,8 @@ class FilterConfig:
             raise ValueError("mounting_rpy_deg must have 3 angles (roll, pitch, yaw)")
         if self.covariance_every_n < 1:
             raise ValueError("covariance_every_n must be >= 1")
-        if not 0.5 < self.gate_probability < 1.0:
-            raise ValueError("gate_probability must be in (0.5, 1)")
+        if not (0.5 < self.gate_probability < 1.0 and 0.5 < self.gps_gate_probability < 1.0):
+            raise ValueError("gate probabilities must be in (0.5, 1)")
 
 
 def from_filter_table(table: Mapping[str, Any] | None, where: str = "filter") -> FilterConfig:

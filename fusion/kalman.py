@@ -35,5 +35,4 @@ def update(P: Matrix, z: Matrix, H: Matrix, R: Matrix, S: Matrix) -> tuple[Matri
 
 def rts_gain(P_post: Matrix, phi: Matrix, P_prior_next: Matrix) -> Matrix:
     """Rauch-Tung-Striebel gain ``C = P_k Phi^T (P_{k+1|k})^-1``."""
-    gain: Matrix = np.linalg.solve(P_prior_next, phi @ P_post).T
-    return gain
+    return np.asarray(np.linalg.solve(P_prior_next, phi @ P_post).T, dtype=np.float64)

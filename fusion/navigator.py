@@ -117,7 +117,8 @@ class Navigator:
         self._yaw_white = isinstance(self.blocks[2][1], White)
         self._gx_noise = axes["gyro_x"].noise_density if "gyro_x" in axes else gz.noise_density
         self._gy_noise = axes["gyro_y"].noise_density if "gyro_y" in axes else gz.noise_density
-        self._gate_cache: dict[int, float] = {}
+        self._gate_cache: dict[tuple[int, bool], float] = {}
+        self._rejections: dict[str, int] = {}
         self.nis_log: list[NisRecord] = []
         self.epochs: list[Epoch] = []
         # layout is fixed once the IMU kind (3-axis or yaw-only) is known, at the first sample
@@ -299,7 +300,7 @@ class Navigator:
         if self._win_count >= self.config.covariance_every_n:
             self._flush()
         if self._imu_aids:
-            self._aids_after_sample(t, fb, r)
+            self._aids_after_sample(t, fb, (fu, fv), r)
 
     # ------------------------------------------------------------------ covariance
     def transition(self) -> tuple[Matrix, Matrix, list[int]]:
@@ -361,16 +362,26 @@ class Navigator:
             self.epochs.append(Epoch(self.time_ns, phi, x, self.P.copy(), x, self.P.copy()))
 
     # ------------------------------------------------------------------ measurements
-    def _gate(self, dof: int) -> float:
-        if dof not in self._gate_cache:
-            self._gate_cache[dof] = float(scipy.stats.chi2.ppf(self.config.gate_probability, dof))
-        return self._gate_cache[dof]
+    def _gate(self, dof: int, gps: bool) -> float:
+        key = (dof, gps)
+        if key not in self._gate_cache:
+            c = self.config
+            p = c.gps_gate_probability if gps else c.gate_probability
+            self._gate_cache[key] = float(scipy.stats.chi2.ppf(p, dof))
+        return self._gate_cache[key]
 
     def _apply(self, kind: str, z: Matrix, H: Matrix, R: Matrix, gate: bool = True) -> bool:
         self._flush()
         S = kalman.innovation(self.P, H, R)
         value = kalman.nis(z, S)
-        ok = not (gate and self.config.gating and value > self._gate(len(z)))
+        gps = kind.startswith("gps")
+        ok = not (gate and self.config.gating and value > self._gate(len(z), gps))
+        if gps:
+            # consecutive refusals of GPS mean the filter, not the GPS, is wrong
+            streak = self._rejections.get(kind, 0)
+            if not ok and streak >= self.config.gate_max_rejections:
+                ok = True
+            self._rejections[kind] = 0 if ok else streak + 1
         assert self.time_ns is not None
         self.nis_log.append(NisRecord(self.time_ns, kind, value, len(z), ok))
         if not ok:
@@ -459,11 +470,13 @@ class Navigator:
         R = np.array([[math.radians(self.config.compass_sigma_deg) ** 2]])
         return self._apply("compass", z, H, R)
 
-    def _aids_after_sample(self, t: int, fb: tuple[float, ...], yaw_rate: float) -> None:
+    def _aids_after_sample(
+        self, t: int, fb: tuple[float, ...], horizontal: tuple[float, float], yaw_rate: float
+    ) -> None:
         c = self.config
         speed = math.hypot(self.vn, self.ve)
         norm = math.sqrt(fb[0] ** 2 + fb[1] ** 2 + fb[2] ** 2)
-        self.standstill = self._detector.add(t, yaw_rate, norm, speed)
+        self.standstill = self._detector.add(t, yaw_rate, norm, horizontal, speed)
         if self.standstill:
             self._yaw_sum += yaw_rate
             self._yaw_count += 1
@@ -489,7 +502,10 @@ class Navigator:
             H = np.zeros((2, self.dim))
             H[0, VN] = H[1, VE] = 1.0
             z = np.array([-self.vn, -self.ve])
-            self._apply("zupt", z, H, np.eye(2) * c.zupt_sigma_mps**2)
+            if not self._apply("zupt", z, H, np.eye(2) * c.zupt_sigma_mps**2):
+                self._detector.moving()
+                self.standstill = False
+                return
         if self.aids.zaru and not self._yaw_white and self._yaw_count:
             mean_rate = self._yaw_sum / self._yaw_count
             H = np.zeros((1, self.dim))
