@@ -16,8 +16,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--gap-factor",
         type=float,
-        default=5.0,
-        help="a gap is an interval longer than this many median intervals (default 5)",
+        default=3.0,
+        help="a gap is an interval longer than this many median intervals (default 3)",
     )
     parser.add_argument("--min-gap", type=float, default=0.1, help="and longer than this (s)")
     parser.add_argument("--max-gaps", type=int, default=3, help="gaps listed per channel")

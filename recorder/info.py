@@ -110,7 +110,7 @@ class FileSummary:
         }
 
 
-def summarize(path: str | Path, gap_factor: float = 5.0, min_gap_s: float = 0.1) -> FileSummary:
+def summarize(path: str | Path, gap_factor: float = 3.0, min_gap_s: float = 0.1) -> FileSummary:
     by_id: dict[int, ChannelSummary] = {}
     times: dict[int, list[int]] = {}
     with open(path, "rb") as f:

@@ -1,0 +1,88 @@
+"""memsnav info and memsnav export on real recordings."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from drivers.records import FixMode, GpsFix, RawChunk, Stamp
+from memsnav.cli import main as memsnav
+from recorder.info import summarize
+from recorder.writer import write_file
+from tests.recorder import samples
+
+S = 1_000_000_000
+
+
+def _drive(path: Path) -> None:
+    """10 s of 1 Hz GPS with a 3 s outage, 10 Hz poses, 100 Hz raw IMU bytes."""
+    items: list[object] = []
+    for k in range(1000):
+        t = k * S // 100
+        items.append(RawChunk("imu", t, b"\xaa\x55" + bytes(22)))
+        if k % 10 == 0:
+            items.append(samples.pose(samples.UTC0 + t, samples.random.Random(k)))
+        if k % 100 == 0 and not 3 <= k // 100 < 6:
+            lat, lon = math.radians(45 + k * 1e-6), math.radians(-75 + k * 1e-6)
+            stamp = Stamp(t, samples.UTC0 + t)
+            fix = GpsFix(stamp, "nmea:GGA", samples.UTC0 + t, FixMode.FIX_3D, lat, lon, 100.0)
+            items.append(("gps", fix))
+    write_file(path, items, to_utc=lambda ns: samples.UTC0 + ns, metadata={"config": {"k": "v"}})
+
+
+def test_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "d.mcap"
+    _drive(path)
+    s = summarize(path)
+    by_topic = {c.topic: c for c in s.channels}
+    assert by_topic["/imu/raw"].messages == 1000
+    assert by_topic["/imu/raw"].rate_hz == pytest.approx(100.0)
+    assert by_topic["/imu/raw"].gaps == []
+    gps = by_topic["/gps/fix"]
+    assert gps.messages == 7 and gps.schema == "memsnav.GpsFix"
+    assert [g.seconds for g in gps.gaps] == [pytest.approx(4.0)]  # 2 s -> 6 s
+    assert by_topic["/gps/location"].schema == "foxglove.LocationFix"
+    assert s.finished and s.time_range == (samples.UTC0, samples.UTC0 + 999 * S // 100)
+    assert memsnav(["info", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "/gps/fix" in text and "gap 4.000 s" in text and "config: k=v" in text
+    assert memsnav(["info", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["messages"] == s.messages and data["finished"] is True
+    # a truncated copy still summarises, and says so
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    assert memsnav(["info", str(cut)]) == 0
+    assert "NOT finished" in capsys.readouterr().out
+
+
+def test_export_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "d.mcap"
+    _drive(path)
+    out = tmp_path / "x.csv"
+    assert memsnav(["export", str(path), "--format", "csv", "-o", str(out)]) == 0
+    rows = list(csv.DictReader(io.StringIO(out.read_text())))
+    assert {r["track"] for r in rows} == {"/gps/fix", "/pose"}
+    gps_rows = [r for r in rows if r["track"] == "/gps/fix"]
+    assert len(gps_rows) == 7 and float(gps_rows[0]["lat_deg"]) == pytest.approx(45.0)
+    assert gps_rows[0]["time_utc"].endswith("Z")
+
+    assert memsnav(["export", str(path), "--format", "geojson", "--topic", "/gps/fix"]) == 0
+    geo = json.loads(capsys.readouterr().out)
+    (feature,) = geo["features"]
+    assert feature["geometry"]["type"] == "LineString"
+    assert feature["geometry"]["coordinates"][0] == pytest.approx([-75.0, 45.0, 100.0])
+
+    assert memsnav(["export", str(path), "--format", "gpx"]) == 0
+    root = ET.fromstring(capsys.readouterr().out)
+    ns = {"g": "http://www.topografix.com/GPX/1/1"}
+    tracks = root.findall("g:trk", ns)
+    names = [t.find("g:name", ns).text for t in tracks]  # type: ignore[union-attr]
+    assert names == ["/pose", "/gps/fix"]  # in order of first appearance
+    assert len(tracks[0].findall(".//g:trkpt", ns)) == 100
