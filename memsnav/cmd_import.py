@@ -12,28 +12,46 @@ from replay.importer import import_dataset, load_import_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--imu-csv", type=Path, required=True, metavar="IMU.csv",
-                        help="IMU rows: gps_week, gps_sow_s, acc, gyro, counter")  # fmt: skip
+    parser.add_argument(
+        "--imu-csv",
+        type=Path,
+        required=True,
+        metavar="IMU.csv",
+        help="IMU rows: gps_week, gps_sow_s, acc, gyro, counter",
+    )
     gnss = parser.add_mutually_exclusive_group(required=True)
-    gnss.add_argument("--gnss-csv", type=Path, metavar="GNSS.csv",
-                      help="GNSS solution CSV (drive0708 gnss_rtk.csv layout)")  # fmt: skip
-    gnss.add_argument("--rtklib-pos", type=Path, metavar="FILE.pos",
-                      help="GNSS solution as an RTKLIB .pos file (lat/lon/height)")  # fmt: skip
-    parser.add_argument("--config", type=Path, metavar="FILE",
-                        help="TOML whose [import] table sets mounting_rpy_deg, "
-                        "imu_time_offset_s, max_quality, imu_port, gps_port")  # fmt: skip
+    gnss.add_argument(
+        "--gnss-csv",
+        type=Path,
+        metavar="GNSS.csv",
+        help="GNSS solution CSV (drive0708 gnss_rtk.csv layout)",
+    )
+    gnss.add_argument(
+        "--rtklib-pos",
+        type=Path,
+        metavar="FILE.pos",
+        help="GNSS solution as an RTKLIB .pos file (lat/lon/height)",
+    )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        metavar="FILE",
+        help="TOML: an [import] table (see docs/replay.md) and a [filter] table "
+        "recorded with the drive",
+    )
     parser.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.mcap")
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        config = load_import_config(args.config)
+        config, filter_table = load_import_config(args.config)
         summary = import_dataset(
             args.output,
             args.imu_csv,
             gnss_csv=args.gnss_csv,
             rtklib_pos=args.rtklib_pos,
             config=config,
+            filter_table=filter_table,
         )
     except (ConfigError, ValueError, OSError) as exc:
         print(f"memsnav import: {exc}", file=sys.stderr)

@@ -16,19 +16,23 @@ tilt, which the importer rotates into the body frame (forward-right-down).
 from __future__ import annotations
 
 import heapq
+import json
 import math
 import tomllib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+from daemon.config import parse_config
 from drivers.records import GpsFix, ImuSample, TruthState
-from drivers.tables import from_table
+from drivers.tables import ConfigError, from_table
 from recorder import topics
 from recorder.writer import write_file
 from replay.importers import drive_csv
 from replay.importers.drive_csv import ParseStats, rotation_rpy
 from replay.importers.rtklib_pos import parse_pos
+from replay.runner import CONFIG_METADATA
 
 # drive0708: upstream's mounting is a turn of roll/pitch/yaw [180, 0, 180] deg (sensor z
 # up, x backwards) followed by a tilt of [0, -6.79, 5.35] deg; both as one rotation below.
@@ -67,6 +71,8 @@ class ImportConfig:
     max_quality: int = 6  # RTKLIB Q above this is left out (1 fix .. 6 ppp)
     imu_port: str = "imu"
     gps_port: str = "gps"
+    # the sensor model recorded with the drive (a shipped name, or a path to a model TOML)
+    sensor_model: str = "icm45686-drive0708"
 
     def __post_init__(self) -> None:
         if len(self.mounting_rpy_deg) not in (0, 3):
@@ -78,12 +84,52 @@ class ImportConfig:
         return (m[0], m[1], m[2]) if m else None
 
 
-def load_import_config(path: Path | None) -> ImportConfig:
+def load_import_config(path: Path | None) -> tuple[ImportConfig, dict[str, Any]]:
+    """The ``[import]`` table of ``path``, and its ``[filter]`` table (recorded with the drive)."""
     if path is None:
-        return ImportConfig()
+        return ImportConfig(), {}
     with open(path, "rb") as f:
         data = tomllib.load(f)
-    return from_table(ImportConfig, data.get("import"), "import")
+    unknown = set(data) - {"import", "filter"}
+    if unknown:
+        raise ConfigError(f"{path}: unknown table {sorted(unknown)[0]!r} (known: import, filter)")
+    return from_table(ImportConfig, data.get("import"), "import"), dict(data.get("filter", {}))
+
+
+def recorded_config_text(config: ImportConfig, filter_table: Mapping[str, Any]) -> str:
+    """The memsnav config recorded with an imported drive (replay and evaluate use it)."""
+    lines = [
+        "# written by memsnav import",
+        "[daemon]",
+        f"sensor_model = {_toml(config.sensor_model)}",
+    ]
+    lines += _toml_table("filter", filter_table)
+    text = "\n".join(lines) + "\n"
+    parse_config(text, "import [filter]")  # strict: a bad key fails here, named
+    return text
+
+
+def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
+    lines = ["", f"[{name}]"]
+    subtables = []
+    for key, value in table.items():
+        if isinstance(value, Mapping):
+            subtables.append((f"{name}.{key}", value))
+        else:
+            lines.append(f"{key} = {_toml(value)}")
+    for sub_name, sub in subtables:
+        lines += _toml_table(sub_name, sub)
+    return lines
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a valid TOML basic string
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return repr(value)
 
 
 @dataclass(slots=True)
@@ -130,11 +176,13 @@ def import_dataset(
     gnss_csv: Path | None = None,
     rtklib_pos: Path | None = None,
     config: ImportConfig | None = None,
+    filter_table: Mapping[str, Any] | None = None,
 ) -> ImportSummary:
     """Write ``output`` from an IMU CSV and one GNSS solution (CSV or RTKLIB .pos)."""
     if (gnss_csv is None) == (rtklib_pos is None):
         raise ValueError("give exactly one GNSS solution: a GNSS CSV or an RTKLIB .pos file")
     config = config or ImportConfig()
+    recorded = recorded_config_text(config, filter_table or {})
     summary = ImportSummary()
     gnss_path = gnss_csv if gnss_csv is not None else rtklib_pos
     assert gnss_path is not None
@@ -157,7 +205,10 @@ def import_dataset(
             output,
             _items(merged(imu, gnss), config),
             to_utc=lambda ns: ns,  # imported stamps are already UTC: arrival = measurement
-            metadata={"import": _metadata(config, imu_csv, gnss_path)},
+            metadata={
+                "import": _metadata(config, imu_csv, gnss_path),
+                CONFIG_METADATA: {"text": recorded, "source": "memsnav import"},
+            },
         )
     summary.imu_samples = counts[topics.record(config.imu_port, ImuSample)]
     summary.gps_fixes = counts[topics.record(config.gps_port, GpsFix)]

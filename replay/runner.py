@@ -170,7 +170,9 @@ def replay(
         "decoded" if decoded else "raw", str(speed),
     )  # fmt: skip
     started = time.perf_counter()
-    stream = source.events(input_path, decoded=decoded)
+    # raw replay reads only the configured ports' bytes (decoded: every port's records)
+    ports = None if decoded else list(config.devices)
+    stream = source.events(input_path, decoded=decoded, ports=ports)
     first = next(stream, None)
     if first is None:
         summary.wall_s = time.perf_counter() - started

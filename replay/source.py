@@ -15,7 +15,7 @@ the order the daemon saw them in.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,9 +40,24 @@ class Event:
     port: str | None = None
 
 
-def events(path: Path, decoded: bool = False) -> Iterator[Event]:
-    """The recording's raw chunks and PPS edges (or its decoded records), and its truth."""
-    for message in read_messages(path):
+def events(
+    path: Path, decoded: bool = False, ports: Iterable[str] | None = None
+) -> Iterator[Event]:
+    """The recording's raw chunks and PPS edges (or its decoded records), and its truth.
+
+    ``ports``: only these devices' channels (and the payloads of no other
+    channel are decoded, which is most of the reading time); None: all.
+    """
+    wanted = None
+    if ports is not None:
+        names = list(ports)
+        device = (
+            [f"/{p}/{kind}" for p in names for kind in topics.RECORD_KINDS.values()]
+            if decoded
+            else [topics.raw(p) for p in names]
+        )
+        wanted = [*device, topics.PPS, topics.TRUTH]
+    for message in read_messages(path, topics=wanted):
         item = message.record
         if isinstance(item, TruthState):
             if message.topic == topics.TRUTH:

@@ -10,10 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from daemon.config import parse_config
 from drivers.records import GpsFix, ImuSample, TruthState
+from drivers.tables import ConfigError
 from memsnav.cli import main
 from recorder.reader import read_messages
-from replay.importer import ImportConfig, compose_rpy, load_import_config
+from replay.importer import ImportConfig, compose_rpy, load_import_config, recorded_config_text
 from tests.support.shared import drive0708
 
 
@@ -109,11 +111,24 @@ def test_import_rtklib_pos_matches_the_csv(tmp_path: Path) -> None:
 def test_import_config_is_strict_and_applies(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert load_import_config(None) == ImportConfig()
+    assert load_import_config(None) == (ImportConfig(), {})
     cfg = tmp_path / "import.toml"
-    cfg.write_text("[import]\nmounting_rpy_deg = []\nimu_time_offset_s = 0.5\n")
-    config = load_import_config(cfg)
+    cfg.write_text(
+        "[import]\nmounting_rpy_deg = []\nimu_time_offset_s = 0.5\n"
+        '[filter]\nmodel_set = "full"\n[filter.standstill]\nfactor = 3.0\n'
+    )
+    config, filter_table = load_import_config(cfg)
     assert config.mounting is None and config.imu_time_offset_s == 0.5
+    text = recorded_config_text(config, filter_table)
+    recorded = parse_config(text)
+    assert recorded.filter.model_set == "full" and recorded.filter.standstill.factor == 3.0
+    assert recorded.daemon.sensor_model == "icm45686-drive0708"
+    cfg.write_text("[import]\nmountin = []\n")
+    with pytest.raises(ConfigError, match=r"import\.mountin"):
+        load_import_config(cfg)
+    cfg.write_text('[filter]\nmodel = "x"\n')
+    with pytest.raises(ConfigError, match=r"filter\.model: unknown key"):
+        recorded_config_text(ImportConfig(), load_import_config(cfg)[1])
     cfg.write_text("[import]\nmountin = []\n")
     data = drive0708()
     rc = main(
