@@ -19,7 +19,9 @@ Properties checked, for the case's records:
 * noise: arbitrary bytes never raise.
 
 ``ProtocolCase.trailer`` is how many bytes follow ``Frame.data`` on the wire
-and still belong to the frame (NMEA's CR LF: 2; binary protocols: 0).
+and still belong to the frame (NMEA's CR LF: 2; binary protocols: 0); a
+mapping gives it per ``Frame.protocol`` for mixed streams.  ``encoder``
+replaces the protocol's own ``encode`` (e.g. to interleave two formats).
 """
 
 from __future__ import annotations
@@ -44,11 +46,13 @@ class ProtocolCase:
     records: st.SearchStrategy[Any]  # records the protocol's encoder can write
     same: Callable[[Any, Any], bool]  # decoded record vs original
     options: Mapping[str, object] | None = None
-    trailer: int = 0
+    trailer: int | Mapping[str, int] = 0  # or per Frame.protocol, for mixed streams
     garbage: st.SearchStrategy[bytes] = field(
         default_factory=lambda: st.binary(min_size=1, max_size=48)
     )
     max_records: int = 6
+    # record -> wire bytes, when not the protocol's own encode (e.g. a mixed NMEA+SiRF stream)
+    encoder: Callable[[Any], bytes] | None = None
 
     def framer(self) -> Any:
         return registry.make_framer(self.protocol, self.options)
@@ -57,6 +61,8 @@ class ProtocolCase:
         return registry.make_decoder(self.protocol, self.options)
 
     def encode(self, record: Record) -> bytes:
+        if self.encoder is not None:
+            return self.encoder(record)
         return registry.encode(self.protocol, record, self.options)
 
 
@@ -86,7 +92,8 @@ def spans(case: ProtocolCase, stream: bytes, frames: list[Frame]) -> list[tuple[
     for frame in frames:
         at = stream.find(frame.data, cursor)
         assert at >= 0, f"frame {frame.data!r} not in the stream"
-        out.append((at, at + len(frame.data) + case.trailer))
+        trailer = case.trailer if isinstance(case.trailer, int) else case.trailer[frame.protocol]
+        out.append((at, at + len(frame.data) + trailer))
         cursor = at + len(frame.data)
     return out
 

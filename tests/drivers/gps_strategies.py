@@ -9,15 +9,23 @@ from typing import Any
 from hypothesis import strategies as st
 
 from drivers.gpstime import NS_PER_S
-from drivers.records import FixMode, GpsFix, GpsTimeMark, SatelliteInfo, SatelliteView, Stamp
+from drivers.records import (
+    ClockStatus,
+    FixMode,
+    GpsFix,
+    GpsTimeMark,
+    SatelliteInfo,
+    SatelliteView,
+    Stamp,
+)
 
 STAMP = Stamp(arrival_ns=0)
 # 1990..2070: inside NMEA's two-digit-year window and the SiRF 10-bit week window tests use
 T_MIN_S, T_MAX_S = 631_152_000, 3_155_760_000
 
 
-def utc_ns(step_ns: int) -> st.SearchStrategy[int]:
-    return st.integers(T_MIN_S * NS_PER_S // step_ns, T_MAX_S * NS_PER_S // step_ns).map(
+def utc_ns(step_ns: int, t_min_s: int = T_MIN_S, t_max_s: int = T_MAX_S) -> st.SearchStrategy[int]:
+    return st.integers(t_min_s * NS_PER_S // step_ns, t_max_s * NS_PER_S // step_ns).map(
         lambda k: k * step_ns
     )
 
@@ -26,19 +34,33 @@ def _grid(lo: float, hi: float, step: float) -> st.SearchStrategy[float]:
     return st.integers(round(lo / step), round(hi / step)).map(lambda k: k * step)
 
 
+# SiRF: 10-bit weeks resolve within ~9.8 years of the reference date (2026-01-01 by default)
+SIRF_T_MIN_S, SIRF_T_MAX_S = 1_483_228_800, 1_956_528_000  # 2017-01-01 .. 2032-01-01
+
+
 @st.composite
-def nmea_fixes(draw: Any, with_time_when_no_fix: bool) -> GpsFix:
+def gps_fixes(
+    draw: Any,
+    *,
+    with_time_when_no_fix: bool = True,
+    t_min_s: int = T_MIN_S,
+    t_max_s: int = T_MAX_S,
+    with_pdop: bool = True,
+    dop_step: float = 0.1,
+    binary: bool = False,  # binary messages always carry a satellite count
+) -> GpsFix:
     mode = draw(st.sampled_from(list(FixMode)))
-    num_sats = draw(st.none() | st.integers(0, 12))
-    hdop = draw(st.none() | _grid(0.5, 50.0, 0.1))
-    pdop = draw(st.none() | _grid(0.5, 50.0, 0.1))
+    num_sats = draw(st.integers(0, 12) if binary else st.none() | st.integers(0, 12))
+    hdop = draw(st.none() | _grid(0.6, 50.0, dop_step))
+    pdop = draw(st.none() | _grid(0.6, 50.0, dop_step)) if with_pdop else None
+    time = utc_ns(10_000_000, t_min_s, t_max_s)
     if mode == FixMode.NO_FIX:
-        time = draw(utc_ns(10_000_000)) if with_time_when_no_fix else None
-        return GpsFix(STAMP, "test", time, mode, num_sats=num_sats, hdop=hdop, pdop=pdop)
+        t = draw(time) if with_time_when_no_fix else None
+        return GpsFix(STAMP, "test", t, mode, num_sats=num_sats, hdop=hdop, pdop=pdop)
     return GpsFix(
         STAMP,
         "test",
-        draw(utc_ns(10_000_000)),
+        draw(time),
         mode,
         lat_rad=math.radians(draw(st.floats(-89.99, 89.99))),
         lon_rad=math.radians(draw(st.floats(-179.99, 179.99))),
@@ -49,6 +71,10 @@ def nmea_fixes(draw: Any, with_time_when_no_fix: bool) -> GpsFix:
         hdop=hdop,
         pdop=pdop,
     )
+
+
+def nmea_fixes(with_time_when_no_fix: bool) -> st.SearchStrategy[GpsFix]:
+    return gps_fixes(with_time_when_no_fix=with_time_when_no_fix)
 
 
 def close(a: float | None, b: float | None, tol: float) -> bool:
@@ -115,9 +141,91 @@ def same_view(got: SatelliteView, want: SatelliteView) -> bool:
     )
 
 
-def time_marks(step_ns: int) -> st.SearchStrategy[GpsTimeMark]:
-    return utc_ns(step_ns).map(lambda t: GpsTimeMark(STAMP, "test", t))
+def time_marks(
+    step_ns: int, t_min_s: int = T_MIN_S, t_max_s: int = T_MAX_S
+) -> st.SearchStrategy[GpsTimeMark]:
+    return utc_ns(step_ns, t_min_s, t_max_s).map(lambda t: GpsTimeMark(STAMP, "test", t))
 
 
 def same_time_mark(got: GpsTimeMark, want: GpsTimeMark) -> bool:
     return got.utc_ns == want.utc_ns
+
+
+def same_record(comparators: dict[type, Callable[[Any, Any], bool]]) -> Callable[[Any, Any], bool]:
+    """One comparator per record type, picked by the original's type."""
+
+    def same(got: Any, want: Any) -> bool:
+        return type(got) is type(want) and comparators[type(want)](got, want)
+
+    return same
+
+
+# --- SiRF wire grids --------------------------------------------------------------------
+
+
+@st.composite
+def sirf_views(draw: Any) -> SatelliteView:
+    prns = draw(st.lists(st.integers(1, 32), unique=True, max_size=12))
+    sats = tuple(
+        SatelliteInfo(
+            prn,
+            math.radians(draw(st.integers(1, 180)) * 0.5),
+            math.radians(draw(st.integers(1, 239)) * 1.5),
+            float(draw(st.integers(0, 99))),
+            draw(st.booleans()),
+        )
+        for prn in prns
+    )
+    return SatelliteView(STAMP, "test", sats)
+
+
+def same_sirf_view(got: SatelliteView, want: SatelliteView) -> bool:
+    return same_view(got, want) and all(
+        g.used == w.used for g, w in zip(got.satellites, want.satellites, strict=True)
+    )
+
+
+# GPS weeks within 500 of the default reference date's (2026-01-01 is week 2399)
+clock_statuses = st.builds(
+    ClockStatus,
+    stamp=st.just(STAMP),
+    gps_week=st.integers(1900, 2890),
+    gps_tow_s=st.integers(0, 60_479_999).map(lambda k: k / 100),
+    svs_used=st.integers(0, 12),
+    drift_hz=st.integers(0, 2**32 - 1).map(float),
+    bias_ns=st.integers(0, 2**32 - 1).map(float),
+    estimated_gps_time_ms=st.integers(0, 2**32 - 1),
+)
+
+
+def same_clock(got: ClockStatus, want: ClockStatus) -> bool:
+    return (
+        got.gps_week == want.gps_week
+        and abs(got.gps_tow_s - want.gps_tow_s) < 1e-6
+        and (got.svs_used, got.drift_hz, got.bias_ns, got.estimated_gps_time_ms)
+        == (want.svs_used, want.drift_hz, want.bias_ns, want.estimated_gps_time_ms)
+    )
+
+
+def same_mid2_fix(got: GpsFix, want: GpsFix) -> bool:
+    """MID 2: ECEF in whole metres, velocity in 1/8 m/s per axis, HDOP in 0.2."""
+    base = (
+        got.time_utc_ns == want.time_utc_ns
+        and got.fix_mode == want.fix_mode
+        and got.num_sats == (want.num_sats or 0)
+        and close(got.hdop, want.hdop, 0.1 + 1e-9)
+    )
+    if not base or want.fix_mode == FixMode.NO_FIX:
+        return base and got.lat_rad is None
+    assert want.speed_mps is not None and want.track_rad is not None
+    vn = want.speed_mps * math.cos(want.track_rad)
+    ve = want.speed_mps * math.sin(want.track_rad)
+    return (
+        close(got.lat_rad, want.lat_rad, math.radians(2e-5))
+        and close_angle(
+            got.lon_rad, want.lon_rad, math.radians(2e-5) / max(math.cos(want.lat_rad or 0.0), 1e-3)
+        )
+        and (want.alt_m is None or close(got.alt_m, want.alt_m, 1.5))
+        and close(got.vel_n, vn, 0.15)
+        and close(got.vel_e, ve, 0.15)
+    )

@@ -1,0 +1,76 @@
+"""NMEA and SiRF binary mixed on one stream (a SiRF receiver switching modes).
+
+Like gpsd's packet lexer, the framer looks at the next byte that can start
+a frame: ``$`` starts an NMEA sentence, ``A0 A2`` a SiRF frame; everything
+in between is junk.  Each candidate is handed to the NMEA or SiRF framer's
+single-step function, so the rules (resync, wait for more, reasons) are the
+same as on a pure stream.  An NMEA sentence stops at the first non-printable
+byte, so a binary frame right after a broken sentence is not lost.  The
+next ``$`` and ``A0 A2`` are searched with ``bytes.find`` and remembered, so
+the stream is scanned once, not once per frame.
+"""
+
+from __future__ import annotations
+
+from drivers.base import Frame, FramerStats
+from drivers.nmea.framer import NmeaFramer
+from drivers.sirf.framer import SirfFramer
+from drivers.sirf.spec import START
+
+_A0 = 0xA0
+
+
+class GpsFramer:
+    protocol = "gps"
+
+    def __init__(self, max_sentence_bytes: int = 120, max_payload: int = 2047) -> None:
+        self.stats = FramerStats()
+        self._nmea = NmeaFramer(max_sentence_bytes)
+        self._nmea.stats = self.stats
+        self._sirf = SirfFramer(max_payload, stats=self.stats)
+        self._buf = b""
+        self._last_arrival_ns = 0
+
+    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
+        self.stats.bytes_in += len(data)
+        self._last_arrival_ns = arrival_ns
+        buf = self._buf + data if self._buf else data
+        frames: list[Frame] = []
+        pos = self.scan(buf, 0, len(buf), arrival_ns, frames)
+        self._buf = buf[pos:]
+        return frames
+
+    def flush(self) -> list[Frame]:
+        """End of input: give up waiting candidates one byte at a time, keep what follows."""
+        buf, pos = self._buf, 0
+        frames: list[Frame] = []
+        self._buf = b""
+        while pos < len(buf):
+            pos = self.scan(buf, pos, len(buf), self._last_arrival_ns, frames)
+            if pos < len(buf):
+                self.stats.reject("truncated", 1)
+                pos += 1
+        return frames
+
+    def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
+        dollar = sync = -2  # next '$' / A0 A2 at or after pos; -2: not searched yet
+        while pos < end:
+            if dollar != -1 and dollar < pos:
+                dollar = buf.find(b"$", pos, end)
+            if sync != -1 and sync < pos:
+                sync = buf.find(START, pos, end)
+            if dollar < 0 and sync < 0:
+                keep = end - 1 if buf[end - 1] == _A0 else end
+                self._nmea.junk(buf, pos, keep)
+                return keep
+            is_nmea = sync < 0 or 0 <= dollar < sync
+            start = dollar if is_nmea else sync
+            self._nmea.junk(buf, pos, start)
+            if is_nmea:
+                after = self._nmea.step(buf, start, end, arrival_ns, out)
+            else:
+                after = self._sirf.step(buf, start, end, arrival_ns, out)
+            if after is None:
+                return start
+            pos = after
+        return pos

@@ -1,0 +1,86 @@
+"""Sans-IO SiRF binary framer.
+
+Candidates start at ``A0 A2`` (found with ``bytes.find``).  A candidate whose
+length runs past the data so far waits for more bytes; one that fails
+(length 0 or above ``max_payload``, wrong checksum, no ``B0 B3``) is
+counted and the search resumes **one byte** later, because ``A0 A2`` also
+occurs inside payloads.  At end of input (``flush``), waiting candidates
+are given up the same way, so frames behind a false start are recovered.
+"""
+
+from __future__ import annotations
+
+from drivers.base import Frame, FramerStats
+from drivers.sirf.spec import END, HEADER_LEN, MAX_PAYLOAD, START, TRAILER_LEN, checksum
+
+_A0 = 0xA0
+
+
+class SirfFramer:
+    protocol = "sirf"
+
+    def __init__(self, max_payload: int = MAX_PAYLOAD, stats: FramerStats | None = None) -> None:
+        self.stats = FramerStats() if stats is None else stats
+        self.max_payload = max_payload
+        self._buf = b""
+        self._last_arrival_ns = 0
+
+    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
+        self.stats.bytes_in += len(data)
+        self._last_arrival_ns = arrival_ns
+        buf = self._buf + data if self._buf else data
+        frames: list[Frame] = []
+        pos = self.scan(buf, 0, len(buf), arrival_ns, frames)
+        self._buf = buf[pos:]
+        return frames
+
+    def flush(self) -> list[Frame]:
+        buf, pos = self._buf, 0
+        frames: list[Frame] = []
+        self._buf = b""
+        while pos < len(buf):
+            pos = self.scan(buf, pos, len(buf), self._last_arrival_ns, frames)
+            if pos < len(buf):  # a candidate that will never complete
+                self.stats.reject("truncated", 1)
+                pos += 1
+        return frames
+
+    def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
+        while pos < end:
+            start = buf.find(START, pos, end)
+            if start < 0:
+                keep = end - 1 if buf[end - 1] == _A0 else end  # maybe the first sync byte
+                self.stats.bytes_dropped["junk"] += keep - pos
+                return keep
+            self.stats.bytes_dropped["junk"] += start - pos
+            after = self.step(buf, start, end, arrival_ns, out)
+            if after is None:
+                return start
+            pos = after
+        return pos
+
+    def step(
+        self, buf: bytes, start: int, end: int, arrival_ns: int, out: list[Frame]
+    ) -> int | None:
+        """One candidate at ``buf[start:start+2] == A0 A2``: where to go on, or None: need more."""
+        if end - start < HEADER_LEN:
+            return None
+        n = (buf[start + 2] << 8) | buf[start + 3]
+        if n == 0 or n > self.max_payload:
+            self.stats.reject("bad-length", 1)
+            return start + 1
+        stop = start + HEADER_LEN + n + TRAILER_LEN
+        if stop > end:
+            return None
+        body = start + HEADER_LEN
+        payload = buf[body : body + n]
+        if buf[stop - 2 : stop] != END:
+            self.stats.reject("bad-end", 1)
+            return start + 1
+        if ((buf[body + n] << 8) | buf[body + n + 1]) != checksum(payload):
+            self.stats.reject("bad-checksum", 1)
+            return start + 1
+        kind = str(payload[0])
+        self.stats.frames[kind] += 1
+        out.append(Frame("sirf", kind, buf[start:stop], arrival_ns))
+        return stop
