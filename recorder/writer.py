@@ -132,9 +132,13 @@ class FileWriter:
             "created_utc_ns": str(now_utc),
             **(file_info or {}),
         }
-        self._writer.add_metadata("memsnav", info)
-        for name, table in (metadata or {}).items():
-            self._writer.add_metadata(name, {str(k): str(v) for k, v in table.items()})
+        tables = {
+            name: {str(k): str(v) for k, v in t.items()} for name, t in (metadata or {}).items()
+        }
+        # one "memsnav" record: the caller's keys (vehicle, ...) added to the file facts
+        self._writer.add_metadata("memsnav", {**info, **tables.pop("memsnav", {})})
+        for name, table in tables.items():
+            self._writer.add_metadata(name, table)
         for name, data in (attachments or {}).items():
             self._writer.add_attachment(now_utc, now_utc, name, _media_type(name), data)
 
