@@ -3,6 +3,7 @@ are checked against the values compiled from linux/pps.h, see protocols.md secti
 
 from __future__ import annotations
 
+import asyncio
 import struct
 import time
 
@@ -140,3 +141,15 @@ def test_no_new_edge_in_fetch_reply() -> None:
 def test_missing_device_fails_clearly(tmp_path: object) -> None:
     with pytest.raises(FileNotFoundError):
         kernel.KernelPpsSource(f"{tmp_path}/pps9")
+
+
+def test_fetch_on_a_non_pps_device_surfaces_the_error() -> None:
+    # /dev/null is a real device without the PPS ioctls: the real ioctl path fails (ENOTTY)
+    # and the error reaches the async consumer instead of being swallowed by the thread
+    async def main() -> None:
+        source = kernel.KernelPpsSource("/dev/null")
+        with pytest.raises(OSError):
+            await asyncio.wait_for(anext(source), 5)
+        await source.close()
+
+    asyncio.run(main())
