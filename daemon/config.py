@@ -56,7 +56,10 @@ class DeviceConfig:
     baud: int
     latency_us: float = 0.0  # fixed delay measurement -> host read (USB adapter, device)
     timing: Literal["periodic", "arrival"] = "periodic"  # smooth a periodic stream, or not
-    configure: bool = True  # send the driver's start-up commands after opening
+    startup: tuple[str, ...] = ()  # commands sent in order after opening (latin-1 text)
+    startup_hex: tuple[str, ...] = ()  # binary commands as hex (SiRF), sent after ``startup``
+    poll: str = ""  # a command sent poll_hz times a second (polled IMU: "G")
+    poll_hz: float = 0.0
     silence_s: float = 2.0  # no bytes for this long: the session reopens the port
     reconnect_min_s: float = 0.2  # jittered exponential backoff between reopen attempts
     reconnect_max_s: float = 5.0
@@ -65,6 +68,13 @@ class DeviceConfig:
     def __post_init__(self) -> None:
         if self.baud <= 0:
             raise ValueError("baud must be > 0")
+        if self.poll_hz < 0 or (self.poll_hz > 0 and not self.poll):
+            raise ValueError("poll_hz must be >= 0, and needs a poll command")
+        for text in self.startup_hex:
+            try:
+                bytes.fromhex(text)
+            except ValueError:
+                raise ValueError(f"startup_hex: {text!r} is not hex bytes") from None
         if self.silence_s <= 0 or not 0 < self.reconnect_min_s <= self.reconnect_max_s:
             raise ValueError("silence_s > 0 and 0 < reconnect_min_s <= reconnect_max_s")
 
@@ -72,12 +82,17 @@ class DeviceConfig:
     def latency_ns(self) -> int:
         return round(self.latency_us * 1000)
 
+    def startup_commands(self) -> list[bytes]:
+        return [c.encode("latin-1") for c in self.startup] + [
+            bytes.fromhex(h) for h in self.startup_hex
+        ]
+
 
 @dataclass(frozen=True, slots=True)
 class PpsConfig:
     """``[pps]``: where PPS edges come from."""
 
-    source: Literal["none", "kernel", "dcd", "sim"] = "none"
+    source: Literal["none", "kernel", "dcd", "dcd-low", "sim"] = "none"
     path: str = ""  # kernel: /dev/pps0; dcd: the tty; sim: the Unix datagram socket
     timeout_s: float = 2.0  # no edge for this long: PPS reported missing in status
 

@@ -1,0 +1,214 @@
+"""The MQTT publisher: a bounded outgoing queue and aiomqtt's reconnect pattern.
+
+``publish()`` never blocks and never raises: it appends to a bounded queue
+(when full, the oldest message is dropped and counted), so the pipeline goes
+on whatever the broker does.  One task (:meth:`MqttPublisher.run`) owns the
+connection: ``async with aiomqtt.Client(...)`` publishes the queue in order;
+on ``MqttError`` the message in flight goes back to the head of the queue,
+the task waits ``reconnect_s`` and connects again (the client is reusable,
+not reentrant).  The status topic is retained, its last will says
+``offline``, and only the newest status waits (older ones are superseded).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import ssl
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import aiomqtt
+
+from daemon import payloads
+from daemon.config import MqttConfig
+
+log = logging.getLogger("memsnav.mqtt")
+
+
+@dataclass(frozen=True, slots=True)
+class Outgoing:
+    topic: str
+    payload: bytes
+    qos: int
+    retain: bool = False
+
+
+@dataclass(slots=True)
+class MqttStats:
+    connected: bool = False
+    connects: int = 0
+    disconnects: int = 0
+    published: int = 0
+    dropped_queue_full: int = 0
+    last_error: str | None = None
+    published_by_topic: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self, queued: int) -> dict[str, object]:
+        return {
+            "connected": self.connected,
+            "connects": self.connects,
+            "disconnects": self.disconnects,
+            "published": self.published,
+            "queued": queued,
+            "dropped_queue_full": self.dropped_queue_full,
+            "last_error": self.last_error,
+        }
+
+
+class MqttPublisher:
+    def __init__(self, config: MqttConfig, vehicle: str) -> None:
+        self.config = config
+        self.vehicle = vehicle
+        self.stats = MqttStats()
+        self._queue: deque[Outgoing] = deque()
+        self._status: Outgoing | None = None  # newest status, published before the queue
+        self._wake = asyncio.Event()
+        self._password = _password(config)
+
+    def topic(self, name: str) -> str:
+        return payloads.topic(self.config.topic_prefix, self.vehicle, name)
+
+    # -- called by the pipeline's outputs: cheap, never blocks -----------------
+
+    def publish(self, name: str, payload: bytes, qos: int | None = None) -> None:
+        message = Outgoing(self.topic(name), payload, self.config.qos if qos is None else qos)
+        if len(self._queue) >= self.config.queue_size:
+            self._queue.popleft()
+            self.stats.dropped_queue_full += 1
+        self._queue.append(message)
+        self._wake.set()
+
+    def publish_status(self, payload: bytes) -> None:
+        self._status = Outgoing(self.topic(payloads.STATUS), payload, qos=1, retain=True)
+        self._wake.set()
+
+    @property
+    def queued(self) -> int:
+        return len(self._queue) + (self._status is not None)
+
+    def as_dict(self) -> dict[str, object]:
+        return self.stats.as_dict(self.queued)
+
+    # -- the connection task ------------------------------------------------------
+
+    def client(self) -> aiomqtt.Client:
+        cfg = self.config
+        will = aiomqtt.Will(
+            self.topic(payloads.STATUS),
+            payloads.offline_payload(self.vehicle, "connection lost"),
+            qos=1,
+            retain=True,
+        )
+        tls = None
+        if cfg.tls:
+            tls = aiomqtt.TLSParameters(
+                ca_certs=cfg.ca_file,
+                certfile=cfg.cert_file,
+                keyfile=cfg.key_file,
+                cert_reqs=ssl.CERT_REQUIRED,
+            )
+        return aiomqtt.Client(
+            cfg.host,
+            cfg.port,
+            username=cfg.username,
+            password=self._password,
+            identifier=cfg.client_id or f"memsnav-{self.vehicle}",
+            will=will,
+            keepalive=cfg.keepalive_s,
+            tls_params=tls,
+            timeout=10.0,
+        )
+
+    async def run(self) -> None:
+        """Connect, publish, reconnect; forever (cancel to stop)."""
+        while True:
+            try:
+                async with self.client() as client:
+                    self.stats.connected = True
+                    self.stats.connects += 1
+                    log.info("connected to %s:%d", self.config.host, self.config.port)
+                    await self._publish_loop(client)
+            except aiomqtt.MqttError as exc:
+                if self.stats.connected:
+                    self.stats.disconnects += 1
+                    log.warning("broker connection lost: %s", exc)
+                else:
+                    log.debug("broker not reachable: %s", exc)
+                self.stats.last_error = str(exc)
+            finally:
+                self.stats.connected = False
+            await asyncio.sleep(self.config.reconnect_s)
+
+    async def _publish_loop(self, client: aiomqtt.Client) -> None:
+        # Iterating the (unsubscribed) message stream is how aiomqtt reports a lost
+        # connection while we have nothing to send.
+        watcher = asyncio.ensure_future(_until_disconnected(client))
+        try:
+            while True:
+                message = self._next()
+                if message is None:
+                    self._wake.clear()
+                    wake = asyncio.ensure_future(self._wake.wait())
+                    await asyncio.wait({wake, watcher}, return_when=asyncio.FIRST_COMPLETED)
+                    wake.cancel()
+                    if watcher.done():
+                        watcher.result()  # raises the MqttError
+                        raise aiomqtt.MqttError("disconnected")
+                    continue
+                try:
+                    await client.publish(
+                        message.topic, message.payload, qos=message.qos, retain=message.retain
+                    )
+                except aiomqtt.MqttError:
+                    self._put_back(message)
+                    raise
+                self.stats.published += 1
+                by_topic = self.stats.published_by_topic
+                by_topic[message.topic] = by_topic.get(message.topic, 0) + 1
+        finally:
+            watcher.cancel()
+            with contextlib.suppress(BaseException):
+                await watcher
+
+    def _next(self) -> Outgoing | None:
+        if self._status is not None:
+            message, self._status = self._status, None
+            return message
+        return self._queue.popleft() if self._queue else None
+
+    def _put_back(self, message: Outgoing) -> None:
+        if message.retain:
+            if self._status is None:
+                self._status = message
+        else:
+            self._queue.appendleft(message)
+
+    async def say_offline(self, reason: str, timeout_s: float = 2.0) -> bool:
+        """Clean stop: a retained offline status (the will is only for lost connections)."""
+        try:
+            async with asyncio.timeout(timeout_s):
+                async with self.client() as client:
+                    await client.publish(
+                        self.topic(payloads.STATUS),
+                        payloads.offline_payload(self.vehicle, reason),
+                        qos=1,
+                        retain=True,
+                    )
+        except (aiomqtt.MqttError, TimeoutError, OSError) as exc:
+            log.warning("could not publish the offline status: %s", exc)
+            return False
+        return True
+
+
+async def _until_disconnected(client: aiomqtt.Client) -> None:
+    async for _ in client.messages:
+        pass
+
+
+def _password(config: MqttConfig) -> str | None:
+    if config.password_file is not None:
+        return Path(config.password_file).read_text().strip()
+    return config.password

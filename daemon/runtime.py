@@ -1,0 +1,320 @@
+"""The live daemon: device sessions, PPS, the pipeline, recorder, MQTT, sd_notify, signals.
+
+Everything runs in one asyncio loop except the recorder's writer thread.
+Device sessions, the PPS reader, the MQTT publisher and the status loop are
+supervised tasks (:class:`daemon.session.Supervisor`).  Readers call
+:meth:`Pipeline.feed` straight from the loop's reader callback, so an IMU
+packet is framed, stamped, filtered and its pose queued for MQTT before the
+loop does anything else.
+
+Signals: SIGTERM/SIGINT stop (the recording is closed with its summary
+within ``stop_timeout_s``); SIGHUP rotates the recording and reopens the
+log file.  The systemd watchdog is petted only while :meth:`Daemon.healthy`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import signal
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from daemon import payloads
+from daemon.config import Config
+from daemon.logs import LogSetup
+from daemon.mqtt import MqttPublisher
+from daemon.pipeline import NullOutput, Pipeline, PipelineOutput
+from daemon.sdnotify import Notifier
+from daemon.session import DeviceSession, Supervisor
+from drivers import jsonout
+from drivers.pps import open_source
+from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record
+from fusion.pose import Pose
+from recorder.writer import Recorder, software_version
+
+log = logging.getLogger("memsnav.daemon")
+
+STARTUP_GRACE_S = 10.0  # the watchdog is petted while devices come up
+MAX_EVENTS = 20  # recent events kept in the status
+
+
+class RecorderOutput(NullOutput):
+    def __init__(self, recorder: Recorder) -> None:
+        self.recorder = recorder
+
+    def on_raw(self, chunk: RawChunk) -> None:
+        self.recorder.write_raw(chunk)
+
+    def on_record(self, port: str, record: Record) -> None:
+        self.recorder.write_record(port, record)
+
+    def on_pps(self, edge: PpsEdge) -> None:
+        self.recorder.write_pps(edge)
+
+    def on_clock(self, state: ClockState) -> None:
+        self.recorder.write_clock(state)
+
+    def on_pose(self, pose: Pose) -> None:
+        self.recorder.write_pose(pose)
+
+    def on_status(self, status: dict[str, object]) -> None:
+        self.recorder.write_status(status)
+
+
+class MqttOutput(NullOutput):
+    def __init__(self, publisher: MqttPublisher, publish_fixes: bool) -> None:
+        self.publisher = publisher
+        self.publish_fixes = publish_fixes
+
+    def on_record(self, port: str, record: Record) -> None:
+        if self.publish_fixes and isinstance(record, GpsFix):
+            fix = jsonout.record_to_json(record)
+            fix["device"] = port
+            self.publisher.publish(payloads.GPS_FIX, payloads.dumps(fix))
+
+    def on_pose(self, pose: Pose) -> None:
+        self.publisher.publish(payloads.POSE, payloads.dumps(payloads.pose_payload(pose)))
+
+    def on_status(self, status: dict[str, object]) -> None:
+        self.publisher.publish_status(payloads.dumps(status))
+
+
+class Daemon:
+    def __init__(
+        self,
+        config: Config,
+        *,
+        notifier: Notifier | None = None,
+        logs: LogSetup | None = None,
+        extra_outputs: Sequence[PipelineOutput] = (),
+        monotonic_ns: Callable[[], int] = time.monotonic_ns,
+    ) -> None:
+        self.config = config
+        self.notifier = notifier or Notifier()
+        self.logs = logs
+        self.monotonic_ns = monotonic_ns
+        self.started_ns = monotonic_ns()
+        self.state = "starting"
+        self.events: deque[dict[str, object]] = deque(maxlen=MAX_EVENTS)
+        self.event_counts: dict[str, int] = {}
+        offset = time.time_ns() - time.monotonic_ns()
+        self.pipeline = Pipeline(config, (), free_running_offset_ns=offset)
+        timebase = self.pipeline.timebase
+
+        def to_utc(host_ns: int) -> int:
+            found = timebase.to_utc(host_ns)
+            return host_ns + offset if found is None else found[0]
+
+        self.recorder = Recorder(
+            config.recorder,
+            metadata={
+                "memsnav": {"version": software_version(), "vehicle": config.daemon.vehicle},
+                "config": {"source": config.source, "text": config.text},
+            },
+            on_status=self._recorder_event,
+            to_utc=to_utc,
+        )
+        outputs: list[PipelineOutput] = [RecorderOutput(self.recorder)]
+        self.mqtt: MqttPublisher | None = None
+        if config.mqtt.enabled:
+            self.mqtt = MqttPublisher(config.mqtt, config.daemon.vehicle)
+            outputs.append(MqttOutput(self.mqtt, config.mqtt.publish_fixes))
+        outputs.extend(extra_outputs)
+        self.pipeline.outputs = outputs
+        self.sessions = {
+            name: DeviceSession(name, dev, self._feed, self.event)
+            for name, dev in config.devices.items()
+        }
+        self.supervisor = Supervisor(self.event)
+        self._stop = asyncio.Event()
+        self._pps_missing = False
+        self._last_edge_ns: int | None = None
+        self._mqtt_was_connected = False
+        self.summary: dict[str, Any] = {}
+
+    # -- events and status --------------------------------------------------------
+
+    def event(self, source: str, what: str, detail: str = "") -> None:
+        """Something the operator should see: logged, counted and kept in the status."""
+        self.event_counts[what] = self.event_counts.get(what, 0) + 1
+        self.events.append({"time": time.time(), "source": source, "event": what, "detail": detail})
+        log.info("%s: %s %s", source, what, detail)
+
+    def _recorder_event(self, status: dict[str, Any]) -> None:
+        # Called from the recorder thread: hand it to the loop.
+        what = str(status.get("event", "recorder"))
+        with contextlib.suppress(RuntimeError):
+            self._loop.call_soon_threadsafe(self.event, "recorder", what, _brief(status))
+
+    def _feed(self, name: str, data: bytes, arrival_ns: int) -> None:
+        self.pipeline.feed(name, arrival_ns, data)
+
+    def healthy(self, now_ns: int) -> bool:
+        """Pet the watchdog?  Every device delivering records, recorder not failed."""
+        if (now_ns - self.started_ns) / 1e9 < STARTUP_GRACE_S:
+            return True
+        if (
+            self.recorder.stats.state not in ("recording", "starting")
+            and self.config.recorder.enabled
+        ):
+            return False
+        limit = self.config.daemon.healthy_imu_age_s * 1e9
+        ages = [
+            None if st.last_record_ns is None else now_ns - st.last_record_ns
+            for st in self.pipeline.ports.values()
+        ]
+        return bool(ages) and all(age is not None and age <= limit for age in ages)
+
+    def status(self, now_ns: int) -> dict[str, object]:
+        status = self.pipeline.status_dict(now_ns)
+        sessions = {name: s.stats.as_dict() for name, s in self.sessions.items()}
+        ports = status["ports"]
+        assert isinstance(ports, dict)
+        for name, port in ports.items():
+            port["session"] = sessions.get(name)
+        healthy = self.healthy(now_ns)
+        state = "degraded" if self.state == "running" and not healthy else self.state
+        status.update(
+            state=state,
+            vehicle=self.config.daemon.vehicle,
+            uptime_s=round((now_ns - self.started_ns) / 1e9, 1),
+            pps={"source": self.config.pps.source, "missing": self._pps_missing},
+            mqtt=None if self.mqtt is None else self.mqtt.as_dict(),
+            recorder=self.recorder.stats.as_dict(),
+            tasks=dict(self.supervisor.as_dict()),
+            events=list(self.events),
+            event_counts=dict(self.event_counts),
+        )
+        return status
+
+    def _one_line(self, status: Mapping[str, Any]) -> str:
+        clock = status["clock"]
+        ports = status["ports"]
+        parts = [str(status["state"]), f"clock {clock['quality']}"]
+        for name, port in ports.items():
+            parts.append(f"{name} {sum(port['records'].values())}")
+        filt = status["filter"]
+        parts.append(f"poses {filt['poses']}")
+        if self.mqtt is not None:
+            parts.append("mqtt up" if self.mqtt.stats.connected else "mqtt down")
+        return ", ".join(parts)
+
+    # -- tasks -------------------------------------------------------------------------
+
+    async def _status_loop(self) -> None:
+        interval = self.config.daemon.status_interval_s
+        watchdog = self.notifier.watchdog_interval_s
+        tick = min(interval, watchdog) if watchdog else interval
+        next_status = 0.0
+        while True:
+            now_ns = self.monotonic_ns()
+            self._watch_faults(now_ns)
+            if self.healthy(now_ns):
+                self.notifier.watchdog()
+            if now_ns / 1e9 >= next_status:
+                next_status = now_ns / 1e9 + interval
+                status = self.status(now_ns)
+                for out in self.pipeline.outputs:
+                    out.on_status(status)
+                self.notifier.status(self._one_line(status))
+            await asyncio.sleep(tick)
+
+    def _watch_faults(self, now_ns: int) -> None:
+        if self.config.pps.source != "none":
+            last = self._last_edge_ns
+            missing = last is None or (now_ns - last) / 1e9 > self.config.pps.timeout_s
+            started = (now_ns - self.started_ns) / 1e9 > self.config.pps.timeout_s
+            if missing != self._pps_missing and (last is not None or started):
+                self._pps_missing = missing
+                self.event("pps", "pps-lost" if missing else "pps-restored")
+        if self.mqtt is not None:
+            connected = self.mqtt.stats.connected
+            if connected != self._mqtt_was_connected:
+                self._mqtt_was_connected = connected
+                self.event("mqtt", "broker-connected" if connected else "broker-lost")
+
+    async def _pps_loop(self) -> None:
+        cfg = self.config.pps
+        source = open_source(f"{cfg.source}:{cfg.path}")
+        try:
+            async for edge in source:
+                self._last_edge_ns = edge.host_ns
+                self.pipeline.pps(edge)
+        finally:
+            await source.close()
+
+    # -- life cycle --------------------------------------------------------------------
+
+    def request_stop(self, why: str = "stop requested") -> None:
+        if not self._stop.is_set():
+            self.event("daemon", "stop", why)
+            self._stop.set()
+
+    def rotate(self) -> None:
+        """SIGHUP: a new recording file and a reopened log file."""
+        self.event("daemon", "sighup", "rotating the recording, reopening logs")
+        self.notifier.reloading_logs()
+        if self.logs is not None:
+            self.logs.reopen()
+        self.recorder.rotate()
+
+    async def run(self) -> dict[str, Any]:
+        self._loop = asyncio.get_running_loop()
+        loop = self._loop
+        for sig, handler in (
+            (signal.SIGTERM, lambda: self.request_stop("SIGTERM")),
+            (signal.SIGINT, lambda: self.request_stop("SIGINT")),
+            (signal.SIGHUP, self.rotate),
+        ):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.add_signal_handler(sig, handler)
+        for name, session in self.sessions.items():
+            self.supervisor.start(f"device:{name}", session.run)
+        if self.config.pps.source != "none":
+            self.supervisor.start("pps", self._pps_loop)
+        if self.mqtt is not None:
+            self.supervisor.start("mqtt", self.mqtt.run)
+        self.supervisor.start("status", self._status_loop)
+        self.state = "running"
+        self.event(
+            "daemon", "started", f"memsnav {software_version()}, {len(self.sessions)} devices"
+        )
+        self.notifier.ready(f"running: {', '.join(self.sessions) or 'no devices'}")
+        try:
+            await self._stop.wait()
+        finally:
+            await self._shutdown()
+            for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+                with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                    loop.remove_signal_handler(sig)
+        return self.summary
+
+    async def _shutdown(self) -> None:
+        self.state = "stopping"
+        self.notifier.stopping()
+        deadline = time.monotonic() + self.config.daemon.stop_timeout_s
+        await self.supervisor.stop()
+        now_ns = self.monotonic_ns()
+        pipeline_summary = self.pipeline.close()
+        final = self.status(now_ns)
+        self.recorder.write_status(final)
+        remaining = max(0.5, deadline - time.monotonic() - 1.5)
+        recording = await asyncio.to_thread(self.recorder.close, remaining)
+        if self.mqtt is not None and self.mqtt.stats.connects:
+            left = max(0.2, min(1.5, deadline - time.monotonic()))
+            await self.mqtt.say_offline("stopped", timeout_s=left)
+        self.summary = {"pipeline": pipeline_summary, "recording": recording}
+        log.info("stopped: %s", _brief(recording))
+
+
+def _brief(status: Mapping[str, Any]) -> str:
+    keep = ("event", "state", "current_file", "files", "items_written", "dropped", "errors", "path")
+    return ", ".join(f"{k}={status[k]}" for k in keep if k in status)
+
+
+async def run_daemon(config: Config, logs: LogSetup | None = None) -> dict[str, Any]:
+    return await Daemon(config, logs=logs).run()

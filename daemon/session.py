@@ -1,0 +1,227 @@
+"""Device sessions and the task supervisor.
+
+A :class:`DeviceSession` owns one serial device: open it, send the driver's
+start-up commands, read it (every chunk to the pipeline with its arrival
+time), and when it fails, hangs up or falls silent for ``silence_s``: close,
+wait a jittered exponential backoff, open again.  It never ends by itself.
+
+:class:`Supervisor` runs named long-lived tasks; a task that raises is
+logged with its traceback, counted and restarted after a backoff, so no
+failure disappears and no device is lost for good.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import random
+import time
+from collections.abc import Awaitable, Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import serial
+
+from daemon.config import DeviceConfig
+from drivers.serialport import SerialPortError, SerialReader, open_serial
+
+log = logging.getLogger("memsnav.session")
+
+ChunkSink = Callable[[str, bytes, int], None]  # (device name, data, arrival_ns)
+EventSink = Callable[[str, str, str], None]  # (device name, event, detail)
+
+
+class SilenceError(Exception):
+    """No bytes for longer than the device's ``silence_s``."""
+
+
+@dataclass(slots=True)
+class SessionStats:
+    state: str = "starting"  # starting, open, reconnecting
+    opens: int = 0
+    failures: int = 0
+    silences: int = 0
+    chunks: int = 0
+    bytes: int = 0
+    commands_sent: int = 0
+    last_error: str | None = None
+    last_open_mono_s: float | None = None
+    last_close_mono_s: float | None = None
+    reconnect_s: list[float] = field(default_factory=list)  # close -> reopened, last few
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "state": self.state,
+            "opens": self.opens,
+            "failures": self.failures,
+            "silences": self.silences,
+            "chunks": self.chunks,
+            "bytes": self.bytes,
+            "last_error": self.last_error,
+            "last_reconnect_s": self.reconnect_s[-1] if self.reconnect_s else None,
+        }
+
+
+class DeviceSession:
+    def __init__(
+        self,
+        name: str,
+        device: DeviceConfig,
+        on_chunk: ChunkSink,
+        on_event: EventSink | None = None,
+        rng: random.Random | None = None,
+    ) -> None:
+        self.name = name
+        self.device = device
+        self.on_chunk = on_chunk
+        self.on_event = on_event or (lambda _n, _e, _d: None)
+        self.stats = SessionStats()
+        self._rng = rng or random.Random()
+        self._last_chunk_mono = 0.0
+
+    def _chunk(self, data: bytes, arrival_ns: int) -> None:
+        self._last_chunk_mono = arrival_ns / 1e9
+        self.stats.chunks += 1
+        self.stats.bytes += len(data)
+        self.on_chunk(self.name, data, arrival_ns)
+
+    async def run(self) -> None:
+        failures_in_a_row = 0
+        while True:
+            try:
+                await self._session()
+            except (SerialPortError, OSError, serial.SerialException, SilenceError) as exc:
+                self.stats.failures += 1
+                self.stats.last_error = str(exc)
+                self.stats.state = "reconnecting"
+                self.stats.last_close_mono_s = time.monotonic()
+                self.on_event(self.name, "device-lost", str(exc))
+                log.warning("%s: %s; reopening", self.name, exc)
+            if self.stats.chunks and self._last_chunk_mono > (self.stats.last_open_mono_s or 0):
+                failures_in_a_row = 0  # it worked for a while: start the backoff over
+            failures_in_a_row += 1
+            await asyncio.sleep(self._backoff(failures_in_a_row))
+
+    def _backoff(self, failures: int) -> float:
+        dev = self.device
+        ceiling = min(dev.reconnect_max_s, dev.reconnect_min_s * 2 ** (failures - 1))
+        return float(ceiling * self._rng.uniform(0.5, 1.0))  # jitter: devices do not retry in step
+
+    async def _session(self) -> None:
+        dev = self.device
+        ser = await asyncio.to_thread(open_serial, dev.port, dev.baud)
+        reader = SerialReader(ser, self._chunk)
+        try:
+            now = time.monotonic()
+            if self.stats.last_close_mono_s is not None:
+                self.stats.reconnect_s = [
+                    *self.stats.reconnect_s[-9:],
+                    round(now - self.stats.last_close_mono_s, 3),
+                ]
+            self.stats.opens += 1
+            self.stats.last_open_mono_s = now
+            self.stats.state = "open"
+            self._last_chunk_mono = now
+            self.on_event(self.name, "device-open", f"{dev.port} at {dev.baud} baud")
+            log.info("%s: opened %s at %d baud", self.name, dev.port, dev.baud)
+            reader.start()
+            for command in dev.startup_commands():
+                await asyncio.to_thread(reader.write, command)
+                self.stats.commands_sent += 1
+            if dev.poll_hz > 0:
+                poller = asyncio.create_task(self._poll(reader), name=f"poll:{self.name}")
+            try:
+                await self._watch(reader)
+            finally:
+                if dev.poll_hz > 0:
+                    poller.cancel()
+                    with contextlib.suppress(BaseException):
+                        await poller
+        finally:
+            reader.close()
+
+    async def _poll(self, reader: SerialReader) -> None:
+        """Polled devices: the poll command on a fixed grid (no drift, no burst catch-up)."""
+        period = 1.0 / self.device.poll_hz
+        command = self.device.poll.encode("latin-1")
+        next_t = time.monotonic()
+        while True:
+            reader.write(command)  # a few bytes: the kernel buffer takes them at once
+            self.stats.commands_sent += 1
+            next_t += period
+            now = time.monotonic()
+            if next_t < now:
+                next_t = now + period
+            await asyncio.sleep(next_t - now)
+
+    async def _watch(self, reader: SerialReader) -> None:
+        """Until the reader fails (raises) or the device falls silent (SilenceError)."""
+        silence = self.device.silence_s
+        closed = asyncio.ensure_future(reader.wait_closed())
+        try:
+            while True:
+                done, _ = await asyncio.wait({closed}, timeout=min(0.25, silence / 4))
+                if done:
+                    closed.result()  # raises SerialPortError on failure
+                    return
+                quiet = time.monotonic() - self._last_chunk_mono
+                if quiet > silence:
+                    self.stats.silences += 1
+                    raise SilenceError(f"{self.device.port}: silent for {quiet:.1f} s")
+        finally:
+            closed.cancel()
+            with contextlib.suppress(BaseException):
+                await closed
+
+
+@dataclass(slots=True)
+class TaskRecord:
+    name: str
+    factory: Callable[[], Awaitable[None]]
+    task: asyncio.Task[None] | None = None
+    restarts: int = 0
+    last_error: str | None = None
+
+
+class Supervisor:
+    """Named long-lived tasks; a crash is logged, counted and the task restarted."""
+
+    def __init__(self, on_event: EventSink | None = None, restart_delay_s: float = 1.0) -> None:
+        self.tasks: dict[str, TaskRecord] = {}
+        self.on_event = on_event or (lambda _n, _e, _d: None)
+        self.restart_delay_s = restart_delay_s
+
+    def start(self, name: str, factory: Callable[[], Awaitable[None]]) -> None:
+        record = TaskRecord(name, factory)
+        self.tasks[name] = record
+        record.task = asyncio.create_task(self._keep(record), name=name)
+
+    async def _keep(self, record: TaskRecord) -> None:
+        while True:
+            try:
+                await record.factory()
+                log.warning("task %s ended; restarting", record.name)
+                record.last_error = "ended"
+            except asyncio.CancelledError:
+                raise
+            except Exception as exc:
+                record.last_error = f"{type(exc).__name__}: {exc}"
+                log.exception("task %s failed; restarting", record.name)
+            record.restarts += 1
+            self.on_event(record.name, "task-restart", record.last_error or "")
+            await asyncio.sleep(min(30.0, self.restart_delay_s * record.restarts))
+
+    async def stop(self) -> None:
+        tasks = [r.task for r in self.tasks.values() if r.task is not None]
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+
+    def as_dict(self) -> Mapping[str, Any]:
+        return {
+            name: {"restarts": r.restarts, "last_error": r.last_error}
+            for name, r in self.tasks.items()
+        }

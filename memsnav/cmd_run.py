@@ -1,0 +1,39 @@
+"""``memsnav run``: the vehicle daemon, as systemd starts it."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+
+from daemon.config import DEFAULT_PATH, load_config
+from daemon.logs import LogSetup
+from daemon.runtime import Daemon
+from drivers.tables import ConfigError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--config", "-c", default=DEFAULT_PATH, help=f"the TOML file (default {DEFAULT_PATH})"
+    )
+    parser.add_argument(
+        "--summary", metavar="PATH", help="also write the final summary as JSON to PATH"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        config = load_config(args.config)
+    except ConfigError as exc:
+        print(f"memsnav run: {exc}", file=sys.stderr)
+        return 2
+    logs = LogSetup(config.daemon.log_level, config.daemon.log_file)
+    try:
+        summary = asyncio.run(Daemon(config, logs=logs).run())
+    finally:
+        logs.close()
+    if args.summary:
+        with open(args.summary, "w") as f:
+            json.dump(summary, f, indent=2, default=str)
+    return 0

@@ -1,0 +1,104 @@
+"""The daemon's strict TOML configuration and `memsnav check-config`."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from daemon.config import (
+    Config,
+    DaemonConfig,
+    DeviceConfig,
+    MqttConfig,
+    PpsConfig,
+    load_config,
+    parse_config,
+)
+from daemon.timebase import TimebaseConfig
+from drivers.tables import ConfigError
+from fusion.config import FilterConfig, StandstillConfig
+from recorder.config import RecorderConfig
+
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLE = REPO / "systemd" / "memsnav.example.toml"
+
+MINIMAL = """
+[devices.imu]
+protocol = "rga300ca"
+port = "/dev/navimu"
+baud = 38400
+"""
+
+
+def test_example_config_is_valid() -> None:
+    config = load_config(EXAMPLE)
+    assert set(config.devices) == {"imu", "gps", "compass"}
+    assert config.devices["imu"].startup_commands() == [b"C"]
+    assert config.pps.source == "kernel"
+    assert config.filter.model_set == "paper-ar"
+
+
+def test_example_documents_every_key() -> None:
+    text = EXAMPLE.read_text()
+    tables = (
+        DaemonConfig, DeviceConfig, PpsConfig, TimebaseConfig, MqttConfig,
+        FilterConfig, StandstillConfig, RecorderConfig,
+    )  # fmt: skip
+    for cls in tables:
+        for f in dataclasses.fields(cls):
+            pattern = {
+                "options": r"^\[devices\.\w+\.options\]",
+                "standstill": r"^# \[filter\.standstill\]",
+            }.get(f.name, rf"^#? ?{f.name} = ")
+            assert re.search(pattern, text, re.M), f"{cls.__name__}.{f.name}"
+
+
+def test_defaults_apply() -> None:
+    config = parse_config(MINIMAL)
+    assert isinstance(config, Config)
+    assert config.mqtt.port == 1883 and config.pps.source == "none"
+
+
+@pytest.mark.parametrize(
+    ("extra", "named"),
+    [
+        ("[daemon]\nvehicel = 'x'\n", "daemon.vehicel: unknown key"),
+        ("[mqtt]\nport = 'high'\n", "mqtt.port: expected an integer"),
+        ("[mqtt]\nqos = 3\n", "mqtt: qos must be 0, 1 or 2"),
+        ("[filter]\nmodel_set = 'paper-xx'\n", "filter.model_set"),
+        ("[recorder]\ncompression = 'gzip'\n", "recorder.compression"),
+        ("[timebase]\nwindow = 1\n", "timebase: window must be >= 2"),
+        ("[pps]\nsource = 'gpio'\n", "pps.source"),
+        ("[devices.imu.options]\nvariant = 'x'\n", "devices.imu.options"),
+        ("[devices.gps]\nprotocol = 'nmea'\nport = '/dev/x'\n", "devices.gps.baud: required"),
+        ("[devices.gps]\nprotocol = 'ubx'\nport = '/dev/x'\nbaud = 9600\n", "devices.gps.protocol"),
+        ("[mqttt]\n", "mqttt: unknown table"),
+    ],
+)
+def test_offending_key_is_named(extra: str, named: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        parse_config(MINIMAL + extra, "car.toml")
+    assert str(info.value).startswith("car.toml: ")
+    assert named in str(info.value)
+
+
+def test_check_config_command(tmp_path: Path) -> None:
+    good = subprocess.run(
+        [sys.executable, "-m", "memsnav", "check-config", str(EXAMPLE)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert good.returncode == 0, good.stderr
+    assert "valid" in good.stdout
+    bad_path = tmp_path / "bad.toml"
+    bad_path.write_text(MINIMAL + "[devices.imu.extra]\n")
+    bad = subprocess.run(
+        [sys.executable, "-m", "memsnav", "check-config", str(bad_path)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert bad.returncode == 1
+    assert "devices.imu.extra: unknown key" in bad.stderr
