@@ -318,6 +318,7 @@ class RecorderStats:
     bytes_written: int = 0  # in finished files plus the current file at its last flush
     dropped_queue_full: int = 0
     dropped_not_recording: int = 0
+    rejected: int = 0  # items that could not be encoded (a caller's bug), skipped
     queue_high_water: int = 0
     flushes: int = 0
     errors: list[str] = field(default_factory=list)
@@ -339,6 +340,7 @@ class RecorderStats:
             "dropped": self.dropped,
             "dropped_queue_full": self.dropped_queue_full,
             "dropped_not_recording": self.dropped_not_recording,
+            "rejected": self.rejected,
             "queue_high_water": self.queue_high_water,
             "flushes": self.flushes,
             "errors": list(self.errors),
@@ -507,6 +509,12 @@ class Recorder:
             getattr(self._file, op)(*item[1:])
         except OSError as exc:
             self._write_failed(exc)
+            return
+        except (TypeError, ValueError, AttributeError) as exc:
+            # a malformed item (bad port name, wrong type): skip it, keep recording
+            self.stats.rejected += 1
+            if self.stats.rejected <= 10:
+                log.error("recorder: %s rejected: %r", op, exc)
             return
         self.stats.items_written += 1
 

@@ -148,3 +148,12 @@ def test_no_drops_at_design_rates(tmp_path: Path) -> None:
         time.sleep(0.01)
     summary = rec.close()
     assert summary["dropped"] == 0 and summary["queue_high_water"] < 50
+
+
+def test_malformed_item_is_rejected_and_recording_goes_on(tmp_path: Path) -> None:
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
+    rec.write_raw(RawChunk("pose", time.monotonic_ns(), b"reserved port name"))
+    rec.write_raw(RawChunk("gps", time.monotonic_ns(), b"fine"))
+    summary = rec.close()
+    assert summary["rejected"] == 1 and summary["state"] == "closed"
+    assert [x.data for x in primary_items(summary["files"][0])] == [b"fine"]
