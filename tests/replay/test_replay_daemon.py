@@ -1,0 +1,150 @@
+"""Replaying a recording made by the daemon's pipeline gives back its poses exactly.
+
+The recording is made here as the daemon makes it: simulated device bytes
+(through the drivers' encoders, with serial timing and a drifting host clock)
+and PPS edges fed into ``daemon.pipeline.Pipeline`` with a recorder output.
+"""
+
+from __future__ import annotations
+
+import heapq
+from pathlib import Path
+
+import pytest
+
+from daemon.config import parse_config
+from daemon.pipeline import Pipeline
+from drivers.records import PpsEdge, RawChunk, TruthState
+from fusion.pose import Pose
+from memsnav.cli import main
+from recorder.reader import read_messages
+from recorder.writer import FileWriter
+from replay.pacer import ManualClock, parse_speed
+from replay.runner import CONFIG_METADATA, RecordingOutput, recording_config, replay
+from replay.sim.devices import DEFAULT_PORTS, device_streams
+from replay.sim.sensors import simulate_drive
+from replay.sim.trajectory import build_trajectory, paper_route
+
+PORTS = ("imu", "gps")  # the compass joins when its driver is in
+
+CONFIG = "\n".join(
+    [
+        "[daemon]",
+        'vehicle = "test"',
+        "pose_rate_hz = 10.0",
+        "[pps]",
+        'source = "sim"',
+        "[filter]",
+        'model_set = "paper-ar"',
+    ]
+    + [
+        f'[devices.{name}]\nprotocol = "{DEFAULT_PORTS[name].protocol}"\n'
+        f'port = "/dev/{name}"\nbaud = {DEFAULT_PORTS[name].baud}'
+        for name in PORTS
+    ]
+)
+
+
+def make_daemon_recording(path: Path, seed: int = 3, duration_s: float = 40.0) -> None:
+    """A short simulated drive through the pipeline into an MCAP, as the daemon records."""
+    route = paper_route(seed, duration_s=duration_s, static_start_s=10.0, static_end_s=2.0)
+    drive = simulate_drive(build_trajectory(route, seed=seed), seed=seed)
+    streams = device_streams(drive, {n: DEFAULT_PORTS[n] for n in PORTS})
+    config = parse_config(CONFIG, "test.toml")
+    first = next(streams.chunks())
+    offset = drive.clock.utc_ns(first.arrival_ns) - first.arrival_ns
+    with open(path, "wb") as f:
+        writer = FileWriter(
+            f,
+            to_utc=lambda ns: ns + offset,
+            metadata={CONFIG_METADATA: {"text": config.text, "source": config.source}},
+        )
+        pipeline = Pipeline(config, [RecordingOutput(writer)])
+        items: list[tuple[int, int, RawChunk | PpsEdge]] = [
+            (c.arrival_ns, 1, c) for c in streams.chunks()
+        ] + [(e.host_ns, 0, e) for e in drive.pps]
+        truth = iter(drive.truth)
+        next_truth = next(truth, None)
+        for host, _, item in heapq.merge(*[sorted(items, key=lambda x: (x[0], x[1]))]):
+            while next_truth is not None and next_truth.time_ns <= host + offset:
+                writer.write_truth(next_truth)
+                next_truth = next(truth, None)
+            if isinstance(item, RawChunk):
+                pipeline.feed(item.port, item.arrival_ns, item.data)
+            else:
+                pipeline.pps(item)
+        pipeline.close()
+        writer.finish()
+
+
+def poses_of(path: Path) -> list[Pose]:
+    return [m.record for m in read_messages(path, topics=["/pose"]) if isinstance(m.record, Pose)]
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("daemon") / "drive.mcap"
+    make_daemon_recording(path)
+    return path
+
+
+def test_replay_reproduces_the_daemons_poses_exactly(recording: Path, tmp_path: Path) -> None:
+    original = poses_of(recording)
+    assert len(original) > 200  # ~30 s of filtering at 10 poses/s
+    out = tmp_path / "replayed.mcap"
+    assert main(["replay", str(recording), "-o", str(out)]) == 0
+    replayed = poses_of(out)
+    assert replayed == original  # every field of every pose, bit for bit
+    # the truth comes along, and the raw bytes are the same bytes
+    truth = [m.record for m in read_messages(out, topics=["/truth"])]
+    assert truth and all(isinstance(t, TruthState) for t in truth)
+    for port in PORTS:
+        a = b"".join(m.record.data for m in read_messages(recording, topics=[f"/{port}/raw"]))
+        b = b"".join(m.record.data for m in read_messages(out, topics=[f"/{port}/raw"]))
+        assert a == b and len(a) > 1000
+
+
+def test_replay_is_deterministic_at_any_speed(recording: Path, tmp_path: Path) -> None:
+    config = recording_config(recording)
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    replay(recording, a, config)
+    clock = ManualClock()
+    summary = replay(recording, b, config, speed=parse_speed("x2"), clock=clock)
+    assert a.read_bytes() == b.read_bytes()  # same input + config -> identical output
+    # paced at twice real time on the injected clock: the recording's span, halved
+    times = [
+        m.log_time_ns
+        for m in read_messages(recording, topics=["/imu/raw", "/gps/raw", "/pps", "/truth"])
+    ]
+    assert clock.now_ns() == pytest.approx((times[-1] - times[0]) / 2, abs=1e6)
+    assert summary.events > 1000 and summary.poses > 200
+
+
+def test_replay_with_another_config_changes_the_poses(recording: Path, tmp_path: Path) -> None:
+    other = tmp_path / "gm.toml"
+    other.write_text(CONFIG.replace('model_set = "paper-ar"', 'model_set = "paper-gm"'))
+    out = tmp_path / "gm.mcap"
+    assert main(["replay", str(recording), "-o", str(out), "--config", str(other)]) == 0
+    poses = poses_of(out)
+    assert poses and {p.model_set for p in poses} == {"paper-gm"}
+    assert [p.time_ns for p in poses] == [p.time_ns for p in poses_of(recording)]
+
+
+def test_replay_decoded_channels(recording: Path, tmp_path: Path) -> None:
+    out = tmp_path / "decoded.mcap"
+    assert main(["replay", str(recording), "-o", str(out), "--decoded"]) == 0
+    poses = poses_of(out)
+    original = poses_of(recording)
+    # the same stamped records reach the same filter: the same poses
+    assert poses == original
+
+
+def test_replay_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bare = tmp_path / "bare.mcap"
+    with open(bare, "wb") as f:
+        w = FileWriter(f)
+        w.write_raw(RawChunk("imu", 1, b"\x00"))
+        w.finish()
+    assert main(["replay", str(bare), "-o", str(tmp_path / "o.mcap")]) == 2
+    assert "no recorded config" in capsys.readouterr().err
+    assert main(["replay", str(bare), "-o", str(tmp_path / "o.mcap"), "--speed", "fast"]) == 2
