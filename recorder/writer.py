@@ -270,33 +270,41 @@ class FileWriter:
         return self.stream.tell()
 
 
+Item = RawChunk | PpsEdge | ClockState | Pose | TruthState | tuple[str, Record]
+"""What write_file and write_item take: a ``(port, record)`` pair is a decoded record."""
+
+
+def write_item(target: FileWriter | Recorder, item: Item) -> None:
+    """Hand ``item`` to the matching write_* method of a FileWriter or a Recorder."""
+    if isinstance(item, RawChunk):
+        target.write_raw(item)
+    elif isinstance(item, PpsEdge):
+        target.write_pps(item)
+    elif isinstance(item, ClockState):
+        target.write_clock(item)
+    elif isinstance(item, Pose):
+        target.write_pose(item)
+    elif isinstance(item, TruthState):
+        target.write_truth(item)
+    else:
+        port, record = item
+        target.write_record(port, record)
+
+
 def write_file(
     path: str | os.PathLike[str],
-    items: Iterable[RawChunk | PpsEdge | ClockState | Pose | TruthState | tuple[str, Record]],
+    items: Iterable[Item],
     *,
     to_utc: ToUtc | None = None,
     metadata: Mapping[str, Mapping[str, str]] | None = None,
     attachments: Mapping[str, bytes] | None = None,
 ) -> Counter[str]:
     """Write one finished MCAP file from ``items`` in the given order (for tools:
-    simulate, import).  ``(port, record)`` pairs are decoded records.  Returns
-    the message count per topic."""
+    simulate, import).  Returns the message count per topic."""
     with open(path, "wb") as f:
         w = FileWriter(f, to_utc=to_utc, metadata=metadata, attachments=attachments)
         for item in items:
-            if isinstance(item, RawChunk):
-                w.write_raw(item)
-            elif isinstance(item, PpsEdge):
-                w.write_pps(item)
-            elif isinstance(item, ClockState):
-                w.write_clock(item)
-            elif isinstance(item, Pose):
-                w.write_pose(item)
-            elif isinstance(item, TruthState):
-                w.write_truth(item)
-            else:
-                port, record = item
-                w.write_record(port, record)
+            write_item(w, item)
         w.finish()
         return w.counts
 

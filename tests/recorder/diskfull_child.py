@@ -14,10 +14,8 @@ import sys
 import time
 from typing import Any
 
-from drivers.records import RawChunk
-from fusion.pose import Pose
 from recorder.config import RecorderConfig
-from recorder.writer import Recorder
+from recorder.writer import Recorder, write_item
 from tests.recorder.samples import kill_item
 
 RATE_HZ = 1000
@@ -47,12 +45,7 @@ def main(directory: str, limit: int, fallback: str | None) -> None:
     while time.monotonic() - start < DURATION_S:
         arrival = time.monotonic_ns()
         item = kill_item(i, arrival)
-        if isinstance(item, RawChunk):
-            rec.write_raw(item)
-        elif isinstance(item, Pose):
-            rec.write_pose(item, arrival_ns=arrival)
-        else:
-            rec.write_record(*item)
+        write_item(rec, item)
         logged.append((i, arrival))
         i += 1
         delay = start + i / RATE_HZ - time.monotonic()

@@ -9,10 +9,8 @@ from __future__ import annotations
 import sys
 import time
 
-from drivers.records import RawChunk
-from fusion.pose import Pose
 from recorder.config import RecorderConfig
-from recorder.writer import Recorder
+from recorder.writer import Recorder, write_item
 from tests.recorder.samples import kill_item
 
 RATE_HZ = 400  # above the design rate of all devices and poses together
@@ -31,12 +29,7 @@ def main(directory: str) -> None:
         arrival = max(time.monotonic_ns(), last + 1)
         last = arrival
         item = kill_item(i, arrival)
-        if isinstance(item, RawChunk):
-            rec.write_raw(item)
-        elif isinstance(item, Pose):
-            rec.write_pose(item, arrival_ns=arrival)
-        else:
-            rec.write_record(*item)
+        write_item(rec, item)
         out.write(f"{i} {arrival}\n")
         out.flush()
         i += 1

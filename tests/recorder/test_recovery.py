@@ -11,7 +11,7 @@ from recorder.config import RecorderConfig
 from recorder.mcapscan import is_finished
 from recorder.reader import read_messages
 from recorder.recovery import recover
-from recorder.writer import FileWriter, Recorder, write_file
+from recorder.writer import FileWriter, Recorder, write_file, write_item
 from tests.recorder import samples
 from tests.recorder.helpers import (
     assert_independent_reader_agrees_all,
@@ -27,12 +27,7 @@ def _flushed_file(path: Path, n: int, flush_every: int) -> list[object]:
     with open(path, "wb") as f:
         w = FileWriter(f, to_utc=lambda ns: samples.UTC0 + ns, attachments={"a.toml": b"x=1"})
         for i, item in enumerate(items):
-            if isinstance(item, RawChunk):
-                w.write_raw(item)
-            elif isinstance(item, tuple):
-                w.write_record(*item)
-            else:
-                w.write_pose(item)
+            write_item(w, item)
             if (i + 1) % flush_every == 0:
                 w.flush()
     return items

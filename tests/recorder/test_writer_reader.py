@@ -12,7 +12,7 @@ from fusion.pose import Pose
 from recorder.config import RecorderConfig
 from recorder.mcapscan import McapScan, is_finished
 from recorder.reader import read_messages
-from recorder.writer import Recorder, write_file
+from recorder.writer import Recorder, write_file, write_item
 from tests.recorder import samples
 from tests.recorder.helpers import (
     assert_independent_reader_agrees,
@@ -110,12 +110,7 @@ def test_recorder_normal_file(tmp_path: Path) -> None:
     for i in range(2000):
         item = samples.kill_item(i, t0 + i * 1000)
         written.append(item)
-        if isinstance(item, RawChunk):
-            rec.write_raw(item)
-        elif isinstance(item, Pose):
-            rec.write_pose(item)
-        else:
-            rec.write_record(*item)
+        write_item(rec, item)
     rec.write_status({"daemon": "ok"})
     rec.write_log(30, "memsnav.test", "a warning", time.time_ns())
     summary = rec.close()
@@ -150,12 +145,7 @@ def test_rotation_by_size_and_duration_and_on_request(tmp_path: Path) -> None:
     for i in range(1500):
         item = samples.kill_item(i, t0 + i * 1000)
         written.append(item)
-        if isinstance(item, RawChunk):
-            rec.write_raw(item)
-        elif isinstance(item, Pose):
-            rec.write_pose(item)
-        else:
-            rec.write_record(*item)
+        write_item(rec, item)
         if i % 100 == 0:
             time.sleep(0.01)
         if i == 750:
