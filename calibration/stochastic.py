@@ -60,6 +60,7 @@ __all__ = [
 ]
 
 ACF_PLOT_SECONDS = 30.0  # Figures 10-11 show the first seconds of the autocorrelation
+UNIT_ROOT = 0.999  # a pole this close to 1 means random walk, not a stationary process
 
 
 @dataclass(frozen=True, slots=True)
@@ -245,6 +246,12 @@ def model_series(
         warnings.append(
             f"{name}: AR({fit.order}) by {method} is NOT stable (largest pole radius "
             f"{fit.pole_radius:.4f} >= 1): use burg or yule-walker, or a lower order"
+        )
+    elif fit.pole_radius > UNIT_ROOT:
+        warnings.append(
+            f"{name}: AR({fit.order}) has a pole at radius {fit.pole_radius:.5f}, next to a "
+            "unit root: the record behaves like a random walk (see the Allan rate random "
+            "walk), not a stationary bias; remove the trend or cut the warm-up"
         )
     if fit.order == max_order:
         warnings.append(
