@@ -18,6 +18,7 @@ captures (``tests/drivers/test_gpsd_corpus.py``).  The hot path uses
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 
 from drivers.base import Frame, FramerStats
 from drivers.nmea.spec import checksum
@@ -47,6 +48,8 @@ class NmeaFramer:
     def __init__(self, max_sentence_bytes: int = 120) -> None:
         self.stats = FramerStats()
         self.max_sentence_bytes = max_sentence_bytes
+        # called with (reason, bytes) for every rejected sentence, when set (tests, tools)
+        self.on_reject: Callable[[str, bytes], None] | None = None
         self._buf = b""
 
     def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
@@ -91,7 +94,7 @@ class NmeaFramer:
         stop = _STOP.search(buf, start + 1, end)
         if stop is None:
             if end - start > self.max_sentence_bytes:
-                self.stats.reject("too-long", end - start)
+                self.reject("too-long", buf, start, end)
                 return end
             return None
         stop_at = stop.start()
@@ -101,14 +104,19 @@ class NmeaFramer:
             return stop_at + 1
         # '$' (glued) or a control/binary byte: the sentence so far is lost; the
         # stop byte itself is looked at again (it may start the next frame).
-        self.broken(start, stop_at, "unterminated" if byte == DOLLAR else "non-printable")
+        self.broken(buf, start, stop_at, "unterminated" if byte == DOLLAR else "non-printable")
         return stop_at
 
-    def broken(self, start: int, stop: int, reason: str) -> None:
+    def broken(self, buf: bytes, start: int, stop: int, reason: str) -> None:
         if stop - start <= 1:  # a lone '$' (e.g. "$$GPGGA"): junk, not a sentence
             self.stats.bytes_dropped["junk"] += stop - start
         else:
-            self.stats.reject(reason, stop - start)
+            self.reject(reason, buf, start, stop)
+
+    def reject(self, reason: str, buf: bytes, start: int, stop: int) -> None:
+        self.stats.reject(reason, stop - start)
+        if self.on_reject is not None:
+            self.on_reject(reason, buf[start:stop])
 
     def sentence(
         self, buf: bytes, start: int, stop: int, arrival_ns: int, out: list[Frame]
@@ -119,7 +127,7 @@ class NmeaFramer:
             self.stats.bytes_dropped["junk"] += n
             return
         if n > self.max_sentence_bytes:
-            self.stats.reject("too-long", n)
+            self.reject("too-long", buf, start, stop)
             return
         star = stop - 3
         if (
@@ -128,16 +136,16 @@ class NmeaFramer:
             or buf[star + 1] not in _HEX
             or buf[star + 2] not in _HEX
         ):
-            self.stats.reject("no-checksum", n)
+            self.reject("no-checksum", buf, start, stop)
             return
         body = buf[start + 1 : star]
         if checksum(body) != int(buf[star + 1 : stop], 16):
-            self.stats.reject("bad-checksum", n)
+            self.reject("bad-checksum", buf, start, stop)
             return
         comma = body.find(b",")
         address = body if comma < 0 else body[:comma]
         if _ADDRESS.fullmatch(address) is None:
-            self.stats.reject("bad-address", n)
+            self.reject("bad-address", buf, start, stop)
             return
         kind = sentence_kind(address)
         self.stats.frames[kind] += 1
