@@ -416,6 +416,8 @@ bytes/hour |
 
 The difference between ours and the peer is the encoding of records into protobuf (generic,
 field by field from the dataclasses) and the Foxglove view messages built per pose and fix.
+The raw chunks here are random bytes (incompressible), so the bytes per hour are an upper
+bound; real NMEA text and IMU packets compress better.
 """
     print(md)
     if not args.no_report:
