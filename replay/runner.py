@@ -10,7 +10,8 @@ nothing else).  The truth channel is copied through.
 
 Deterministic: same input + config -> byte-identical output.  Nothing reads
 a clock except the pacer, which only delays; the output's log times come
-from the input (``to_utc`` is the input's arrival -> log-time offset), the
+from the input (arrival -> log time by the offset of the input event being
+replayed, so raw chunks keep their recorded log times exactly), the
 pipeline's status is sampled on the input's own time, and the file's
 creation time is the input's first log time.
 """
@@ -42,6 +43,16 @@ from replay import source
 from replay.pacer import MAX_SPEED, Clock, Pacer, Speed
 
 CONFIG_METADATA = "config"  # metadata record holding the daemon's config: {"text": TOML}
+
+
+class ArrivalToLog:
+    """Host arrival -> log time, by the offset of the input event being replayed."""
+
+    def __init__(self, offset_ns: int) -> None:
+        self.offset_ns = offset_ns
+
+    def __call__(self, host_ns: int) -> int:
+        return host_ns + self.offset_ns
 
 
 class RecordingOutput:
@@ -177,7 +188,7 @@ def replay(
     if first is None:
         summary.wall_s = time.perf_counter() - started
         return summary
-    offset = first.log_time_ns - host_time(first)
+    to_log = ArrivalToLog(first.log_time_ns - host_time(first))
     writer_file = None if output_path is None else open(output_path, "wb")  # noqa: SIM115
     try:
         writer = None
@@ -185,7 +196,7 @@ def replay(
         if writer_file is not None:
             writer = FileWriter(
                 writer_file,
-                to_utc=lambda ns: ns + offset,
+                to_utc=to_log,
                 metadata={
                     "replay": {"input": input_path.name, "mode": summary.mode},
                     CONFIG_METADATA: {"text": config.text, "source": config.source},
@@ -194,14 +205,22 @@ def replay(
             )
             recording = RecordingOutput(writer)
         pipeline = Pipeline(config, [*([recording] if recording else []), *outputs])
-        _run(pipeline, itertools.chain([first], stream), summary, Pacer(speed, clock), recording)
+        events = itertools.chain([first], stream)
+        _run(
+            pipeline,
+            events,
+            summary=summary,
+            pacer=Pacer(speed, clock),
+            recording=recording,
+            to_log=to_log,
+        )
         summary.pipeline = pipeline.close()
         if writer is not None and recording is not None:
             last_host = max(
                 (s.last_arrival_ns for s in pipeline.ports.values() if s.last_arrival_ns),
                 default=host_time(first),
             )
-            recording.status_log_time_ns = last_host + offset
+            recording.status_log_time_ns = to_log(last_host)
             pipeline.status(last_host)  # the final status, as the daemon writes on stop
             writer.finish()
     finally:
@@ -214,9 +233,11 @@ def replay(
 def _run(
     pipeline: Pipeline,
     stream: Iterator[source.Event],
+    *,
     summary: ReplaySummary,
     pacer: Pacer,
     recording: RecordingOutput | None,
+    to_log: ArrivalToLog,
 ) -> None:
     period = round(pipeline.config.daemon.status_interval_s * 1e9)
     next_status: int | None = None
@@ -225,6 +246,8 @@ def _run(
         summary.events += 1
         item = event.item
         host = host_time(event)
+        if not isinstance(item, TruthState):
+            to_log.offset_ns = event.log_time_ns - host
         if isinstance(item, RawChunk):
             summary.raw_chunks += 1
             pipeline.feed(item.port, item.arrival_ns, item.data)

@@ -99,9 +99,9 @@ def test_replay_reproduces_the_daemons_poses_exactly(recording: Path, tmp_path: 
     truth = [m.record for m in read_messages(out, topics=["/truth"])]
     assert truth and all(isinstance(t, TruthState) for t in truth)
     for port in PORTS:
-        a = b"".join(m.record.data for m in read_messages(recording, topics=[f"/{port}/raw"]))
-        b = b"".join(m.record.data for m in read_messages(out, topics=[f"/{port}/raw"]))
-        assert a == b and len(a) > 1000
+        a = [(m.log_time_ns, m.record) for m in read_messages(recording, topics=[f"/{port}/raw"])]
+        b = [(m.log_time_ns, m.record) for m in read_messages(out, topics=[f"/{port}/raw"])]
+        assert a == b and len(a) > 100  # same chunks, same arrival and log times
 
 
 def test_replay_is_deterministic_at_any_speed(recording: Path, tmp_path: Path) -> None:
