@@ -1,0 +1,158 @@
+"""The synchronous pipeline on the simulator's exact device bytes (offline, deterministic)."""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from functools import cache
+
+import numpy as np
+
+from daemon.config import parse_config
+from daemon.pipeline import NullOutput, Pipeline
+from drivers.records import (
+    ClockState,
+    CompassReading,
+    GpsFix,
+    ImuSample,
+    PpsEdge,
+    Record,
+    TimeQuality,
+    TruthState,
+)
+from fusion.pose import Pose
+from replay.sim.config import daemon_config_text
+from replay.sim.devices import DeviceStreams, device_streams
+from replay.sim.sensors import GpsModel, simulate_drive
+from replay.sim.trajectory import paper_drive
+
+EARTH_RADIUS_M = 6_371_000.0
+
+
+@dataclass
+class Collect(NullOutput):
+    records: list[tuple[str, Record]] = field(default_factory=list)
+    poses: list[Pose] = field(default_factory=list)
+    clocks: list[ClockState] = field(default_factory=list)
+    raw: int = 0
+
+    def on_raw(self, chunk: object) -> None:
+        self.raw += 1
+
+    def on_record(self, port: str, record: Record) -> None:
+        self.records.append((port, record))
+
+    def on_pose(self, pose: Pose) -> None:
+        self.poses.append(pose)
+
+    def on_clock(self, state: ClockState) -> None:
+        self.clocks.append(state)
+
+
+# The filter models GPS position errors as white (as the paper does); the simulated
+# receiver does the same here, so the filter's covariance is a fair yardstick.
+WHITE_GPS = GpsModel(horizontal_sigma_m=0.0, white_sigma_m=2.0)
+GPS_SIGMA_KEY = "gps_position_sigma_m = 2.0\n"
+
+
+@cache
+def _streams(duration_s: float = 70.0, seed: int = 3) -> DeviceStreams:
+    trajectory = paper_drive(seed, duration_s=duration_s)
+    return device_streams(simulate_drive(trajectory, seed=seed, gps_model=WHITE_GPS))
+
+
+def run(streams: DeviceStreams, pps: bool = True) -> tuple[Pipeline, Collect]:
+    text = daemon_config_text(streams, pps_path="/unused" if pps else None)
+    text = text.replace("[filter]\n", "[filter]\n" + GPS_SIGMA_KEY)
+    config = parse_config(text + "\n[mqtt]\nenabled = false\n")
+    out = Collect()
+    pipe = Pipeline(config, [out])
+    edges: list[PpsEdge] = list(streams.drive.pps) if pps else []
+    items = heapq.merge(
+        ((c.arrival_ns, 1, c) for c in streams.chunks()),
+        ((e.host_ns, 0, e) for e in edges),
+        key=lambda t: (t[0], t[1]),
+    )
+    for _, _, item in items:
+        if isinstance(item, PpsEdge):
+            pipe.pps(item)
+        else:
+            pipe.feed(item.port, item.arrival_ns, item.data)
+    pipe.close()
+    return pipe, out
+
+
+def test_every_sample_decoded_and_stamped_on_gps_time() -> None:
+    streams = _streams()
+    pipe, out = run(streams)
+    counts = Counter(type(r).__name__ for _, r in out.records)
+    sent = streams.counts()
+    assert counts["ImuSample"] == sent["imu"]
+    assert counts["CompassReading"] == sent["compass"]
+    assert counts["GpsFix"] == sent["gps"]
+    for name in ("imu", "compass", "gps"):
+        assert pipe.ports[name].framer.stats.rejected.total() == 0
+    # Measurement-time error of the IMU and compass, once PPS-locked.
+    truth = {name: [m.measured_utc_ns for m in s.messages] for name, s in streams.streams.items()}
+    for name, kind in (("imu", ImuSample), ("compass", CompassReading)):
+        stamped = [r for p, r in out.records if p == name and isinstance(r, kind)]
+        assert len(stamped) == len(truth[name])
+        errs = [
+            r.stamp.time_ns - t
+            for r, t in zip(stamped, truth[name], strict=True)
+            if r.stamp.quality == TimeQuality.PPS_LOCKED and r.stamp.time_ns is not None
+        ]
+        assert len(errs) > 0.8 * len(stamped)
+        rms = math.sqrt(sum(e * e for e in errs[50:]) / len(errs[50:]))
+        assert rms < 600_000, f"{name}: RMS {rms / 1e3:.0f} us"
+    fixes = [r for _, r in out.records if isinstance(r, GpsFix)]
+    assert all(f.stamp.time_ns == f.time_utc_ns for f in fixes[5:])
+    assert out.clocks and out.clocks[-1].quality == TimeQuality.PPS_LOCKED
+
+
+def pose_errors(poses: list[Pose], truth: list[TruthState]) -> list[tuple[float, float, Pose]]:
+    """(north, east) error in m of each pose against the truth interpolated at its time."""
+    t = np.array([x.time_ns for x in truth], dtype=np.float64)
+    lat = np.array([x.lat_rad for x in truth])
+    lon = np.array([x.lon_rad for x in truth])
+    out = []
+    for pose in poses:
+        if not t[0] <= pose.time_ns <= t[-1]:
+            continue
+        ref_lat = float(np.interp(pose.time_ns, t, lat))
+        ref_lon = float(np.interp(pose.time_ns, t, lon))
+        d_n = (pose.lat_rad - ref_lat) * EARTH_RADIUS_M
+        d_e = (pose.lon_rad - ref_lon) * EARTH_RADIUS_M * math.cos(ref_lat)
+        out.append((d_n, d_e, pose))
+    return out
+
+
+def test_poses_track_truth_within_three_sigma() -> None:
+    streams = _streams()
+    pipe, out = run(streams)
+    assert pipe.filter.predicts > 1000 and out.poses
+    errors = pose_errors(out.poses[len(out.poses) // 4 :], streams.drive.truth)
+    assert len(errors) > 500
+    outside = [
+        (d_n, d_e, p)
+        for d_n, d_e, p in errors
+        if abs(d_n) > 3 * p.sigma_north_m or abs(d_e) > 3 * p.sigma_east_m
+    ]
+    assert len(outside) / len(errors) < 0.01, f"{len(outside)} of {len(errors)} outside 3 sigma"
+
+
+def test_replaying_the_same_bytes_gives_the_same_poses() -> None:
+    streams = _streams()
+    _, first = run(streams)
+    _, second = run(streams)
+    assert first.poses == second.poses
+    assert [r for _, r in first.records] == [r for _, r in second.records]
+
+
+def test_without_pps_time_is_nmea_only() -> None:
+    pipe, out = run(_streams(), pps=False)
+    imu = [r for _, r in out.records if isinstance(r, ImuSample)]
+    assert {r.stamp.quality for r in imu[200:]} == {TimeQuality.NMEA_ONLY}
+    assert pipe.filter.predicts > 1000
