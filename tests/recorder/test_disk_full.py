@@ -13,8 +13,9 @@ from drivers.records import RawChunk
 from recorder.config import RecorderConfig
 from recorder.recovery import recover
 from recorder.writer import Recorder
-from tests.recorder.helpers import key_of, primary_items
+from tests.recorder.helpers import key_of, our_counts, primary_items
 from tests.recorder.samples import kill_item
+from tests.support.mcapjs import channel_counts, read_mcaps
 
 REPO = Path(__file__).resolve().parents[2]
 EFBIG = 27
@@ -41,6 +42,10 @@ def _check_prefix_intact(file: Path, tmp: Path, logged: list[list[int]], before_
         key_of(x) for (i, arrival), x in zip(logged, expected, strict=True) if arrival < before_ns
     ]
     assert {key_of(x) for x in got} >= set(early)
+    # the independent reader: the cut file by its stream reader, the recovered one indexed
+    cut, rebuilt = read_mcaps([file, out])
+    assert cut["mode"] == "stream" and channel_counts(cut) == our_counts(file)
+    assert rebuilt["mode"] == "indexed" and channel_counts(rebuilt) == our_counts(out)
     return len(got)
 
 
