@@ -86,12 +86,13 @@ class AutoRegressive:
 
     def transition(self, dt: float, steps: int = 0) -> tuple[Matrix, Matrix]:
         """Over ``steps`` AR ticks (``dt`` is not used: the AR model is discrete)."""
-        c = companion(self.coefficients)
         powers = self._powers
-        if not powers:
-            powers.append((np.eye(self.size), np.zeros((self.size, self.size))))
-        q1 = np.zeros((self.size, self.size))
-        q1[0, 0] = self.noise_variance
+        if len(powers) <= steps:
+            if not powers:
+                powers.append((np.eye(self.size), np.zeros((self.size, self.size))))
+            c = companion(self.coefficients)
+            q1 = np.zeros((self.size, self.size))
+            q1[0, 0] = self.noise_variance
         while len(powers) <= steps:
             phi, q = powers[-1]
             powers.append((c @ phi, c @ q @ c.T + q1))

@@ -104,6 +104,7 @@ class Navigator:
                       ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")}  # fmt: skip
         self._mount = _rotation(*(math.radians(a) for a in config.mounting_rpy_deg))
         self._offset_ns = round(config.imu_time_offset_s * 1e9)
+        self._calibration()
         ax, ay = sensor_model.axis("accel_x"), sensor_model.axis("accel_y")
         gz = sensor_model.axis("gyro_z")
         self.blocks: list[tuple[str, Block]] = [
@@ -118,6 +119,9 @@ class Navigator:
         self._gx_noise = axes["gyro_x"].noise_density if "gyro_x" in axes else gz.noise_density
         self._gy_noise = axes["gyro_y"].noise_density if "gyro_y" in axes else gz.noise_density
         self._gate_cache: dict[tuple[int, bool], float] = {}
+        self._phi_index: NDArray[np.intp] | None = None
+        self._q_index: NDArray[np.intp] | None = None
+        self._eye: Matrix = np.eye(1)
         self._rejections: dict[str, int] = {}
         self.nis_log: list[NisRecord] = []
         self.epochs: list[Epoch] = []
@@ -155,6 +159,9 @@ class Navigator:
         self._last_zupt_ns = 0
         self._yaw_sum = 0.0
         self._yaw_count = 0
+        self._yaw_rate = 0.0
+        self._mean_dt = 0.01  # running mean IMU interval (s), for averaged measurements
+        self._prev: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0, 0.0, -G), (0.0,) * 3)
 
     # ------------------------------------------------------------------ layout
     def _layout(self, three_axis: bool) -> None:
@@ -217,23 +224,30 @@ class Navigator:
         self._bgz = float(self._xb[self._block_at[2] - base])
 
     # ------------------------------------------------------------------ IMU
+    def _calibration(self) -> None:
+        """Flatten the nominal corrections and the mounting into floats for the hot path."""
+        c = self._corr
+        names = ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")
+        self._cal = tuple(v for name in names for v in (c[name].bias, c[name].gain))
+        self._m = tuple(v for row in self._mount for v in row)
+        self._identity_mount = self._m == (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
     def _body(self, imu: ImuSample) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Calibrated specific force and rates in the body frame (mounting applied)."""
-        c = self._corr
-        f = (
-            c["accel_x"](imu.accel_x or 0.0),
-            c["accel_y"](imu.accel_y or 0.0),
-            c["accel_z"](imu.accel_z) if imu.accel_z is not None else -G,
+        bax, kax, bay, kay, baz, kaz, bgx, kgx, bgy, kgy, bgz, kgz = self._cal
+        fx = ((imu.accel_x or 0.0) - bax) * kax
+        fy = ((imu.accel_y or 0.0) - bay) * kay
+        fz = (imu.accel_z - baz) * kaz if imu.accel_z is not None else -G
+        wx = ((imu.gyro_x or 0.0) - bgx) * kgx
+        wy = ((imu.gyro_y or 0.0) - bgy) * kgy
+        wz = ((imu.gyro_z or 0.0) - bgz) * kgz
+        if self._identity_mount:
+            return (fx, fy, fz), (wx, wy, wz)
+        m0, m1, m2, m3, m4, m5, m6, m7, m8 = self._m
+        return (
+            (m0 * fx + m1 * fy + m2 * fz, m3 * fx + m4 * fy + m5 * fz, m6 * fx + m7 * fy + m8 * fz),
+            (m0 * wx + m1 * wy + m2 * wz, m3 * wx + m4 * wy + m5 * wz, m6 * wx + m7 * wy + m8 * wz),
         )
-        w = (
-            c["gyro_x"](imu.gyro_x or 0.0),
-            c["gyro_y"](imu.gyro_y or 0.0),
-            c["gyro_z"](imu.gyro_z or 0.0),
-        )
-        m = self._mount
-        fb = tuple(r[0] * f[0] + r[1] * f[1] + r[2] * f[2] for r in m)
-        wb = tuple(r[0] * w[0] + r[1] * w[1] + r[2] * w[2] for r in m)
-        return fb, wb
 
     def predict(self, imu: ImuSample) -> None:
         """Advance by one IMU sample (its ``stamp.time_ns`` plus the configured offset)."""
@@ -243,11 +257,12 @@ class Navigator:
         if self.tilt is None:
             self._layout(imu.gyro_x is not None and imu.gyro_y is not None)
         fb, wb = self._body(imu)
-        if self.phase is Phase.STATIC_INIT:
-            self._static_sample(t, fb, wb)
-            return
-        if self.phase is Phase.WAIT_HEADING:
-            self.time_ns = t
+        if self.phase is not Phase.RUNNING:
+            self._prev = (fb, wb)
+            if self.phase is Phase.STATIC_INIT:
+                self._static_sample(t, fb, wb)
+            else:
+                self.time_ns = t
             return
         assert self.time_ns is not None
         dt = (t - self.time_ns) * 1e-9
@@ -255,18 +270,27 @@ class Navigator:
             return
         dt = min(dt, 0.5)  # a gap in the IMU stream: do not integrate through it blindly
         self.time_ns = t
-        self._mechanize(t, dt, fb, wb)
+        pf, pw = self._prev
+        self._prev = (fb, wb)
+        mid_f = (0.5 * (fb[0] + pf[0]), 0.5 * (fb[1] + pf[1]), 0.5 * (fb[2] + pf[2]))
+        mid_w = (0.5 * (wb[0] + pw[0]), 0.5 * (wb[1] + pw[1]), 0.5 * (wb[2] + pw[2]))
+        self._mechanize(t, dt, mid_f, mid_w)
 
     def _mechanize(self, t: int, dt: float, fb: tuple[float, ...], wb: tuple[float, ...]) -> None:
+        """Eq. (11) over one IMU interval; ``fb``/``wb`` are the interval's mean (the
+        average of its two end samples), the rotation uses the mid-interval heading."""
         fx, fy, fz = fb
+        self._mean_dt += 0.01 * (dt - self._mean_dt)
         r = wb[2] - self.b_gz0 - self._bgz
-        cps, sps = math.cos(self.psi), math.sin(self.psi)
         win = self._win
         # roll/pitch from the static levelling, tracked with the x/y gyros on 3-axis IMUs
         cr, sr = math.cos(self.roll), math.sin(self.roll)
         cp, sp = math.cos(self.pitch), math.sin(self.pitch)
         fu = cp * fx + sp * (sr * fy + cr * fz)
         fv = cr * fy - sr * fz
+        yaw_rate = (wb[1] - self.b_gy) * sr / cp + r * cr / cp if self.tilt else r
+        psi_mid = self.psi + 0.5 * yaw_rate * dt
+        cps, sps = math.cos(psi_mid), math.sin(psi_mid)
         if self.tilt:
             p, q = wb[0] - self.b_gx, wb[1] - self.b_gy
             # partial derivatives of the levelled force w.r.t. pitch and roll
@@ -277,20 +301,18 @@ class Navigator:
             win[6] += sps * du_dth * dt
             win[7] += (cps * du_dph - sps * dv_dph) * dt
             win[8] += (sps * du_dph + cps * dv_dph) * dt
-            yaw_rate = (q * sr + r * cr) / cp
             self.roll += (p + (q * sr + r * cr) * sp / cp) * dt
             self.pitch += (q * cr - r * sr) * dt
-        else:
-            yaw_rate = r
         fu -= self._bax
         fv -= self._bay
         an = cps * fu - sps * fv
         ae = sps * fu + cps * fv
-        self.n += self.vn * dt
-        self.e += self.ve * dt
+        self.n += (self.vn + 0.5 * an * dt) * dt
+        self.e += (self.ve + 0.5 * ae * dt) * dt
         self.vn += an * dt
         self.ve += ae * dt
         self.psi = wrap(self.psi + yaw_rate * dt)
+        self._yaw_rate = yaw_rate
         win[0] += dt
         win[1] += an * dt
         win[2] += ae * dt
@@ -306,25 +328,19 @@ class Navigator:
     def transition(self) -> tuple[Matrix, Matrix, list[int]]:
         """Phi and Q of the current window (eq. 14 with the window's averaged F)."""
         T, san, sae, sc, ss = self._win[:5]
-        dim = self.dim
-        phi = np.eye(dim)
-        Q = np.zeros((dim, dim))
-        phi[N, VN] = phi[E, VE] = T
-        phi[VN, PSI] = -sae
-        phi[VE, PSI] = san
-        ax, ay, gz = self._block_at
-        phi[VN, ax], phi[VN, ay] = -sc, ss
-        phi[VE, ax], phi[VE, ay] = -ss, -sc
-        phi[PSI, gz] = -T
-        Q[VN, VN] = Q[VE, VE] = self._vrw2 * T
-        if not self._yaw_white:
-            Q[PSI, PSI] = self._arw2 * T
+        if self._phi_index is None:
+            self._index_layout()
+        assert self._phi_index is not None and self._q_index is not None
+        phi = self._eye.copy()
+        Q = np.zeros_like(phi)
+        values = [T, T, -sae, san, -sc, ss, -ss, -sc, -T]
+        q_values = [self._vrw2 * T, self._vrw2 * T, 0.0 if self._yaw_white else self._arw2 * T]
         if self.tilt:
-            phi[VN, 5], phi[VE, 5], phi[VN, 6], phi[VE, 6] = self._win[5:9]
-            phi[5, 7] = phi[6, 8] = -T
-            Q[5, 5] = self._gy_noise**2 * T
-            Q[6, 6] = self._gx_noise**2 * T
-            Q[7, 7] = Q[8, 8] = self.config.tilt_gyro_bias_walk**2 * T
+            values += [*self._win[5:9], -T, -T]
+            walk2 = self.config.tilt_gyro_bias_walk**2 * T
+            q_values += [self._gy_noise**2 * T, self._gx_noise**2 * T, walk2, walk2]
+        phi.flat[self._phi_index] = values
+        Q.flat[self._q_index] = q_values
         ticks: list[int] = []
         for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
             steps = 0
@@ -338,6 +354,20 @@ class Navigator:
             phi[s, s] = pb
             Q[s, s] = qb
         return phi, Q, ticks
+
+    def _index_layout(self) -> None:
+        """Flat indices of the entries of Phi and Q that change from window to window."""
+        d = self.dim
+        ax, ay, gz = self._block_at
+        pairs = [(N, VN), (E, VE), (VN, PSI), (VE, PSI), (VN, ax), (VN, ay), (VE, ax), (VE, ay)]
+        pairs.append((PSI, gz))
+        q_pairs = [(VN, VN), (VE, VE), (PSI, PSI)]
+        if self.tilt:
+            pairs += [(VN, 5), (VE, 5), (VN, 6), (VE, 6), (5, 7), (6, 8)]
+            q_pairs += [(5, 5), (6, 6), (7, 7), (8, 8)]
+        self._phi_index = np.array([i * d + j for i, j in pairs])
+        self._q_index = np.array([i * d + j for i, j in q_pairs])
+        self._eye = np.eye(d)
 
     def _flush(self) -> None:
         """Propagate P over the accumulated window and the bias estimates with it."""
@@ -464,7 +494,9 @@ class Navigator:
             return True
         if not self.aids.compass:
             return False
-        z = np.array([wrap(heading - self.psi)])
+        assert reading.stamp.time_ns is not None and self.time_ns is not None
+        lead = (reading.stamp.time_ns - self.time_ns) * 1e-9  # reading time vs filter time
+        z = np.array([wrap(heading - (self.psi + self._yaw_rate * lead))])
         H = np.zeros((1, self.dim))
         H[0, PSI] = 1.0
         R = np.array([[math.radians(self.config.compass_sigma_deg) ** 2]])
@@ -510,7 +542,11 @@ class Navigator:
             mean_rate = self._yaw_sum / self._yaw_count
             H = np.zeros((1, self.dim))
             H[0, self._block_at[2]] = -1.0
-            self._apply("zaru", np.array([-mean_rate]), H, np.array([[c.zaru_sigma_radps**2]]))
+            # the mean of the window still carries the gyro's white noise
+            assert self.time_ns is not None
+            span = max(self._yaw_count * self._mean_dt, 1e-3)
+            r = c.zaru_sigma_radps**2 + self._arw2 / span
+            self._apply("zaru", np.array([-mean_rate]), H, np.array([[r]]))
             self._yaw_sum, self._yaw_count = 0.0, 0
 
     # ------------------------------------------------------------------ initialisation
