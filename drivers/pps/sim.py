@@ -25,6 +25,7 @@ import socket
 import struct
 from types import TracebackType
 
+from drivers.pps.source import ClosingSource
 from drivers.records import PpsEdge
 
 DATAGRAM = struct.Struct("!Qq")
@@ -63,7 +64,7 @@ class PpsSimSender:
         self.close()
 
 
-class SimPpsSource:
+class SimPpsSource(ClosingSource):
     """Async iterator of edges received on ``path`` (bound at construction)."""
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
@@ -113,14 +114,3 @@ class SimPpsSource:
         self._sock.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.path)
-
-    async def __aenter__(self) -> SimPpsSource:
-        return self
-
-    async def __aexit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        await self.close()

@@ -19,7 +19,7 @@ import asyncio
 import threading
 from collections.abc import AsyncIterator
 from types import TracebackType
-from typing import Protocol, runtime_checkable
+from typing import Protocol, Self, runtime_checkable
 
 from drivers.records import PpsEdge
 
@@ -33,11 +33,29 @@ class PpsSource(Protocol):
     async def close(self) -> None: ...
 
 
+class ClosingSource:
+    """``async with source:`` closes it on the way out."""
+
+    async def close(self) -> None:
+        raise NotImplementedError
+
+    async def __aenter__(self) -> Self:
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.close()
+
+
 class _Closed:
     """Marker put on the queue when the source ends."""
 
 
-class ThreadedPpsSource:
+class ThreadedPpsSource(ClosingSource):
     """Base for sources whose wait blocks: subclass and implement :meth:`wait_edge`.
 
     ``wait_edge()`` runs in a worker thread; it returns the next edge, or
@@ -105,14 +123,3 @@ class ThreadedPpsSource:
         thread = self._thread
         if thread is not None and self._join_timeout_s > 0:
             await asyncio.to_thread(thread.join, self._join_timeout_s)
-
-    async def __aenter__(self) -> ThreadedPpsSource:
-        return self
-
-    async def __aexit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        await self.close()

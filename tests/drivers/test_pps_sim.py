@@ -24,18 +24,17 @@ def test_sim_edges_over_a_unix_socket(tmp_path: Path) -> None:
     path = tmp_path / "pps.sock"
 
     async def main() -> list[PpsEdge]:
-        source = SimPpsSource(path)
-        assert isinstance(source, PpsSource)
         got: list[PpsEdge] = []
-        with PpsSimSender(path) as sender:
-            for seq in range(1, 6):
-                assert sender.send(seq, seq * SEC + 17)
-            async for edge in source:
-                got.append(edge)
-                if len(got) == 5:
-                    break
-        await source.close()
-        assert not path.exists()  # the source removes its socket
+        async with SimPpsSource(path) as source:
+            assert isinstance(source, PpsSource)
+            with PpsSimSender(path) as sender:
+                for seq in range(1, 6):
+                    assert sender.send(seq, seq * SEC + 17)
+                async for edge in source:
+                    got.append(edge)
+                    if len(got) == 5:
+                        break
+        assert not path.exists()  # closing the source removes its socket
         return got
 
     edges = asyncio.run(main())
