@@ -15,11 +15,12 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from mcap.reader import make_reader
 from mcap.records import Channel, Schema
 
 from recorder import topics as topic_names
 from recorder import views
-from recorder.mcapscan import McapScan
+from recorder.mcapscan import McapScan, is_finished
 from recorder.schemas import MessageCodec
 
 
@@ -58,8 +59,15 @@ def read_messages(
     start_ns: int | None = None,
     end_ns: int | None = None,
 ) -> Iterator[RecordedMessage]:
-    """Messages of ``topics`` (all if None) with ``start_ns <= log_time < end_ns``."""
+    """Messages of ``topics`` (all if None) with ``start_ns <= log_time < end_ns``.
+
+    A time window on a finished file uses its chunk index, so only the chunks that
+    overlap the window are read; anything else is one tolerant pass over the file.
+    """
     wanted = None if topics is None else set(topics)
+    if (start_ns is not None or end_ns is not None) and is_finished(path):
+        yield from _read_indexed(path, wanted, start_ns, end_ns)
+        return
     with open(path, "rb") as f:
         scan = McapScan(f)
         decoders: dict[int, Callable[[bytes], Any] | None] = {}
@@ -82,6 +90,27 @@ def read_messages(
             topic = scan.channels[message.channel_id].topic
             yield RecordedMessage(
                 topic, message.log_time, message.publish_time, decode(message.data)
+            )
+
+
+def _read_indexed(
+    path: str | Path, wanted: set[str] | None, start_ns: int | None, end_ns: int | None
+) -> Iterator[RecordedMessage]:
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        decoders: dict[int, Callable[[bytes], Any]] = {}
+        messages = reader.iter_messages(
+            topics=None if wanted is None else sorted(wanted),
+            log_time_order=False,  # file order, as the linear pass
+            starting_at=start_ns,
+            ending_before=end_ns,
+        )
+        for schema, channel, message in messages:
+            decode = decoders.get(channel.id)
+            if decode is None:
+                decode = decoders[channel.id] = decoder_for(channel, schema)
+            yield RecordedMessage(
+                channel.topic, message.log_time, message.publish_time, decode(message.data)
             )
 
 

@@ -365,6 +365,14 @@ _ROTATE = "rotate"
 _MB = 1024 * 1024
 
 
+def _fsync_directory(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def file_name(prefix: str, utc_ns: int, sequence: int) -> str:
     """``<prefix>-YYYYmmddTHHMMSS.mmmZ-<seq>.mcap``: names sort in time order."""
     t = dt.datetime.fromtimestamp(utc_ns / 1e9, tz=dt.UTC)
@@ -588,6 +596,8 @@ class Recorder:
                 if not path.exists():
                     break
             stream = open(path, "xb")  # noqa: SIM115 (lives until _finish_file)
+            if self.config.fsync:
+                _fsync_directory(directory)  # so the new name survives a power cut
         except OSError as exc:
             self._open_failed(directory, exc)
             return

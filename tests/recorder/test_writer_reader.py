@@ -163,3 +163,34 @@ def test_rotation_by_size_and_duration_and_on_request(tmp_path: Path) -> None:
     assert together == [*written, RawChunk("imu", together[-1].arrival_ns, b"last")]
     assert all(is_finished(p) for p in files)
     assert_independent_reader_agrees_all(files)
+
+
+def test_time_window_by_index_equals_linear_pass(tmp_path: Path) -> None:
+    path = tmp_path / "many-chunks.mcap"
+    items = [samples.kill_item(i, 10**9 + i * 10**6) for i in range(3000)]
+    with open(path, "wb") as f:
+        from recorder.writer import FileWriter
+
+        w = FileWriter(f, to_utc=lambda ns: samples.UTC0 + ns, chunk_size=4096)
+        for item in items:
+            write_item(w, item)
+        w.finish()
+    everything = list(read_messages(path))
+    t0, t1 = samples.UTC0 + 10**9 + 1000 * 10**6, samples.UTC0 + 10**9 + 1500 * 10**6
+    for topics in (None, ["/imu/imu", "/pose"]):
+        window = list(read_messages(path, topics=topics, start_ns=t0, end_ns=t1))
+        linear = [
+            m
+            for m in everything
+            if t0 <= m.log_time_ns < t1 and (topics is None or m.topic in topics)
+        ]
+        assert [_comparable(m) for m in window] == [_comparable(m) for m in linear]
+        assert len(window) > 100
+
+
+def _comparable(m: object) -> object:
+    """Protobuf views decode to classes of per-file pools: compare those by their bytes."""
+    record = m.record  # type: ignore[attr-defined]
+    if hasattr(record, "SerializeToString"):
+        record = record.SerializeToString()
+    return (m.topic, m.log_time_ns, m.publish_time_ns, record)  # type: ignore[attr-defined]
