@@ -136,7 +136,9 @@ class Rga300caDecoder:
         self._temp_scale, self._temp_offset = scales["temperature"]
         self._timer_down = options.timer_direction == "down"
         self._timer_last: int | None = None
+        self._timer_arrival_ns = 0
         self._timer_ticks = 0
+        self._wrap_tick_ns = options.timer_tick_ns if options.timer_wraps_from_arrival else 0.0
         # records of one chunk share their (immutable) Stamp
         self._stamp = Stamp(0)
 
@@ -160,12 +162,6 @@ class Rga300caDecoder:
         roll, pitch, yaw, ax, ay, az, timer, temp, part, status = _AA55_BODY.unpack_from(
             frame.data, 2
         )
-        last = self._timer_last
-        if last is not None:  # unwrap the 16-bit timer (inline: this is the hot path)
-            self._timer_ticks += (
-                (last - timer) if self._timer_down else (timer - last)
-            ) & _TIMER_MASK
-        self._timer_last = timer
         angle, accel = self._angle, self._accel
         return new_sample(
             self._stamp_of(frame),
@@ -180,19 +176,13 @@ class Rga300caDecoder:
             pitch * angle,
             temp * self._temp_scale + self._temp_offset,
             timer,
-            self._timer_ticks,
+            self._unwrap(timer, frame.arrival_ns),
             status,
             part,
         )
 
     def _dmu(self, frame: Frame) -> ImuSample:
         gx, gy, gz, ax, ay, az, temp, timer = _DMU_BODY.unpack_from(frame.data, 1)
-        last = self._timer_last
-        if last is not None:  # unwrap the 16-bit timer (inline: this is the hot path)
-            self._timer_ticks += (
-                (last - timer) if self._timer_down else (timer - last)
-            ) & _TIMER_MASK
-        self._timer_last = timer
         rate, accel = self._rate, self._accel
         return new_sample(
             self._stamp_of(frame),
@@ -207,8 +197,23 @@ class Rga300caDecoder:
             None,
             temp * self._temp_scale + self._temp_offset,
             timer,
-            self._timer_ticks,
+            self._unwrap(timer, frame.arrival_ns),
         )
+
+    def _unwrap(self, raw: int, arrival_ns: int) -> int:
+        """Ticks since the first packet; a 16-bit step, plus whole wraps if so configured."""
+        last = self._timer_last
+        if last is not None:
+            step = ((last - raw) if self._timer_down else (raw - last)) & _TIMER_MASK
+            if self._wrap_tick_ns and arrival_ns and self._timer_arrival_ns:
+                # wraps the host clock says went by unseen (lost packets, slow polling)
+                elapsed = (arrival_ns - self._timer_arrival_ns) / self._wrap_tick_ns
+                wraps = round((elapsed - step) / spec.TIMER_MODULUS)
+                step += max(0, wraps) * spec.TIMER_MODULUS
+            self._timer_ticks += step
+        self._timer_last = raw
+        self._timer_arrival_ns = arrival_ns
+        return self._timer_ticks
 
     def _reply(self, frame: Frame) -> DeviceReply:
         stamp = Stamp(frame.arrival_ns)

@@ -29,6 +29,9 @@ class Rga300caOptions:
     # 16-bit timer: one AHRS400 driver counts it down at 0.79 us/tick (UNCONFIRMED for the RGA)
     timer_direction: Literal["down", "up"] = "down"
     timer_tick_ns: float = 790.0
+    # add the whole timer wraps that host arrival times imply (lost packets, polling slower
+    # than one wrap = 65536 ticks); needs the right tick, so off until it is confirmed
+    timer_wraps_from_arrival: bool = False
     # longest version string accepted before a '$' (longer runs are not a version reply)
     version_max_length: int = 80
 

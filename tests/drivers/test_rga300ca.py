@@ -300,3 +300,26 @@ def test_fast_sample_constructor_builds_the_same_record() -> None:
     assert dataclasses.replace(fast, stamp=Stamp(6)).stamp == Stamp(6)
     with pytest.raises(dataclasses.FrozenInstanceError):
         fast.gyro_z = 0.0  # type: ignore[misc]
+
+
+def test_timer_wraps_from_arrival_times_when_configured() -> None:
+    # 1000 ticks of 1 us per packet, but the middle packet comes 2 wraps + 1000 ticks later
+    # (e.g. packets lost): the host clock supplies the wraps the 16-bit word cannot show
+    tick_ns = 1000
+    timers = [60000, 59000, 58000]
+    arrivals = [10**9, 10**9 + 1000 * tick_ns, 10**9 + (2 * 65536 + 2000) * tick_ns]
+    packets = [aa55_packet((0, 0, 0, 0, 0, 0, t, 0, 0, 0)) for t in timers]
+
+    def ticks(options: dict[str, object]) -> list[int | None]:
+        framer, decoder = rga300ca.make_framer(options), rga300ca.make_decoder(options)
+        out: list[int | None] = []
+        for packet, arrival in zip(packets, arrivals, strict=True):
+            (frame,) = framer.feed(packet, arrival)
+            (sample,) = decoder.decode(frame)
+            assert isinstance(sample, ImuSample)
+            out.append(sample.timer_ticks)
+        return out
+
+    assert ticks({}) == [0, 1000, 2000]  # default: modulo 2^16 only
+    resolved = ticks({"timer_tick_ns": tick_ns, "timer_wraps_from_arrival": True})
+    assert resolved == [0, 1000, 2 * 65536 + 2000]
