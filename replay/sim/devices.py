@@ -42,6 +42,7 @@ import numpy as np
 
 from drivers import registry
 from drivers.gpstime import leap_seconds_at_utc
+from drivers.hmr3300.options import load_options as hmr3300_options
 from drivers.records import (
     ClockStatus,
     CompassReading,
@@ -55,6 +56,7 @@ from drivers.records import (
     SatelliteView,
     Stamp,
 )
+from drivers.rga300ca.options import load_options as rga300ca_options
 from replay.sim.clock import NS, HostClock
 from replay.sim.sensors import SimulatedDrive
 
@@ -91,6 +93,9 @@ DEFAULT_PORTS: dict[str, PortSpec] = {
     # HMR3300 heading mode, 19200 8N1
     "compass": PortSpec("compass", "hmr3300", 19_200, output_latency_s=0.002),
 }
+
+# the same receiver in SiRF binary mode (SiRF's binary default is 38400 8N1)
+SIRF_GPS_PORT = PortSpec("gps", "sirf", 38_400, output_latency_s=0.100)
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +183,28 @@ def device_streams(
 _Payload = tuple[int, bytes, int]
 
 
+class _Encoder:
+    """``drivers.registry.encode`` for one port, with its options validated once.
+
+    The RGA300CA and HMR3300 modules accept their parsed options object in
+    place of the table; parsing the table for each of ~14,000 packets would
+    dominate the simulation's run time.
+    """
+
+    def __init__(self, spec: PortSpec) -> None:
+        self.module = registry.protocol_module(spec.protocol)
+        self.options: object = spec.options
+        registry.make_decoder(spec.protocol, spec.options)  # strict check, errors name the key
+        if spec.protocol == "rga300ca":
+            self.options = rga300ca_options(spec.options)
+        elif spec.protocol == "hmr3300":
+            self.options = hmr3300_options(spec.options)
+
+    def __call__(self, record: Record) -> bytes:
+        data: bytes = self.module.encode(record, self.options)
+        return data
+
+
 def _time_of(record: ImuSample | CompassReading | GpsFix) -> int:
     if record.stamp.time_ns is None:
         raise ValueError("simulated records carry their measurement time")
@@ -189,6 +216,7 @@ def _imu_payloads(drive: SimulatedDrive, spec: PortSpec) -> list[_Payload]:
     tick_ns = float(spec.options.get("timer_tick_ns", 790.0))  # type: ignore[arg-type]
     down = spec.options.get("timer_direction", "down") == "down"
     t0 = _time_of(drive.imu[0]) if drive.imu else 0
+    encode = _Encoder(spec)
     out: list[_Payload] = []
     for sample in drive.imu:
         t = _time_of(sample)
@@ -205,18 +233,18 @@ def _imu_payloads(drive: SimulatedDrive, spec: PortSpec) -> list[_Payload]:
             part_number=0,
             status=0,
         )
-        out.append((t, registry.encode(spec.protocol, record, spec.options), 1))
+        out.append((t, encode(record), 1))
     return out
 
 
 def _compass_payloads(drive: SimulatedDrive, spec: PortSpec) -> list[_Payload]:
-    return [
-        (_time_of(r), registry.encode(spec.protocol, r, spec.options), 1) for r in drive.compass
-    ]
+    encode = _Encoder(spec)
+    return [(_time_of(r), encode(r), 1) for r in drive.compass]
 
 
 def _gps_payloads(drive: SimulatedDrive, spec: PortSpec) -> list[_Payload]:
     sky = _Sky(drive.seed)
+    encode = _Encoder(spec)
     out: list[_Payload] = []
     for i, fix in enumerate(drive.gps):
         t = _time_of(fix)
@@ -246,7 +274,7 @@ def _gps_payloads(drive: SimulatedDrive, spec: PortSpec) -> list[_Payload]:
             records.append(fix)
         if show_sats:
             records.append(sky.view(t, fix.num_sats or 0))
-        data = b"".join(registry.encode(spec.protocol, r, spec.options) for r in records)
+        data = b"".join(encode(r) for r in records)
         out.append((t, data, 1))
     return out
 

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from drivers import registry
-from drivers.records import GpsFix, ImuSample, Record
+from drivers.records import CompassReading, GpsFix, GpsTimeMark, ImuSample, Record, SatelliteView
 from replay.sim.clock import NS
 from replay.sim.devices import (
     DEFAULT_PORTS,
+    SIRF_GPS_PORT,
     LinkOverloadedError,
     PortSpec,
     device_streams,
@@ -125,3 +126,33 @@ def test_wrong_baud_reader_sees_garbage_right_baud_sees_the_data() -> None:
     assert fast != data and len(fast) > len(data)  # one byte at 4800 looks like several
     framer = registry.make_framer("nmea")
     assert framer.feed(fast) == []
+
+
+def test_compass_lines_decode_back_to_the_readings(drive: SimulatedDrive) -> None:
+    streams = device_streams(drive, {"compass": DEFAULT_PORTS["compass"]})
+    records = decode_stream("hmr3300", streams.streams["compass"].chunks)
+    readings = [r for r in records if isinstance(r, CompassReading)]
+    assert len(readings) == len(drive.compass) == streams.counts()["compass"]
+    tenth = math.radians(0.1) / 2 + 1e-9
+    for sim, got in zip(drive.compass, readings, strict=True):
+        assert sim.heading_rad is not None and got.heading_rad is not None
+        d = math.remainder(got.heading_rad - sim.heading_rad, 2 * math.pi)
+        assert abs(d) <= tenth
+        assert got.pitch_rad == pytest.approx(sim.pitch_rad, abs=tenth)
+        assert got.roll_rad == pytest.approx(sim.roll_rad, abs=tenth)
+    line = streams.streams["compass"].messages[0].data
+    assert line.endswith(b"\r\n") and line.count(b",") == 2
+
+
+def test_gps_sirf_binary_cycles_decode_back(drive: SimulatedDrive) -> None:
+    streams = device_streams(drive, {"gps": SIRF_GPS_PORT})
+    records = decode_stream("sirf", streams.streams["gps"].chunks)
+    fixes = [r for r in records if isinstance(r, GpsFix)]
+    marks = [r for r in records if isinstance(r, GpsTimeMark) and r.pps_aligned]
+    assert len(fixes) == len(drive.gps) == len(marks)
+    metre = 1.0 / 6_378_137.0
+    for sim, got, mark in zip(drive.gps, fixes, marks, strict=True):
+        assert got.time_utc_ns == sim.time_utc_ns == mark.utc_ns
+        assert got.lat_rad == pytest.approx(sim.lat_rad, abs=2 * metre)  # ECEF in whole metres
+        assert got.lon_rad == pytest.approx(sim.lon_rad, abs=3 * metre)
+    assert any(isinstance(r, SatelliteView) for r in records)
