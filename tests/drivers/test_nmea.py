@@ -1,0 +1,197 @@
+"""NMEA framer and decoder: the damage real receivers do, and the date across midnight."""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+
+import pynmea2
+
+from drivers import nmea
+from drivers.gpstime import utc_datetime_to_ns
+from drivers.nmea import commands
+from drivers.nmea.spec import LAYOUTS, checksum, sentence
+from drivers.records import FixMode, GpsFix, GpsTimeMark, SatelliteView
+
+GGA = b"$GPGGA,000345.03,4808.9993,N,01135.0798,E,1,04,01.4,00459.9,M,0046.2,M,,*53"
+RMC = b"$GPRMC,000345.03,A,4808.9993,N,01135.0798,E,000.1,000.0,070419,003.0,E,A*33"
+GSA = b"$GPGSA,A,3,20,,,,13,31,,04,,,,,02.7,01.4,02.3*05"
+
+
+def frames(data: bytes, chunk: int | None = None) -> tuple[list[bytes], nmea.NmeaFramer]:
+    framer = nmea.make_framer()
+    chunks = [data] if chunk is None else [data[i : i + chunk] for i in range(0, len(data), chunk)]
+    out = [f.data for c in chunks for f in framer.feed(c)]
+    out += [f.data for f in framer.flush()]
+    return out, framer
+
+
+def decode_all(lines: list[bytes]) -> list[object]:
+    framer, decoder = nmea.make_framer(), nmea.make_decoder()
+    records: list[object] = []
+    for frame in framer.feed(b"\r\n".join(lines) + b"\r\n"):
+        records += decoder.decode(frame)
+    return records + decoder.flush()
+
+
+def test_layouts_match_pynmea2_field_names() -> None:
+    for kind, layout in LAYOUTS.items():
+        names = tuple(f[1] for f in pynmea2.TalkerSentence.sentence_types[kind].fields)
+        assert names[: len(layout)] == layout, kind
+
+
+def test_checksum_matches_pynmea2() -> None:
+    for line in (GGA, RMC, GSA):
+        body = line[1:-3]
+        assert checksum(body) == pynmea2.NMEASentence.checksum(body.decode())
+        assert (
+            sentence(body.split(b",")[0].decode(), body.decode().split(",")[1:]) == line + b"\r\n"
+        )
+
+
+def test_junk_nul_and_glued_sentences_keep_every_intact_sentence() -> None:
+    data = (
+        b"\x00\x00garbage" + GGA + b"\r\n"
+        + b"$GPRMC,000346.03,A,4808\x00\x00\x00  \r\n"  # NULs inside: lost
+        + GSA + RMC + b"\r\n"  # glued: the first is lost, the second kept
+        + b"$GPGGA,000347.03,4808.9993,N,01135.0798,E,1,04,01.4,00459.9,M,0046.2,M,,*00\r\n"
+        + b"$GPGGA,000348.03,4808.99"  # truncated at end of input
+    )  # fmt: skip
+    got, framer = frames(data)
+    assert got == [GGA, RMC]
+    assert framer.stats.rejected == {
+        "non-printable": 1,
+        "unterminated": 1,
+        "bad-checksum": 1,
+        "truncated": 1,
+    }
+    assert framer.stats.bytes_dropped["junk"] >= len(b"\x00\x00garbage")
+
+
+def test_missing_checksum_is_rejected_not_accepted() -> None:
+    got, framer = frames(b"$GPGGA,012530.562,4131.7353,N,09336.8150,W,0,00,50.\r\n" + GGA + b"\n")
+    assert got == [GGA]
+    assert framer.stats.rejected == {"no-checksum": 1}
+
+
+def test_lf_only_and_lower_case_checksum() -> None:
+    lower = GGA[:-2] + GGA[-2:].lower()
+    got, _ = frames(lower + b"\n" + RMC + b"\n")
+    assert got == [lower, RMC]
+
+
+def test_byte_by_byte_feed_gives_the_same_frames() -> None:
+    data = b"xx" + GGA + b"\r\n" + GSA + b"\r\n" + RMC + b"\r\n"
+    assert frames(data, chunk=1)[0] == frames(data)[0] == [GGA, GSA, RMC]
+
+
+def test_overlong_line_is_dropped() -> None:
+    got, framer = frames(b"$GP" + b"A" * 500 + b"\r\n" + GGA + b"\r\n", chunk=7)
+    assert got == [GGA]
+    assert framer.stats.rejected["too-long"] == 1
+
+
+def test_unknown_and_proprietary_sentences_are_counted_not_fatal() -> None:
+    mss = sentence("GPMSS", ["0", "0", "0.000000", "200", ""]).strip()
+    plcs = sentence("PLCS", ["REV", "PLN012054S07"]).strip()
+    records = decode_all([mss, plcs, GGA, RMC])
+    framer_frames, _ = frames(mss + b"\r\n" + plcs + b"\r\n")
+    assert framer_frames == [mss, plcs]
+    assert any(isinstance(r, GpsFix) for r in records)
+    decoder = nmea.make_decoder()
+    for f in nmea.make_framer().feed(mss + b"\r\n" + plcs + b"\r\n"):
+        assert decoder.decode(f) == []
+    assert decoder.stats == {"ignored:MSS": 1, "ignored:PLCS": 1}
+
+
+def test_cycle_becomes_one_fix_with_gpsd_fields() -> None:
+    records = decode_all([RMC, GGA, GSA])
+    fixes = [r for r in records if isinstance(r, GpsFix)]
+    assert len(fixes) == 1
+    fix = fixes[0]
+    assert fix.source == "nmea:GGA+GSA+RMC"
+    assert fix.fix_mode == FixMode.FIX_3D
+    assert fix.time_utc_ns == utc_datetime_to_ns(dt.datetime(2019, 4, 7, 0, 3, 45, 30000))
+    assert abs(math.degrees(fix.lat_rad or 0) - (48 + 8.9993 / 60)) < 1e-12
+    assert abs(math.degrees(fix.lon_rad or 0) - (11 + 35.0798 / 60)) < 1e-12
+    assert fix.alt_m == 459.9
+    assert fix.num_sats == 4 and fix.hdop == 1.4 and fix.pdop == 2.7
+    assert abs((fix.speed_mps or 0) - 0.1 * 1852 / 3600) < 1e-12
+    marks = [r for r in records if isinstance(r, GpsTimeMark)]
+    assert [m.utc_ns for m in marks] == [fix.time_utc_ns]
+
+
+def _cycle(hhmmss: str, ddmmyy: str | None) -> list[bytes]:
+    gga = sentence("GPGGA", f"{hhmmss},4808.9993,N,01135.0798,E,1,05,1.2,460.0,M,,,,".split(","))
+    out = [gga.strip()]
+    if ddmmyy:
+        rmc = f"{hhmmss},A,4808.9993,N,01135.0798,E,0.0,0.0,{ddmmyy},,,A"
+        out.append(sentence("GPRMC", rmc.split(",")).strip())
+    return out
+
+
+def test_date_is_carried_across_midnight_to_gga() -> None:
+    # GGA before RMC in each cycle (SiRF order); at 00:00:00 the GGA comes before
+    # any RMC of the new day: its date must already be the 8th, not the 7th.
+    lines = (
+        _cycle("235958.00", "070419") + _cycle("235959.00", "070419") + _cycle("000000.00", None)
+    )
+    lines += _cycle("000001.00", None)
+    fixes = [r for r in decode_all(lines) if isinstance(r, GpsFix)]
+    times = [dt.datetime.fromtimestamp((f.time_utc_ns or 0) / 1e9, dt.UTC) for f in fixes]
+    assert [t.isoformat() for t in times] == [
+        "2019-04-07T23:59:58+00:00",
+        "2019-04-07T23:59:59+00:00",
+        "2019-04-08T00:00:00+00:00",
+        "2019-04-08T00:00:01+00:00",
+    ]
+
+
+def test_no_date_yet_means_no_time_and_rmc_v_date_is_not_trusted() -> None:
+    v_rmc = sentence("GPRMC", ["235948.00", "V", "", "", "", "", "", "", "161206", "", "", "N"])
+    records = decode_all([*_cycle("000001.00", None), v_rmc.strip()])
+    fixes = [r for r in records if isinstance(r, GpsFix)]
+    assert [f.time_utc_ns for f in fixes] == [None, None]
+    assert fixes[1].fix_mode == FixMode.NO_FIX and fixes[1].lat_rad is None
+
+
+def test_zda_dates_the_following_cycles() -> None:
+    zda = sentence("GPZDA", ["000427.00", "22", "08", "1999", "", ""]).strip()
+    records = decode_all([zda, *_cycle("000428.00", None)])
+    fixes = [r for r in records if isinstance(r, GpsFix)]
+    assert fixes[-1].time_utc_ns == utc_datetime_to_ns(dt.datetime(1999, 8, 22, 0, 4, 28))
+
+
+def test_gsv_cycle_becomes_one_satellite_view_with_used_flags_from_gsa() -> None:
+    gsv1 = b"$GPGSV,2,1,05,20,76,058,40,11,73,252,,06,41,274,,13,41,185,33"
+    gsv2 = b"$GPGSV,2,2,05,31,27,059,40"
+    lines = [GSA, *(line + b"*%02X" % checksum(line[1:]) for line in (gsv1, gsv2))]
+    views = [r for r in decode_all(lines) if isinstance(r, SatelliteView)]
+    assert len(views) == 1
+    sats = views[0].satellites
+    assert [s.prn for s in sats] == [20, 11, 6, 13, 31]
+    assert [s.used for s in sats] == [True, False, False, True, True]
+    assert sats[1].snr_dbhz is None
+    assert abs(math.degrees(sats[0].elevation_rad or 0) - 76) < 1e-12
+
+
+def test_invalid_fields_are_none_not_zero_or_strings() -> None:
+    bad = sentence("GPGGA", ["999999", "48x8.99", "N", "01135.0798", "E", "1", "", "", "", "M", "", "", "", ""]).strip()
+    decoder = nmea.make_decoder()
+    records = [r for f in nmea.make_framer().feed(bad + b"\r\n") for r in decoder.decode(f)]
+    records += decoder.flush()
+    fix = next(r for r in records if isinstance(r, GpsFix))
+    assert fix.time_utc_ns is None and fix.lat_rad is None and fix.num_sats is None
+    assert decoder.stats["invalid-field:GGA.position"] == 1
+
+
+def test_commands_are_exact() -> None:
+    assert commands.switch_to_sirf(9600) == b"$PSRF100,0,9600,8,1,0*0C\r\n"
+    assert commands.switch_to_sirf(4800) == b"$PSRF100,0,4800,8,1,0*0F\r\n"
+    assert commands.switch_to_sirf(38400) == b"$PSRF100,0,38400,8,1,0*3C\r\n"
+    assert commands.switch_to_sirf(115200) == b"$PSRF100,0,115200,8,1,0*04\r\n"
+    assert commands.set_serial_port(commands.PROTOCOL_NMEA, 4800) == b"$PSRF100,1,4800,8,1,0*0E\r\n"
+    query = commands.query("GGA")
+    assert query.startswith(b"$PSRF103,00,01,00,01*")
+    assert pynmea2.parse(query.decode().strip(), check=True).sentence_type == "SRF103"
+    assert commands.set_rate("ZDA", 1).startswith(b"$PSRF103,08,00,01,01*")
