@@ -90,7 +90,12 @@ def test_write_reaches_the_device(pty: tuple[int, str]) -> None:
         assert reader.write(b"R") == 1
         assert reader.write(b"*S\r\n") == 4
         reader.close()
-        return os.read(master, 100)
+        got = b""
+        for _ in range(100):  # the pty may hand the two writes over in separate reads
+            got += os.read(master, 100)
+            if len(got) >= 5:
+                break
+        return got
 
     assert asyncio.run(main()) == b"R*S\r\n"
 
@@ -154,3 +159,45 @@ def test_consumer_exception_surfaces(pty: tuple[int, str]) -> None:
         reader.close()
 
     asyncio.run(main())
+
+
+def test_imu_packets_through_a_pty_into_the_framer(pty: tuple[int, str]) -> None:
+    # the transport and a framer together: odd-sized writes, every packet recovered in order
+    import random
+
+    from drivers import rga300ca
+    from drivers.records import ImuSample, ImuVariant, Stamp
+
+    master, path = pty
+    samples = [
+        ImuSample(Stamp(0), ImuVariant.AA55, gyro_z=0.01 * i, accel_z=-9.8, timer_raw=i)
+        for i in range(200)
+    ]
+    stream = b"".join(rga300ca.encode(s) for s in samples)
+    framer = rga300ca.make_framer()
+    frames = []
+
+    async def main() -> None:
+        ser = open_serial(path, 38400)
+        reader = SerialReader(ser, lambda data, t: frames.extend(framer.feed(data, t)))
+        reader.start()
+        rng = random.Random(3)
+        at = 0
+        while at < len(stream):
+            n = rng.randint(1, 60)
+            os.write(master, stream[at : at + n])
+            at += n
+            await asyncio.sleep(0)
+        for _ in range(500):
+            if len(frames) == len(samples):
+                break
+            await asyncio.sleep(0.01)
+        reader.close()
+
+    asyncio.run(main())
+    decoder = rga300ca.make_decoder()
+    got = [r for f in frames for r in decoder.decode(f)]
+    assert [r.timer_raw for r in got] == list(range(200))  # type: ignore[union-attr]
+    arrivals = [f.arrival_ns for f in frames]
+    assert arrivals == sorted(arrivals) and arrivals[0] > 0
+    assert framer.stats.bytes_in == len(stream)
