@@ -176,7 +176,8 @@ def test_gsv_cycle_becomes_one_satellite_view_with_used_flags_from_gsa() -> None
 
 
 def test_invalid_fields_are_none_not_zero_or_strings() -> None:
-    bad = sentence("GPGGA", "999999,48x8.99,N,01135.0798,E,1,,,,M,,,,".split(",")).strip()
+    fields = ["999999", "48x8.99", "N", "01135.0798", "E", "1", "", "", "", "M", "", "", "", ""]
+    bad = sentence("GPGGA", fields).strip()
     decoder = nmea.make_decoder()
     records = [r for f in nmea.make_framer().feed(bad + b"\r\n") for r in decoder.decode(f)]
     records += decoder.flush()
