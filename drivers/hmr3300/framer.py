@@ -81,7 +81,7 @@ class Hmr3300Framer:
             stats.reject("malformed", len(line) + 1)
             return
         kind, at = found
-        if at:
+        if body[:at].strip():  # leading blanks are formatting, anything else is junk
             stats.bytes_dropped["garbage"] += at
         frames.append(Frame(PROTOCOL, kind, body[at:], arrival_ns))
         stats.frames[kind] += 1

@@ -152,3 +152,9 @@ def test_commands() -> None:
     assert commands.MAGNETOMETER_MODE == b"*M\r\n"
     assert commands.START_STOP == b"*S\r\n"
     assert commands.QUERY == b"*Q\r\n"
+
+
+def test_leading_blanks_are_not_garbage() -> None:
+    records, framer = decode_all([b"  12.5,  -1.0,   2.0 \r\n"])
+    assert len(records) == 1
+    assert sum(framer.stats.bytes_dropped.values()) == 0
