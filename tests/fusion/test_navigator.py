@@ -1,0 +1,111 @@
+"""Navigator on simulated drives: model sets, API, config table, offline.run, smoother."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from drivers.records import ImuSample, ImuVariant, Stamp
+from drivers.tables import ConfigError
+from fusion import models, offline, smoother
+from fusion.config import FilterConfig, from_filter_table
+from fusion.geodesy import to_ne
+from fusion.navigator import Navigator, Phase
+from fusion.pose import Pose
+from replay.sim.sensors import SimulatedDrive, simulate_drive
+from replay.sim.trajectory import paper_drive
+
+SM = models.load_default("rga300ca-paper")
+
+
+@pytest.fixture(scope="module")
+def drive() -> SimulatedDrive:
+    return simulate_drive(paper_drive(5, duration_s=150, static_start_s=30), SM, seed=5)
+
+
+def horizontal_rms(poses: list[Pose], drive: SimulatedDrive) -> float:
+    origin = (poses[0].origin_lat_rad, poses[0].origin_lon_rad)
+    tt = np.array([t.time_ns for t in drive.truth])
+    tn = np.array([to_ne(t.lat_rad, t.lon_rad, *origin) for t in drive.truth])
+    pt = np.array([p.time_ns for p in poses])
+    m = (tt >= pt[0]) & (tt <= pt[-1])
+    en = np.interp(tt[m], pt, [p.north_m for p in poses]) - tn[m, 0]
+    ee = np.interp(tt[m], pt, [p.east_m for p in poses]) - tn[m, 1]
+    return math.sqrt(float(np.mean(en**2 + ee**2)))
+
+
+def config(drive: SimulatedDrive, model_set: str, **kw: object) -> FilterConfig:
+    base = FilterConfig(
+        model_set=model_set,  # type: ignore[arg-type]
+        declination_deg=math.degrees(drive.declination_rad),
+        init_static_s=20.0,
+    )
+    return replace(base, **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("model_set", "states"), [("paper-rc", 8), ("paper-gm", 8), ("paper-ar", 14), ("full", 14)]
+)
+def test_model_sets_navigate_with_gps(drive: SimulatedDrive, model_set: str, states: int) -> None:
+    cfg = config(drive, model_set)
+    nav = Navigator(cfg, SM)
+    poses = offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    assert nav.phase is Phase.RUNNING and nav.dim == states
+    assert nav.state.shape == (states,) and nav.covariance.shape == (states, states)
+    assert len(nav.state_names()) == states
+    assert np.all(np.linalg.eigvalsh(nav.covariance) > 0)
+    # GPS-9543-like errors (~5 m horizontal RMS, time-correlated): about as good as the GPS
+    gps_rms = math.sqrt(float(np.mean(np.sum(drive.gps_errors_ne_m**2, axis=1))))
+    assert horizontal_rms(poses, drive) < 1.25 * gps_rms
+    assert poses[-1].model_set == model_set and poses[-1].gps_age_s is not None
+
+
+def test_withheld_gps_coasts_and_aids_help(drive: SimulatedDrive) -> None:
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    nav = Navigator(config(drive, "paper-ar"), SM)
+    coast = offline.run(records, nav.config, SM, gps_interval_s=30, navigator=nav)
+    used = [r for r in nav.nis_log if r.kind == "gps-position"]
+    running_s = (coast[-1].time_ns - coast[0].time_ns) / 1e9
+    assert len(used) <= running_s / 30 + 2
+    full = offline.run(records, config(drive, "full"), SM, gps_interval_s=30)
+    assert horizontal_rms(full, drive) < horizontal_rms(coast, drive)
+
+
+def test_smoother_beats_filter_with_sparse_gps(drive: SimulatedDrive) -> None:
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    cfg = config(drive, "paper-ar")
+    filtered = offline.run(records, cfg, SM, gps_interval_s=10)
+    smoothed = smoother.run(records, cfg, SM, gps_interval_s=10)
+    assert horizontal_rms(smoothed, drive) < horizontal_rms(filtered, drive)
+
+
+def test_covariance_decimation_changes_little(drive: SimulatedDrive) -> None:
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    every = offline.run(records, config(drive, "paper-ar"), SM, gps_interval_s=10)
+    fifth = offline.run(records, config(drive, "paper-ar", covariance_every_n=5), SM, 10)
+    a = np.array([(p.north_m, p.east_m) for p in every])
+    b = np.array([(p.north_m, p.east_m) for p in fifth])
+    assert np.max(np.abs(a - b)) < 2.0
+
+
+def test_config_table_is_strict() -> None:
+    cfg = from_filter_table(
+        {"model_set": "paper-gm", "declination_deg": 17.183, "standstill": {"factor": 3}}
+    )
+    assert cfg.model_set == "paper-gm" and cfg.standstill.factor == 3.0
+    with pytest.raises(ConfigError, match="filter.model_set"):
+        from_filter_table({"model_set": "kalman"})
+    with pytest.raises(ConfigError, match="filter.nope"):
+        from_filter_table({"nope": 1})
+    with pytest.raises(ConfigError, match="mounting"):
+        from_filter_table({"mounting_rpy_deg": [1.0]})
+
+
+def test_records_need_measurement_time() -> None:
+    nav = Navigator(FilterConfig(), SM)
+    with pytest.raises(ValueError, match="time_ns"):
+        nav.predict(ImuSample(stamp=Stamp(arrival_ns=1), variant=ImuVariant.SIMULATED))
+    assert nav.pose() is None
