@@ -96,9 +96,9 @@ def test_config_table_is_strict() -> None:
         {"model_set": "paper-gm", "declination_deg": 17.183, "standstill": {"factor": 3}}
     )
     assert cfg.model_set == "paper-gm" and cfg.standstill.factor == 3.0
-    with pytest.raises(ConfigError, match="filter.model_set"):
+    with pytest.raises(ConfigError, match=r"filter\.model_set"):
         from_filter_table({"model_set": "kalman"})
-    with pytest.raises(ConfigError, match="filter.nope"):
+    with pytest.raises(ConfigError, match=r"filter\.nope"):
         from_filter_table({"nope": 1})
     with pytest.raises(ConfigError, match="mounting"):
         from_filter_table({"mounting_rpy_deg": [1.0]})
