@@ -52,7 +52,7 @@ def test_bias_process_is_tracked(kind: str) -> None:
                 times.append(record.stamp.time_ns)
                 estimates.append(float(nav.state[index]))
         else:
-            nav.update(record)
+            nav.update(record)  # type: ignore[arg-type]
     assert nav.blocks[0][1].kind == kind
     # truth: the simulated error (bias + turn-on + process + white), white removed by a 2 s
     # moving average, minus what the static levelling absorbed

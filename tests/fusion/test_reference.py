@@ -20,7 +20,7 @@ def test_same_estimates_as_filterpy(model_set: str) -> None:
     drive = simulate_drive(paper_drive(8, duration_s=60, static_start_s=15), sm, seed=8,
                            imu_rate_hz=100.0)  # fmt: skip
     records = offline.merge(drive.imu, drive.gps, drive.compass)
-    cfg = FilterConfig(model_set=model_set, init_static_s=10, covariance_every_n=1, gating=False)
+    cfg = FilterConfig(model_set=model_set, init_static_s=10, covariance_every_n=1, gating=False)  # type: ignore[arg-type]
     nav = Navigator(cfg, sm)
     i = 0
     while nav.phase is not Phase.RUNNING:
