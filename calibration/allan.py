@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import optimize
 
+from calibration.ar import dot
 from calibration.prepare import ModelInputError
 
 FloatArray = NDArray[np.float64]
@@ -140,15 +141,16 @@ def allan_deviation(
     factors = averaging_factors(data.size, taus, rate_hz)
     adev = np.empty(factors.size)
     count = np.empty(factors.size)
-    work = np.empty(theta.size)
+    first = np.empty(theta.size)
+    second = np.empty(theta.size)
     for i, m in enumerate(factors):
         k = theta.size - 2 * m
-        d = work[:k]
-        # theta_{i+2m} - 2 theta_{i+m} + theta_i
-        np.subtract(theta[2 * m :], theta[m:-m], out=d)
-        d -= theta[m:-m]
-        d += theta[: theta.size - 2 * m]
-        s = float(d @ d)
+        # theta_{i+2m} - 2 theta_{i+m} + theta_i, as a difference of m-sample differences
+        step = first[: theta.size - m]
+        np.subtract(theta[m:], theta[: theta.size - m], out=step)
+        d = second[:k]
+        np.subtract(step[m:], step[:k], out=d)
+        s = dot(d, d)
         tau = m / rate_hz
         adev[i] = math.sqrt(s / (2.0 * k)) / tau
         count[i] = k

@@ -70,6 +70,16 @@ class OrderChoice:
         return {"residual": self.residual, "fpe": self.fpe, "aic": self.aic, "mdl": self.mdl}
 
 
+def dot(a: FloatArray, b: FloatArray) -> float:
+    """Inner product of two long vectors without BLAS.
+
+    Multi-threaded OpenBLAS ``ddot`` is 20-40x slower than a single-threaded loop
+    on a loaded machine (measured here with the load average at 9 on 2 cores);
+    einsum's own SIMD loop is as fast as BLAS when idle and does not degrade.
+    """
+    return float(np.einsum("i,i->", a, b))
+
+
 def _series(x: Sequence[float] | FloatArray, max_order: int, demean: bool) -> FloatArray:
     data = np.asarray(x, dtype=np.float64)
     if data.ndim != 1:
@@ -104,7 +114,7 @@ def burg(
     b = data.copy()  # backward prediction errors, one sample behind
     spare = np.empty(n)
     # den = sum over the next order's valid range of f^2 + b^2, kept by recursion
-    energy0 = float(data @ data)
+    energy0 = dot(data, data)
     den = 2.0 * energy0 - data[0] ** 2 - data[-1] ** 2
     coefficients: list[FloatArray] = [np.zeros(0)]
     variance = np.empty(max_order + 1)
@@ -113,7 +123,7 @@ def burg(
     for m in range(1, max_order + 1):
         ff = f[1:]  # f_{m-1}[t], t = m..N-1
         bb = b[:-1]  # b_{m-1}[t-1]
-        k = -2.0 * float(ff @ bb) / den
+        k = -2.0 * dot(ff, bb) / den
         old_f = spare[: ff.size]
         np.copyto(old_f, ff)
         ff += k * bb  # f_m
@@ -179,14 +189,14 @@ def least_squares(
     n = data.size
     coefficients: list[FloatArray] = [np.zeros(0)]
     variance = np.empty(max_order + 1)
-    variance[0] = float(data @ data) / n
+    variance[0] = dot(data, data) / n
     for m in range(1, max_order + 1):
         # lags[i] = x[t - i] for t = m..N-1 (forward); backward uses x[t - m + i]
         lags = [data[m - i : n - i] for i in range(m + 1)]
         r = np.empty((m + 1, m + 1))
         for i in range(m + 1):
             for j in range(i, m + 1):
-                r[i, j] = r[j, i] = float(lags[i] @ lags[j])
+                r[i, j] = r[j, i] = dot(lags[i], lags[j])
         # the backward products are the forward ones with lags mirrored: i -> m - i
         total = r + r[::-1, ::-1]
         a = np.asarray(np.linalg.solve(total[1:, 1:], -total[1:, 0]), dtype=np.float64)

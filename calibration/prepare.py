@@ -111,7 +111,7 @@ def linear_trend(x: FloatArray, rate_hz: float) -> tuple[float, float]:
     """(slope per second, intercept) of the least-squares line through x."""
     t = np.arange(x.size, dtype=np.float64) / rate_hz
     t -= t.mean()
-    slope = float(t @ (x - x.mean())) / float(t @ t)
+    slope = float(np.einsum("i,i->", t, x - x.mean())) / float(np.einsum("i,i->", t, t))
     return slope, float(x.mean())
 
 
