@@ -94,10 +94,14 @@ class DeviceSession:
             except (SerialPortError, OSError, serial.SerialException, SilenceError) as exc:
                 self.stats.failures += 1
                 self.stats.last_error = str(exc)
+                if self.stats.state in ("open", "starting"):  # further failed reopens: quiet
+                    self.stats.last_close_mono_s = time.monotonic()
+                    what = "device-lost" if self.stats.state == "open" else "device-missing"
+                    self.on_event(self.name, what, str(exc))
+                    log.warning("%s: %s; reopening", self.name, exc)
+                else:
+                    log.debug("%s: %s", self.name, exc)
                 self.stats.state = "reconnecting"
-                self.stats.last_close_mono_s = time.monotonic()
-                self.on_event(self.name, "device-lost", str(exc))
-                log.warning("%s: %s; reopening", self.name, exc)
             if self.stats.chunks and self._last_chunk_mono > (self.stats.last_open_mono_s or 0):
                 failures_in_a_row = 0  # it worked for a while: start the backoff over
             failures_in_a_row += 1
