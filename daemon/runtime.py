@@ -30,7 +30,7 @@ from daemon.mqtt import MqttPublisher
 from daemon.pipeline import NullOutput, Pipeline, PipelineOutput
 from daemon.sdnotify import Notifier
 from daemon.session import DeviceSession, Supervisor
-from drivers import jsonout
+from drivers.jsonout import record_to_json
 from drivers.pps import open_source
 from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record
 from fusion.pose import Pose
@@ -72,7 +72,7 @@ class MqttOutput(NullOutput):
 
     def on_record(self, port: str, record: Record) -> None:
         if self.publish_fixes and isinstance(record, GpsFix):
-            fix = jsonout.record_to_json(record)
+            fix = record_to_json(record)
             fix["device"] = port
             self.publisher.publish(payloads.GPS_FIX, payloads.dumps(fix))
 

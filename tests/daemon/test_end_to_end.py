@@ -184,7 +184,9 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
                 sim.start()
                 t0 = time.monotonic()
 
-                def at(seconds: float) -> None:
+                def at(
+                    seconds: float, t0: float = t0, daemon: subprocess.Popen[str] = daemon
+                ) -> None:
                     time.sleep(max(0.0, t0 + seconds - time.monotonic()))
                     assert daemon.poll() is None, "the daemon died"
 
