@@ -129,8 +129,13 @@ def main(argv: list[str]) -> int:
         "",
         "Ours computes every order 1..20 in one O(N) pass per order (vectorised numpy, the "
         "prediction-error energy kept by recursion, so one dot product per order).",
-        f"Load average at the start of the run: {load:.2f} (the machine was shared with other "
-        "engineers' test runs; ratios are more trustworthy than absolute times).",
+        "Ours takes inner products with numpy's einsum loop, not BLAS: statsmodels' Burg "
+        "uses BLAS dot products, and multi-threaded OpenBLAS ddot slows down 20-40x when the "
+        "cores are busy, so part of the Burg ratio under load is that effect (allantools "
+        "does not use BLAS; its ratio is the arithmetic alone).",
+        f"Load average at the start of the run: {load:.2f} on {os.cpu_count()} cores "
+        "(the machine was shared with other engineers' test runs; ratios are more "
+        "trustworthy than absolute times).",
     ]
     text = "\n".join(lines)
     print(text)

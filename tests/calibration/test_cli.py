@@ -282,3 +282,62 @@ def test_model_wrong_units_warn_and_convert(
     assert json.loads(captured.out)["series"][0]["mean"] == pytest.approx(
         math.radians(2.0), rel=1e-3
     )
+
+
+def test_model_averages_several_records(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    files = []
+    for k in range(3):
+        x = ar_process(PAPER_SIGN_AR4, 0.003, 8000, seed=40 + k)
+        path = tmp_path / f"day{k}.csv"
+        np.savetxt(path, x, header="accel_x", comments="")
+        files.append(str(path))
+    out_toml = tmp_path / "avg.toml"
+    assert (
+        main(
+            [
+                "model",
+                *files,
+                "--rate",
+                "20",
+                "--order",
+                "4",
+                "--json",
+                "--quiet",
+                "--max-order",
+                "6",
+                "--sensor-model",
+                str(out_toml),
+            ]
+        )
+        == 0
+    )
+    entry = json.loads(capsys.readouterr().out)["series"][0]
+    assert entry["records"] == 3
+    per = np.array([r["ar"]["coefficients"] for r in entry["per_record"]])
+    np.testing.assert_allclose(entry["ar"]["coefficients"], per.mean(axis=0), rtol=1e-12)
+    assert len(entry["ar"]["coefficients_std_over_records"]) == 4
+    written = load(out_toml).axis("accel_x").ar_coefficients
+    np.testing.assert_allclose(written, per.mean(axis=0), rtol=1e-12)
+
+
+def test_calibrate_accel_rotating_csv(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    t = np.arange(0, 90, 1 / RATE)
+    w = math.radians(15.0)
+    g = PAPER_GRAVITY
+    data = np.column_stack(
+        [
+            t,
+            0.999 * g * np.cos(w * t) + 0.02,
+            1.001 * g * np.sin(w * t) - 0.01,
+            np.full_like(t, 0.03) + np.random.default_rng(0).normal(0, 1e-3, t.size),
+        ]
+    )
+    path = tmp_path / "rot.csv"
+    np.savetxt(path, data, delimiter=",", header="time,accel_x,accel_y,accel_z", comments="")
+    assert main(["calibrate", "accel", "rotating", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    run = out["runs"][0]
+    assert run["rotation_rate_deg_s"] == pytest.approx(15.0, rel=1e-6)
+    assert run["axes"]["accel_x"]["scale_factor"] == pytest.approx(-0.001, abs=1e-6)
+    assert run["axes"]["accel_y"]["bias"] == pytest.approx(-0.01, abs=1e-6)
+    assert run["axes"]["accel_z"]["scale_factor"] is None
