@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import logging
 import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -101,6 +102,7 @@ class Daemon:
         self.state = "starting"
         self.events: deque[dict[str, object]] = deque(maxlen=MAX_EVENTS)
         self.event_counts: dict[str, int] = {}
+        self._events_lock = threading.Lock()
         offset = time.time_ns() - time.monotonic_ns()
         self.pipeline = Pipeline(config, (), free_running_offset_ns=offset)
         timebase = self.pipeline.timebase
@@ -139,16 +141,18 @@ class Daemon:
     # -- events and status --------------------------------------------------------
 
     def event(self, source: str, what: str, detail: str = "") -> None:
-        """Something the operator should see: logged, counted and kept in the status."""
-        self.event_counts[what] = self.event_counts.get(what, 0) + 1
-        self.events.append({"time": time.time(), "source": source, "event": what, "detail": detail})
+        """Something the operator should see: logged, counted and kept in the status.
+
+        Thread-safe: the recorder's thread reports its events here too.
+        """
+        entry = {"time": time.time(), "source": source, "event": what, "detail": detail}
+        with self._events_lock:
+            self.event_counts[what] = self.event_counts.get(what, 0) + 1
+            self.events.append(entry)
         log.info("%s: %s %s", source, what, detail)
 
     def _recorder_event(self, status: dict[str, Any]) -> None:
-        # Called from the recorder thread: hand it to the loop.
-        what = str(status.get("event", "recorder"))
-        with contextlib.suppress(RuntimeError):
-            self._loop.call_soon_threadsafe(self.event, "recorder", what, _brief(status))
+        self.event("recorder", str(status.get("event", "recorder")), _brief(status))
 
     def _feed(self, name: str, data: bytes, arrival_ns: int) -> None:
         self.pipeline.feed(name, arrival_ns, data)
@@ -186,10 +190,18 @@ class Daemon:
             mqtt=None if self.mqtt is None else self.mqtt.as_dict(),
             recorder=self.recorder.stats.as_dict(),
             tasks=dict(self.supervisor.as_dict()),
-            events=list(self.events),
-            event_counts=dict(self.event_counts),
+            events=self._events_copy(),
+            event_counts=self._counts_copy(),
         )
         return status
+
+    def _events_copy(self) -> list[dict[str, object]]:
+        with self._events_lock:
+            return list(self.events)
+
+    def _counts_copy(self) -> dict[str, int]:
+        with self._events_lock:
+            return dict(self.event_counts)
 
     def _one_line(self, status: Mapping[str, Any]) -> str:
         clock = status["clock"]
@@ -263,8 +275,7 @@ class Daemon:
         self.recorder.rotate()
 
     async def run(self) -> dict[str, Any]:
-        self._loop = asyncio.get_running_loop()
-        loop = self._loop
+        loop = asyncio.get_running_loop()
         for sig, handler in (
             (signal.SIGTERM, lambda: self.request_stop("SIGTERM")),
             (signal.SIGINT, lambda: self.request_stop("SIGINT")),
