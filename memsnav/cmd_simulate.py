@@ -18,6 +18,7 @@ docs/simulator.md).  A one-line JSON summary per file goes to stdout.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -28,7 +29,12 @@ from typing import Any
 
 from daemon.pipeline import load_sensor_model
 from replay.sim.clock import HostClock
-from replay.sim.devices import DEFAULT_PORTS, SIRF_GPS_PORT, device_streams
+from replay.sim.devices import (
+    DEFAULT_PORTS,
+    SIRF_GPS_PORT,
+    LinkOverloadedError,
+    device_streams,
+)
 from replay.sim.sensors import simulate_drive
 from replay.sim.to_mcap import write_drive_mcap
 from replay.sim.trajectory import SCENARIOS, scenario
@@ -51,6 +57,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="driving time of the paper scenario / length of the static one (default 600)",
     )
     parser.add_argument("--imu-rate", type=float, default=20.0, metavar="HZ")
+    parser.add_argument(
+        "--imu-baud",
+        type=int,
+        default=38400,
+        metavar="BAUD",
+        help="IMU link (default %(default)s; 24-byte packets above ~150 Hz need 115200)",
+    )
     parser.add_argument("--gps", choices=("nmea", "sirf"), default="nmea", help="GPS output")
     parser.add_argument(
         "--sensor-model",
@@ -76,6 +89,7 @@ class RunSpec:
     seed: int
     duration_s: float | None
     imu_rate_hz: float
+    imu_baud: int
     gps: str
     sensor_model: str
     outages: tuple[tuple[float, float], ...]
@@ -107,6 +121,7 @@ def simulate_one(spec: RunSpec) -> dict[str, Any]:
         clock=clock,
     )
     ports = dict(DEFAULT_PORTS)
+    ports["imu"] = dataclasses.replace(ports["imu"], baud=spec.imu_baud)
     if spec.gps == "sirf":
         ports["gps"] = SIRF_GPS_PORT
     streams = device_streams(drive, ports)
@@ -145,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed + k,
             duration_s=args.duration,
             imu_rate_hz=args.imu_rate,
+            imu_baud=args.imu_baud,
             gps=args.gps,
             sensor_model=args.sensor_model,
             outages=outages,
@@ -159,12 +175,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"memsnav simulate: {exc}", file=sys.stderr)
         return 2
     jobs = args.jobs or os.cpu_count() or 1
-    if len(specs) == 1 or jobs == 1:
-        results = map(simulate_one, specs)
-        for result in results:
-            print(json.dumps(result), flush=True)
-        return 0
-    with ProcessPoolExecutor(max_workers=min(jobs, len(specs))) as pool:
-        for result in pool.map(simulate_one, specs):
-            print(json.dumps(result), flush=True)
+    try:
+        if len(specs) == 1 or jobs == 1:
+            for result in map(simulate_one, specs):
+                print(json.dumps(result), flush=True)
+            return 0
+        with ProcessPoolExecutor(max_workers=min(jobs, len(specs))) as pool:
+            for result in pool.map(simulate_one, specs):
+                print(json.dumps(result), flush=True)
+    except LinkOverloadedError as exc:
+        print(f"memsnav simulate: {exc} (raise --imu-baud?)", file=sys.stderr)
+        return 2
     return 0

@@ -408,7 +408,7 @@ def paper_route(
     """One of the paper's parking-lot drives: ~``duration_s`` of driving at 10-30 km/h.
 
     Per seed: the lot size (+-10 %), and for every lap and corner the corner
-    radius (7-12 m) and speed (9-13 km/h), and the straight speeds (long legs
+    radius (7-12 m) and speed (10-13 km/h), and the straight speeds (long legs
     22-30 km/h, short legs 18-25 km/h).  Laps are added until the planned
     driving time reaches ``duration_s``.
     """
@@ -421,7 +421,7 @@ def paper_route(
     while planned_s < duration_s - 10.0:  # ends on any leg, not only at a lap's end
         turn = _PAPER_TURNS_DEG[leg % 6]
         radius = rng.uniform(7.0, 12.0)
-        corner_kmh = rng.uniform(9.0, 13.0)
+        corner_kmh = rng.uniform(10.0, 13.0)
         long_leg = _PAPER_LEGS_M[leg % 6] > 100.0
         straight_kmh = rng.uniform(22.0, 30.0) if long_leg else rng.uniform(18.0, 25.0)
         # the turns at both ends eat into the leg
