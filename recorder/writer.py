@@ -373,9 +373,11 @@ def _fsync_directory(directory: Path) -> None:
         os.close(fd)
 
 
-def file_name(prefix: str, utc_ns: int, sequence: int) -> str:
-    """``<prefix>-YYYYmmddTHHMMSS.mmmZ-<seq>.mcap``: names sort in time order."""
-    t = dt.datetime.fromtimestamp(utc_ns / 1e9, tz=dt.UTC)
+def file_name(prefix: str, session_utc_ns: int, sequence: int) -> str:
+    """``<prefix>-YYYYmmddTHHMMSS.mmmZ-<seq>.mcap``, the time being the session's start:
+    the files of a session sort in order even when the clock steps (GPS lock on a host
+    without a battery clock).  Each file's own start time is in its metadata."""
+    t = dt.datetime.fromtimestamp(session_utc_ns / 1e9, tz=dt.UTC)
     return f"{prefix}-{t:%Y%m%dT%H%M%S}.{t.microsecond // 1000:03d}Z-{sequence:04d}.mcap"
 
 
@@ -412,7 +414,7 @@ class Recorder:
         self._closed = False
         self._reported_drops = 0
         self._next_space_check = 0.0
-        self._session_utc = time.time_ns()
+        self._session_utc = self.to_utc(time.monotonic_ns())
         self._thread = threading.Thread(target=self._run, name="memsnav-recorder", daemon=True)
         if config.enabled:
             self._thread.start()
@@ -589,9 +591,8 @@ class Recorder:
             if not self._enough_space(directory):
                 self._failover()
                 return
-            utc = self.to_utc(time.monotonic_ns())
             while True:
-                path = directory / file_name(self.config.prefix, utc, self._sequence)
+                path = directory / file_name(self.config.prefix, self._session_utc, self._sequence)
                 self._sequence += 1
                 if not path.exists():
                     break
@@ -612,6 +613,7 @@ class Recorder:
                 file_info={
                     "file_sequence": str(self._sequence - 1),
                     "session_start_utc_ns": str(self._session_utc),
+                    "file_start_utc_ns": str(self._now_utc()),
                     "opened_because": reason,
                     "previous_file": self.stats.files[-1] if self.stats.files else "",
                 },
@@ -705,12 +707,20 @@ class Recorder:
         }
         if self._file is not None:
             with contextlib.suppress(OSError):  # the next write or flush reports it
-                self._file.write_status(status, self.to_utc(time.monotonic_ns()))
+                self._file.write_status(status, self._now_utc())
         if self._on_status is not None:
             try:
                 self._on_status(status)
             except Exception:
                 log.exception("recorder on_status callback failed")
+
+    def _now_utc(self) -> int:
+        """UTC now, from the recorder thread: to_utc belongs to the caller, so a failure
+        of it must not stop recording."""
+        try:
+            return self.to_utc(time.monotonic_ns())
+        except Exception:
+            return time.time_ns()
 
     def _recover_leftovers(self) -> None:
         """Rebuild unfinished files a previous run left (crash, power cut)."""

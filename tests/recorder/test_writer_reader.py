@@ -194,3 +194,20 @@ def _comparable(m: object) -> object:
     if hasattr(record, "SerializeToString"):
         record = record.SerializeToString()
     return (m.topic, m.log_time_ns, m.publish_time_ns, record)  # type: ignore[attr-defined]
+
+
+def test_file_names_sort_in_order_when_the_clock_steps_back(tmp_path: Path) -> None:
+    offset = [time.time_ns() - time.monotonic_ns()]
+    rec = Recorder(
+        RecorderConfig(directory=str(tmp_path), min_free_mb=0),
+        to_utc=lambda ns: ns + offset[0],
+    )
+    for step in range(3):
+        rec.write_raw(RawChunk("gps", time.monotonic_ns(), bytes([step])))
+        offset[0] -= 200 * 86400 * 10**9  # GPS lock corrects a host clock months ahead
+        rec.rotate()
+    files = rec.close()["files"]
+    assert len(files) == 4 and files == sorted(files)
+    from tests.recorder.helpers import primary_items
+
+    assert [x.data for f in files for x in primary_items(f)] == [b"\x00", b"\x01", b"\x02"]
