@@ -10,6 +10,7 @@ Messages come in file order, which is the order the recorder received them.
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -37,7 +38,7 @@ def decoder_for(channel: Channel, schema: Schema | None) -> Callable[[bytes], An
         return json.loads
     if channel.message_encoding != "protobuf" or schema is None:
         return bytes  # unknown encoding: hand back the payload as it is
-    codec = MessageCodec(schema.name, schema.data)
+    codec = _codec(schema.name, schema.data)
     if schema.name == "foxglove.Log":
 
         def log_entry(data: bytes) -> dict[str, Any]:
@@ -51,6 +52,11 @@ def decoder_for(channel: Channel, schema: Schema | None) -> Callable[[bytes], An
 
         return log_entry
     return codec.decode
+
+
+@functools.lru_cache(maxsize=128)
+def _codec(name: str, data: bytes) -> MessageCodec:
+    return MessageCodec(name, data)  # building a descriptor pool is the costly part
 
 
 def read_messages(
