@@ -55,6 +55,7 @@ BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)  # 0.6643
 GM_PEAK_TAU = 1.8926  # tau of the ADEV peak, in correlation times
 GM_PEAK_ADEV = 0.6174  # ADEV at the peak, in units of the GM sigma
 MIN_TERMS = 10  # fewer independent differences than this and the point is noise
+WEIGHT_CAP = 10.0  # points with more than 100 independent differences weigh the same
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,8 +184,10 @@ def fit_terms(result: AllanDeviation) -> AllanTerms:
             taus**2 / 2.0,
         ]
     )
-    # relative weighting: an AVAR point's relative sigma is about 1/sqrt(independent terms)
-    weight = np.sqrt(n) / avar
+    # relative weighting: an AVAR point's relative sigma is about 1/sqrt(independent terms);
+    # capped, so the many precise short-tau points do not outvote the rest of the curve
+    # where the five-term model does not fit exactly (coloured noise, filters)
+    weight = np.minimum(np.sqrt(n), WEIGHT_CAP) / avar
     coef, _ = optimize.nnls(design * weight[:, None], avar * weight)
     q2, n2, b2, k2, r2 = (float(c) for c in coef)
     i_min = int(np.argmin(adev))

@@ -31,7 +31,7 @@ from recorder.reader import read_messages
 
 FloatArray = NDArray[np.float64]
 
-TIME_COLUMNS_S = ("time", "t", "time_s", "timestamp", "t_s", "timestamp_s")
+TIME_COLUMNS_S = ("time", "t", "time_s", "timestamp", "t_s", "timestamp_s", "gps_sow_s")
 TIME_COLUMNS_NS = ("time_ns", "timestamp_ns", "t_ns", "stamp_ns")
 IMU_AXES = ("gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z")
 DEFAULT_IMU_TOPIC = "/imu/imu"
@@ -101,6 +101,7 @@ def load_csv(
     columns: Sequence[str] | None = None,
     rate_hz: float | None = None,
     unit: str | None = None,
+    time_column: str | None = None,
 ) -> list[Series]:
     path = Path(path)
     with path.open(encoding="utf-8") as f:
@@ -118,7 +119,13 @@ def load_csv(
     index = {name: i for i, name in enumerate(header)}
     time_s: FloatArray | None = None
     warnings: list[str] = []
-    time_name = next((n for n in header if n.lower() in TIME_COLUMNS_S + TIME_COLUMNS_NS), None)
+    time_name = time_column or next(
+        (n for n in header if n.lower() in TIME_COLUMNS_S + TIME_COLUMNS_NS), None
+    )
+    if time_name is not None and time_name not in index:
+        raise ModelInputError(
+            f"{path}: no time column {time_name!r} (columns: {', '.join(header)})"
+        )
     if time_name is not None:
         t = data[:, index[time_name]]
         t = t * 1e-9 if time_name.lower() in TIME_COLUMNS_NS else t
@@ -184,7 +191,9 @@ def load(
     columns: Sequence[str] | None = None,
     rate_hz: float | None = None,
     unit: str | None = None,
+    *,
     topic: str = DEFAULT_IMU_TOPIC,
+    time_column: str | None = None,
 ) -> list[Series]:
     """Series of a CSV or MCAP file (by extension)."""
     p = Path(path)
@@ -194,4 +203,4 @@ def load(
         if unit is not None:
             raise ModelInputError(f"{p}: recordings are in SI units already; drop --unit")
         return load_mcap(p, columns, topic, rate_hz)
-    return load_csv(p, columns, rate_hz, unit)
+    return load_csv(p, columns, rate_hz, unit, time_column)

@@ -174,7 +174,9 @@ def _accel(args: argparse.Namespace) -> int:
             runs.append(calibrate_static(means, refs * args.gravity, axes))
             extra.append({"positions": int(refs.shape[0]), "samples": [int(c) for c in counts]})
         else:
-            series = {s.name: s for s in inputs.load(path, axes, args.rate, args.unit, args.topic)}
+            series = {
+                s.name: s for s in inputs.load(path, axes, args.rate, args.unit, topic=args.topic)
+            }
             first = series[axes[0]]
             t = (
                 first.time_s
@@ -231,7 +233,7 @@ def _gyro(args: argparse.Namespace) -> int:
     cals: list[AxisCalibration] = []
     starts: list[float] = []
     for path in args.files:
-        (series,) = inputs.load(path, [args.column], args.rate, args.unit, args.topic)
+        (series,) = inputs.load(path, [args.column], args.rate, args.unit, topic=args.topic)
         t = (
             series.time_s
             if series.time_s is not None

@@ -45,6 +45,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rate", type=float, metavar="HZ", help="sample rate when the file has no time column"
     )
     parser.add_argument(
+        "--time-column",
+        metavar="NAME",
+        help="CSV time column in seconds (default: time, t, time_s, gps_sow_s, ...)",
+    )
+    parser.add_argument(
         "--unit",
         choices=list(inputs.UNITS),
         help="unit of CSV values (converted to SI); default from the column name",
@@ -75,6 +80,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         metavar="S",
         help="seconds cut from the start (warm-up)",
+    )
+    parser.add_argument(
+        "--end",
+        type=float,
+        metavar="S",
+        help="use each record only up to S seconds from its start",
     )
     parser.add_argument(
         "--average-to",
@@ -123,11 +134,16 @@ def _run(args: argparse.Namespace) -> int:
     progress = None if args.quiet else StderrProgress("memsnav model")
     by_name: dict[str, list[SeriesModel]] = {}
     for path in args.files:
-        for series in inputs.load(path, args.column, args.rate, args.unit, args.topic):
+        for series in inputs.load(
+            path, args.column, args.rate, args.unit, topic=args.topic, time_column=args.time_column
+        ):
             for w in series.warnings:
                 print(f"warning: {w}", file=sys.stderr)
+            values = series.values
+            if args.end is not None:
+                values = values[: round(args.end * series.rate_hz)]
             model = model_series(
-                series.values,
+                values,
                 series.rate_hz,
                 name=series.name,
                 unit=series.unit,
