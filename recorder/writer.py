@@ -739,3 +739,26 @@ class Recorder:
                 self.stats.recovered.append(str(path))
                 log.warning("recovered %s: %d messages", path, report.messages)
                 self._report("recovered", path=str(path), **report.as_dict())
+
+
+class LogHandler(logging.Handler):
+    """A logging handler that records log records on ``/log`` (foxglove.Log).
+
+    ``logging.getLogger("memsnav").addHandler(LogHandler(recorder))``; cheap (it only
+    enqueues), so it can stay on for INFO.
+    """
+
+    def __init__(self, recorder: Recorder, level: int = logging.INFO) -> None:
+        super().__init__(level)
+        self.recorder = recorder
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            message = record.getMessage()
+            if record.exc_info:
+                message += "\n" + logging.Formatter().formatException(record.exc_info)
+            self.recorder.write_log(
+                record.levelno, record.name, message, round(record.created * 1e9)
+            )
+        except Exception:
+            self.handleError(record)

@@ -211,3 +211,24 @@ def test_file_names_sort_in_order_when_the_clock_steps_back(tmp_path: Path) -> N
     from tests.recorder.helpers import primary_items
 
     assert [x.data for f in files for x in primary_items(f)] == [b"\x00", b"\x01", b"\x02"]
+
+
+def test_log_handler_records_the_daemon_log(tmp_path: Path) -> None:
+    import logging
+
+    from recorder.writer import LogHandler
+
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
+    logger = logging.getLogger("memsnav.test.loghandler")
+    handler = LogHandler(rec)
+    logger.addHandler(handler)
+    try:
+        logger.warning("disk at %d %%", 93)
+        logger.debug("not recorded: below INFO")
+    finally:
+        logger.removeHandler(handler)
+    (path,) = rec.close()["files"]
+    logs = [m.record for m in read_messages(path, topics=["/log"])]
+    assert [(x["level"], x["name"], x["message"]) for x in logs] == [
+        (logging.WARNING, "memsnav.test.loghandler", "disk at 93 %")
+    ]
