@@ -252,6 +252,10 @@ class FileWriter:
         """``level``: a logging level number; ``time_ns``: UTC ns (as LogRecord.created)."""
         self._fox(topics.LOG, views.log_message(level, name, message, time_ns), time_ns, time_ns)
 
+    def write_metadata(self, name: str, table: Mapping[str, str]) -> None:
+        """A metadata record now (e.g. device identity learned after the file began)."""
+        self._writer.add_metadata(name, {str(k): str(v) for k, v in table.items()})
+
     # -- file ------------------------------------------------------------------------
 
     def flush(self, fsync: bool = False) -> None:
@@ -458,6 +462,12 @@ class Recorder:
     def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
         self._put(("write_log", level, name, message, time_ns))
 
+    def set_metadata(self, name: str, table: Mapping[str, str]) -> None:
+        """Add or replace a metadata table (device identity once the device has
+        answered, ...): written into the current file now and at the start of every
+        later file."""
+        self._put(("set_metadata", name, dict(table)))
+
     def rotate(self) -> None:
         """Finish the current file and start the next one."""
         self._put((_ROTATE,))
@@ -515,6 +525,9 @@ class Recorder:
         depth = self._queue.qsize() + 1
         self.stats.queue_high_water = max(self.stats.queue_high_water, depth)
         op = item[0]
+        if op == "set_metadata":
+            self._metadata[item[1]] = item[2]
+            op = "write_metadata"
         if op == _ROTATE:
             if self._file is not None:
                 self._finish_file()

@@ -232,3 +232,20 @@ def test_log_handler_records_the_daemon_log(tmp_path: Path) -> None:
     assert [(x["level"], x["name"], x["message"]) for x in logs] == [
         (logging.WARNING, "memsnav.test.loghandler", "disk at 93 %")
     ]
+
+
+def test_metadata_learned_later_goes_into_this_and_later_files(tmp_path: Path) -> None:
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
+    rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"a"))
+    rec.set_metadata("device.imu", {"serial": "0042", "firmware": "RGA300CA v2"})
+    rec.rotate()
+    rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"b"))
+    files = rec.close()["files"]
+    assert len(files) == 2
+    for path in files:
+        with open(path, "rb") as f:
+            scan = McapScan(f)
+            list(scan.messages())
+        tables = {m.name: m.metadata for m in scan.metadata}
+        assert tables["device.imu"] == {"serial": "0042", "firmware": "RGA300CA v2"}
+    assert_independent_reader_agrees_all(files)
