@@ -60,7 +60,7 @@ def _edges(sock: socket.socket) -> list[tuple[int, int]]:
 
 
 def test_bytes_arrive_complete_at_the_devices_pace_with_pps(tmp_path: Path) -> None:
-    streams = _streams(15.0)
+    streams = _streams(8.0)
     sock = _pps_socket(tmp_path / "pps.sock")
     with LiveSimulator(streams, pps_path=tmp_path / "pps.sock") as sim:
         sers = {n: serial.Serial(p, 38400, timeout=0) for n, p in sim.ports.items()}

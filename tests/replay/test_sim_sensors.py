@@ -125,8 +125,10 @@ def test_imu_errors_bias_scale_factor_and_quantisation() -> None:
 
 
 def test_gps_error_is_time_correlated_about_ten_metres_2drms() -> None:
-    traj = static_trajectory(7200.0, rate_hz=10.0)
-    drive = sensors.simulate_drive(traj, seed=12)
+    traj = static_trajectory(7200.0, rate_hz=1.0)
+    drive = sensors.simulate_drive(
+        traj, seed=12, imu_rate_hz=1.0, compass_rate_hz=1.0, truth_rate_hz=1.0
+    )
     err = drive.gps_errors_ne_m
     drms = math.sqrt(np.mean(np.sum(err**2, axis=1)))
     assert 7.0 < 2 * drms < 13.0
