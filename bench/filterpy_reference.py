@@ -38,7 +38,7 @@ class Start:
     yaw_bias: float
     origin: tuple[float, float]
     ar_t0_ns: int
-    previous: tuple[tuple[float, ...], tuple[float, ...]]  # last (force, rates) sample
+    previous: tuple[float, ...]  # last calibrated sample: fx, fy, fz, wx, wy, wz
 
     @staticmethod
     def of(nav: Navigator) -> Start:
@@ -67,7 +67,7 @@ class PaperFilter:
         self.origin = start.origin
         self.ar_t0 = start.ar_t0_ns
         self.ticks = 0
-        self.prev_f, self.prev_w = start.previous
+        self.prev_f, self.prev_w = start.previous[:3], start.previous[3:]
         self.ax, self.ay, self.gz = ax, ay, gz
         self.vrw2 = 0.5 * (ax.noise_density**2 + ay.noise_density**2)
 

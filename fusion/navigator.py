@@ -161,7 +161,8 @@ class Navigator:
         self._yaw_count = 0
         self._yaw_rate = 0.0
         self._mean_dt = 0.01  # running mean IMU interval (s), for averaged measurements
-        self._prev: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0, 0.0, -G), (0.0,) * 3)
+        self._prev: tuple[float, ...] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
+        self._level_trig = (1.0, 0.0, 1.0, 0.0)  # cos/sin of roll, pitch (yaw-only IMUs)
 
     # ------------------------------------------------------------------ layout
     def _layout(self, three_axis: bool) -> None:
@@ -232,7 +233,7 @@ class Navigator:
         self._m = tuple(v for row in self._mount for v in row)
         self._identity_mount = self._m == (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
-    def _body(self, imu: ImuSample) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def _body(self, imu: ImuSample) -> tuple[float, float, float, float, float, float]:
         """Calibrated specific force and rates in the body frame (mounting applied)."""
         bax, kax, bay, kay, baz, kaz, bgx, kgx, bgy, kgy, bgz, kgz = self._cal
         fx = ((imu.accel_x or 0.0) - bax) * kax
@@ -242,12 +243,12 @@ class Navigator:
         wy = ((imu.gyro_y or 0.0) - bgy) * kgy
         wz = ((imu.gyro_z or 0.0) - bgz) * kgz
         if self._identity_mount:
-            return (fx, fy, fz), (wx, wy, wz)
+            return fx, fy, fz, wx, wy, wz
         m0, m1, m2, m3, m4, m5, m6, m7, m8 = self._m
         return (
-            (m0 * fx + m1 * fy + m2 * fz, m3 * fx + m4 * fy + m5 * fz, m6 * fx + m7 * fy + m8 * fz),
-            (m0 * wx + m1 * wy + m2 * wz, m3 * wx + m4 * wy + m5 * wz, m6 * wx + m7 * wy + m8 * wz),
-        )
+            m0 * fx + m1 * fy + m2 * fz, m3 * fx + m4 * fy + m5 * fz, m6 * fx + m7 * fy + m8 * fz,
+            m0 * wx + m1 * wy + m2 * wz, m3 * wx + m4 * wy + m5 * wz, m6 * wx + m7 * wy + m8 * wz,
+        )  # fmt: skip
 
     def predict(self, imu: ImuSample) -> None:
         """Advance by one IMU sample (its ``stamp.time_ns`` plus the configured offset)."""
@@ -256,11 +257,11 @@ class Navigator:
         t = imu.stamp.time_ns + self._offset_ns
         if self.tilt is None:
             self._layout(imu.gyro_x is not None and imu.gyro_y is not None)
-        fb, wb = self._body(imu)
+        sample = self._body(imu)
         if self.phase is not Phase.RUNNING:
-            self._prev = (fb, wb)
+            self._prev = sample
             if self.phase is Phase.STATIC_INIT:
-                self._static_sample(t, fb, wb)
+                self._static_sample(t, sample[:3], sample[3:])
             else:
                 self.time_ns = t
             return
@@ -270,29 +271,38 @@ class Navigator:
             return
         dt = min(dt, 0.5)  # a gap in the IMU stream: do not integrate through it blindly
         self.time_ns = t
-        pf, pw = self._prev
-        self._prev = (fb, wb)
-        mid_f = (0.5 * (fb[0] + pf[0]), 0.5 * (fb[1] + pf[1]), 0.5 * (fb[2] + pf[2]))
-        mid_w = (0.5 * (wb[0] + pw[0]), 0.5 * (wb[1] + pw[1]), 0.5 * (wb[2] + pw[2]))
-        self._mechanize(t, dt, mid_f, mid_w)
+        prev = self._prev
+        self._prev = sample
+        self._mechanize(t, dt, sample, prev)
 
-    def _mechanize(self, t: int, dt: float, fb: tuple[float, ...], wb: tuple[float, ...]) -> None:
-        """Eq. (11) over one IMU interval; ``fb``/``wb`` are the interval's mean (the
-        average of its two end samples), the rotation uses the mid-interval heading."""
-        fx, fy, fz = fb
+    def _mechanize(
+        self, t: int, dt: float, sample: tuple[float, ...], prev: tuple[float, ...]
+    ) -> None:
+        """Eq. (11) over one IMU interval with the interval's mean force and rates (the
+        average of its two end samples); the rotation uses the mid-interval heading."""
+        fx = 0.5 * (sample[0] + prev[0])
+        fy = 0.5 * (sample[1] + prev[1])
+        fz = 0.5 * (sample[2] + prev[2])
         self._mean_dt += 0.01 * (dt - self._mean_dt)
-        r = wb[2] - self.b_gz0 - self._bgz
+        r = 0.5 * (sample[5] + prev[5]) - self.b_gz0 - self._bgz
         win = self._win
         # roll/pitch from the static levelling, tracked with the x/y gyros on 3-axis IMUs
-        cr, sr = math.cos(self.roll), math.sin(self.roll)
-        cp, sp = math.cos(self.pitch), math.sin(self.pitch)
+        if self.tilt:
+            cr, sr = math.cos(self.roll), math.sin(self.roll)
+            cp, sp = math.cos(self.pitch), math.sin(self.pitch)
+        else:
+            cr, sr, cp, sp = self._level_trig
         fu = cp * fx + sp * (sr * fy + cr * fz)
         fv = cr * fy - sr * fz
-        yaw_rate = (wb[1] - self.b_gy) * sr / cp + r * cr / cp if self.tilt else r
+        if self.tilt:
+            p = 0.5 * (sample[3] + prev[3]) - self.b_gx
+            q = 0.5 * (sample[4] + prev[4]) - self.b_gy
+            yaw_rate = (q * sr + r * cr) / cp
+        else:
+            yaw_rate = r
         psi_mid = self.psi + 0.5 * yaw_rate * dt
         cps, sps = math.cos(psi_mid), math.sin(psi_mid)
         if self.tilt:
-            p, q = wb[0] - self.b_gx, wb[1] - self.b_gy
             # partial derivatives of the levelled force w.r.t. pitch and roll
             du_dth = -sp * fx + cp * (sr * fy + cr * fz)
             du_dph = sp * (cr * fy - sr * fz)
@@ -322,7 +332,7 @@ class Navigator:
         if self._win_count >= self.config.covariance_every_n:
             self._flush()
         if self._imu_aids:
-            self._aids_after_sample(t, fb, (fu, fv), r)
+            self._aids_after_sample(t, (fx, fy, fz), (fu, fv), r)
 
     # ------------------------------------------------------------------ covariance
     def transition(self) -> tuple[Matrix, Matrix, list[int]]:
@@ -346,13 +356,19 @@ class Navigator:
             steps = 0
             if isinstance(block, AutoRegressive):
                 assert self.time_ns is not None
-                now = block.ticks(self._ar_t0_ns, self.time_ns)
-                steps = now - self._ar_ticks[i]
+                steps = block.ticks(self._ar_t0_ns, self.time_ns) - self._ar_ticks[i]
+                if steps:  # no tick in this window: identity, no noise
+                    pb, qb = block.transition(T, steps)
+                    phi[at : at + block.size, at : at + block.size] = pb
+                    Q[at : at + block.size, at : at + block.size] = qb
+            elif isinstance(block, GaussMarkov):
+                f = math.exp(-block.beta_per_s * T)
+                phi[at, at], Q[at, at] = f, block.sigma**2 * (1.0 - f * f)
+            elif isinstance(block, White):
+                phi[at, at], Q[at, at] = 0.0, block.density**2 / max(T, 1e-6)
+            elif block.random_walk:
+                Q[at, at] = block.random_walk**2 * T
             ticks.append(steps)
-            pb, qb = block.transition(T, steps)
-            s = slice(at, at + block.size)
-            phi[s, s] = pb
-            Q[s, s] = qb
         return phi, Q, ticks
 
     def _index_layout(self) -> None:
@@ -379,8 +395,9 @@ class Navigator:
         for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
             s = slice(at - base, at - base + block.size)
             if isinstance(block, AutoRegressive):
-                self._ar_ticks[i] += ticks[i]
-                self._xb[s] = phi[at : at + block.size, at : at + block.size] @ self._xb[s]
+                if ticks[i]:
+                    self._ar_ticks[i] += ticks[i]
+                    self._xb[s] = phi[at : at + block.size, at : at + block.size] @ self._xb[s]
             elif isinstance(block, GaussMarkov | White):
                 self._xb[s] *= phi[at, at]
         self._refresh_biases()
@@ -575,6 +592,8 @@ class Navigator:
         self.pitch = math.atan2(fx, math.hypot(fy, fz))
         self.roll = math.atan2(-fy, -fz)
         self.b_gz0 = wz  # turn-on yaw-rate bias (includes the earth rate component)
+        r, p = self.roll, self.pitch
+        self._level_trig = (math.cos(r), math.sin(r), math.cos(p), math.sin(p))
         if self.tilt:
             self.b_gx, self.b_gy = wx, wy
         if self._gyro_spreads:

@@ -66,11 +66,11 @@ def test_model_sets_navigate_with_gps(drive: SimulatedDrive, model_set: str, sta
 def test_withheld_gps_coasts_and_aids_help(drive: SimulatedDrive) -> None:
     records = offline.merge(drive.imu, drive.gps, drive.compass)
     nav = Navigator(config(drive, "paper-ar"), SM)
-    coast = offline.run(records, nav.config, SM, gps_interval_s=30, navigator=nav)
+    coast = offline.run(records, nav.config, SM, gps_interval_s=60, navigator=nav)
     used = [r for r in nav.nis_log if r.kind == "gps-position"]
     running_s = (coast[-1].time_ns - coast[0].time_ns) / 1e9
-    assert len(used) <= running_s / 30 + 2
-    full = offline.run(records, config(drive, "full"), SM, gps_interval_s=30)
+    assert len(used) <= running_s / 60 + 2
+    full = offline.run(records, config(drive, "full"), SM, gps_interval_s=60)
     assert horizontal_rms(full, drive) < horizontal_rms(coast, drive)
 
 

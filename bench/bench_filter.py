@@ -1,0 +1,203 @@
+"""The navigation filter: FilterPy reference side by side, throughput, decimation, NEES/NIS.
+
+``python -m bench filter [--seeds N]`` writes the ``filter`` section of BENCHMARKS.md.
+
+1. Ours vs the paper model written plainly with FilterPy (bench/filterpy_reference.py) on
+   the same simulated 100 Hz RGA300CA drive: max position difference with the same
+   discretisation (``covariance_every_n = 1``), IMU samples/s of ``predict`` alone and end
+   to end (``predict`` + GPS updates at 1 Hz + a Pose per sample).
+2. Covariance propagation every N IMU samples: horizontal RMS against truth and the largest
+   position difference to N = 1 (GPS every 10 s), over seeded drives.
+3. NEES per state and NIS per measurement over 20 seeded drives per model set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from bench import filterpy_reference as reference
+from bench.filter_consistency import STATES, run_seeds
+from bench.report import write_section
+from drivers.records import CompassReading, GpsFix, ImuSample
+from fusion import models, offline
+from fusion.config import FilterConfig
+from fusion.geodesy import to_ne
+from fusion.navigator import Navigator, Phase
+from fusion.pose import Pose
+from replay.sim.sensors import SimulatedDrive, simulate_drive
+from replay.sim.trajectory import paper_drive
+
+SM = models.load_default("rga300ca-paper")
+
+
+def _start(nav: Navigator, records: list[object]) -> int:
+    i = 0
+    while nav.phase is not Phase.RUNNING:
+        record = records[i]
+        i += 1
+        if isinstance(record, ImuSample):
+            nav.predict(record)
+        elif isinstance(record, GpsFix | CompassReading):
+            nav.update(record)
+    return i
+
+
+def _rms(poses: list[Pose], drive: SimulatedDrive) -> float:
+    origin = (poses[0].origin_lat_rad, poses[0].origin_lon_rad)
+    tt = np.array([t.time_ns for t in drive.truth])
+    tn = np.array([to_ne(t.lat_rad, t.lon_rad, *origin) for t in drive.truth])
+    pt = np.array([p.time_ns for p in poses])
+    m = (tt >= pt[0]) & (tt <= pt[-1])
+    en = np.interp(tt[m], pt, [p.north_m for p in poses]) - tn[m, 0]
+    ee = np.interp(tt[m], pt, [p.east_m for p in poses]) - tn[m, 1]
+    return math.sqrt(float(np.mean(en**2 + ee**2)))
+
+
+def side_by_side(lines: list[str]) -> None:
+    drive = simulate_drive(paper_drive(1, duration_s=300, static_start_s=30), SM, seed=1,
+                           imu_rate_hz=100.0)  # fmt: skip
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    lines += [
+        "### Ours vs FilterPy (paper model, simulated 100 Hz RGA300CA drive, 300 s)",
+        "",
+        "| model set | states | max abs position diff (m) | predict: ours N=1 / N=5 / N=10 "
+        "| predict: FilterPy | ratio N=1 / N=5 | end to end: ours N=1 / N=5 | end to end: "
+        "FilterPy | ratio N=1 / N=5 |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for model_set in ("paper-ar", "paper-gm"):
+        rates: dict[int, float] = {}
+        e2e: dict[int, float] = {}
+        diff = math.nan
+        dim = 0
+        for n in (1, 5, 10):
+            cfg = FilterConfig(model_set=model_set, init_static_s=20, covariance_every_n=n,
+                               gating=False)  # fmt: skip
+            nav = Navigator(cfg, SM)
+            i = _start(nav, records)
+            rest = records[i:]
+            imu = [r for r in rest if isinstance(r, ImuSample)]
+            probe = Navigator(cfg, SM)
+            _start(probe, records)
+            t0 = time.perf_counter()
+            for sample in imu:
+                probe.predict(sample)
+            rates[n] = len(imu) / (time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            ours = offline.run(rest, cfg, SM, navigator=nav)
+            e2e[n] = len(imu) / (time.perf_counter() - t0)
+            dim = nav.dim
+            if n == 1:
+                fresh = Navigator(cfg, SM)
+                _start(fresh, records)
+                start = reference.Start.of(fresh)
+                ref = reference.PaperFilter(SM, model_set, start)
+                t0 = time.perf_counter()
+                for sample in imu:
+                    ref.predict(sample)
+                ref_rate = len(imu) / (time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                theirs = reference.run(rest, SM, model_set, start)
+                ref_e2e = len(imu) / (time.perf_counter() - t0)
+                a = np.array([(p.north_m, p.east_m) for p in ours])
+                b = np.array([(x, y) for _, x, y in theirs])
+                diff = float(np.max(np.abs(a - b)))
+        lines.append(
+            f"| {model_set} | {dim} | {diff:.1e} | {rates[1]:,.0f} / {rates[5]:,.0f} / "
+            f"{rates[10]:,.0f} | {ref_rate:,.0f} | {rates[1] / ref_rate:.1f}x / "
+            f"{rates[5] / ref_rate:.1f}x | {e2e[1]:,.0f} / {e2e[5]:,.0f} | {ref_e2e:,.0f} | "
+            f"{e2e[1] / ref_e2e:.1f}x / {e2e[5] / ref_e2e:.1f}x |"
+        )
+    lines += [
+        "",
+        "IMU samples per second (higher is better); N = covariance propagated every N IMU "
+        "samples (mechanization and bias models every sample; N = 1 is the FilterPy "
+        "reference's discretisation, hence the identical estimates).  End to end includes "
+        "GPS position updates at 1 Hz and building a Pose per sample.",
+        "",
+    ]
+
+
+def decimation(lines: list[str], seeds: range) -> None:
+    lines += [
+        "### Covariance propagation every N samples: effect on accuracy",
+        "",
+        "Simulated 100 Hz drives (240 s), GPS every 10 s, mean over seeds "
+        f"{seeds.start}-{seeds.stop - 1}.",
+        "",
+        "| model set | N | horizontal RMS vs truth (m) | max position diff to N=1 (m) |",
+        "|---|---|---|---|",
+    ]
+    drives = [
+        simulate_drive(
+            paper_drive(s, duration_s=240, static_start_s=30), SM, seed=s, imu_rate_hz=100.0
+        )
+        for s in seeds
+    ]
+    for model_set in ("paper-ar", "full"):
+        base: list[np.ndarray] = []
+        for n in (1, 5, 10, 20):
+            rms, diffs = [], []
+            for k, drive in enumerate(drives):
+                cfg = FilterConfig(
+                    model_set=model_set,
+                    init_static_s=20,
+                    covariance_every_n=n,
+                    declination_deg=math.degrees(drive.declination_rad),
+                )
+                records = offline.merge(drive.imu, drive.gps, drive.compass)
+                poses = offline.run(records, cfg, SM, gps_interval_s=10)
+                xy = np.array([(p.north_m, p.east_m) for p in poses])
+                if n == 1:
+                    base.append(xy)
+                m = min(len(xy), len(base[k]))
+                diffs.append(float(np.max(np.abs(xy[:m] - base[k][:m]))))
+                rms.append(_rms(poses, drive))
+            lines.append(f"| {model_set} | {n} | {np.mean(rms):.3f} | {np.max(diffs):.3f} |")
+    lines.append("")
+
+
+def consistency(lines: list[str], seeds: int) -> None:
+    lines += [
+        f"### NEES / NIS over {seeds} seeded simulated drives per model set",
+        "",
+        "240 s paper parking-lot drives (20 Hz RGA300CA, bias processes drawn as each model "
+        "set assumes, white GPS 3 m and compass 0.5 deg), GPS every 1 s.  Average NEES per "
+        "state (consistent: 1; required: within [0.5, 2]) and NIS / dof per measurement.",
+        "",
+        "| model set | " + " | ".join(f"NEES {s}" for s in STATES) + " | NIS | in [0.5, 2] |",
+        "|---|" + "---|" * (len(STATES) + 2),
+    ]
+    for model_set in ("paper-rc", "paper-gm", "paper-ar", "full"):
+        nees, nis, _ = run_seeds(model_set, range(seeds))
+        ok = all(0.5 <= v <= 2.0 for v in nees)
+        nis_text = ", ".join(f"{k} {v:.2f}" for k, v in nis.items())
+        lines.append(
+            f"| {model_set} | " + " | ".join(f"{v:.2f}" for v in nees) + f" | {nis_text} | "
+            f"{'yes' if ok else 'NO'} |"
+        )
+    lines += [
+        "",
+        "NHC and ZUPT NIS are far below 1 on purpose: their stated noise (0.1 m/s, 0.01 m/s) "
+        "is for a real car, the simulated one is on rails.",
+        "",
+    ]
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench filter")
+    parser.add_argument("--seeds", type=int, default=20)
+    args = parser.parse_args(argv)
+    lines = ["## Navigation filter (fusion.navigator)", ""]
+    side_by_side(lines)
+    decimation(lines, range(1, 4))
+    consistency(lines, args.seeds)
+    lines.append("Measured on a shared 2-core machine while other engineers were working.")
+    text = "\n".join(lines)
+    print(text)
+    write_section("filter", text)
+    return 0
