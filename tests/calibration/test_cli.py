@@ -18,7 +18,7 @@ from fusion.navigator import Navigator
 from fusion.sensor_model import load
 from memsnav.cli import main
 from recorder.writer import write_file
-from tests.calibration.synth import PAPER_SIGN_AR4, ar_process, white
+from tests.calibration.synth import PAPER_SIGN_AR4, ar_process, gauss_markov, white
 
 RATE = 20.0
 N = 12_000  # 10 minutes at 20 Hz
@@ -341,3 +341,17 @@ def test_calibrate_accel_rotating_csv(tmp_path: Path, capsys: pytest.CaptureFixt
     assert run["axes"]["accel_x"]["scale_factor"] == pytest.approx(-0.001, abs=1e-6)
     assert run["axes"]["accel_y"]["bias"] == pytest.approx(-0.01, abs=1e-6)
     assert run["axes"]["accel_z"]["scale_factor"] is None
+
+
+def test_sensor_model_kind_gauss_markov(tmp_path: Path) -> None:
+    csv = tmp_path / "gm.csv"
+    x = gauss_markov(0.01, 0.5, RATE, N, seed=3) + white(1e-3, RATE, N, seed=4)
+    np.savetxt(csv, x, header="accel_y", comments="")
+    out = tmp_path / "gm.toml"
+    args = ["model", str(csv), "--rate", "20", "--kind", "gauss-markov", "--quiet"]
+    assert main([*args, "--sensor-model", str(out)]) == 0
+    axis = load(out).axis("accel_y")
+    assert axis.kind == "gauss-markov"
+    assert axis.gm_sigma == pytest.approx(0.01, rel=0.3)
+    assert axis.gm_beta_per_s == pytest.approx(0.5, rel=0.5)
+    assert axis.noise_density == pytest.approx(1e-3, rel=0.3)
