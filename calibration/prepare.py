@@ -67,16 +67,22 @@ def check_series(x: FloatArray, name: str = "series", min_samples: int = MIN_SAM
 
 
 def unit_warnings(x: FloatArray, unit: str, name: str) -> list[str]:
-    """Static values implausible for ``unit`` (SI), e.g. deg/s or g mistaken for SI."""
+    """Static values implausible for ``unit`` (SI), e.g. deg/s or g mistaken for SI.
+
+    Heuristics for a *static* record, so warnings, not errors: a MEMS gyro's bias
+    is a few deg/s at most (RGA300CA: < 2 deg/s = 0.035 rad/s) and its noise a
+    few 0.01 deg/s; an accelerometer axis reads within +-g at rest, with noise of
+    the order of 1 mg (0.01 m/s^2).
+    """
     out: list[str] = []
     mean = float(np.mean(x))
     std = float(np.std(x))
     if unit == "rad/s":
-        # a static MEMS gyro's bias is a few deg/s at most (RGA300CA: < 2 deg/s)
-        if abs(mean) > 0.5 or std > 0.5:
+        if abs(mean) > 0.1 or std > 0.05:
             out.append(
                 f"{name}: static rate mean {mean:.3g}, std {std:.3g} rad/s is implausible "
-                "(> 28 deg/s): is the record in deg/s?  Use --unit deg/s"
+                f"for a MEMS gyro at rest ({math.degrees(mean):.3g} deg/s): is the record "
+                "in deg/s?  Use --unit deg/s"
             )
     elif unit == "m/s^2":
         if abs(mean) > 3.0 * STANDARD_GRAVITY:
@@ -84,11 +90,31 @@ def unit_warnings(x: FloatArray, unit: str, name: str) -> list[str]:
                 f"{name}: static specific force {mean:.4g} m/s^2 exceeds 3 g: "
                 "is the record in mg or cm/s^2?  Use --unit mg"
             )
-        elif 0.0 < std < 1e-4 and 0.7 < abs(mean) < 1.3:
+        elif 0.0 < std < 2e-3 and 0.7 < abs(mean) < 1.3:
             out.append(
-                f"{name}: mean {mean:.4g} with tiny noise looks like g, not m/s^2; use --unit g"
+                f"{name}: mean {mean:.4g} with noise {std:.2g} looks like g, not m/s^2; "
+                "use --unit g"
             )
     return out
+
+
+def triad_unit_warning(means: dict[str, float]) -> str | None:
+    """The magnitude of the three static accelerometer means says the unit: ~9.8 m/s^2."""
+    if not all(a in means for a in ("accel_x", "accel_y", "accel_z")):
+        return None
+    norm = math.sqrt(sum(means[a] ** 2 for a in ("accel_x", "accel_y", "accel_z")))
+    if 8.0 < norm < 11.5:
+        return None
+    hint = "g" if 0.8 < norm < 1.2 else "mg" if 800 < norm < 1200 else None
+    return (
+        f"accelerometer: the static specific force magnitude is {norm:.4g}, not about "
+        f"9.8 m/s^2: "
+        + (
+            f"the record looks like {hint}; use --unit {hint}"
+            if hint
+            else "wrong units, or the unit was moving"
+        )
+    )
 
 
 def block_mean(x: FloatArray, factor: int) -> FloatArray:

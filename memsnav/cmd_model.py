@@ -22,11 +22,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from calibration import inputs
 from calibration.ar import DEFAULT_PLATEAU, METHODS
 from calibration.correlation import GM_METHODS
 from calibration.model_file import KINDS, from_series, merge
-from calibration.prepare import ModelInputError
+from calibration.prepare import ModelInputError, triad_unit_warning
 from calibration.progress import StderrProgress
 from calibration.report import write_report
 from calibration.stochastic import AveragedModel, SeriesModel, average_models, model_series
@@ -134,9 +136,13 @@ def _run(args: argparse.Namespace) -> int:
     progress = None if args.quiet else StderrProgress("memsnav model")
     by_name: dict[str, list[SeriesModel]] = {}
     for path in args.files:
-        for series in inputs.load(
+        loaded = inputs.load(
             path, args.column, args.rate, args.unit, topic=args.topic, time_column=args.time_column
-        ):
+        )
+        triad = triad_unit_warning({s.name: float(np.nanmean(s.values)) for s in loaded})
+        if triad is not None:
+            print(f"warning: {path}: {triad}", file=sys.stderr)
+        for series in loaded:
             for w in series.warnings:
                 print(f"warning: {w}", file=sys.stderr)
             values = series.values

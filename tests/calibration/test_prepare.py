@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from calibration.prepare import ModelInputError, block_mean, prepare
+from calibration.prepare import ModelInputError, block_mean, prepare, triad_unit_warning
 from calibration.stochastic import model_series
 from tests.calibration.synth import PAPER_SIGN_AR4, ar_process, white
 
@@ -125,3 +125,18 @@ def test_order_at_the_maximum_is_warned() -> None:
     m = model_series(x, RATE, "accel_x", "m/s^2", max_order=2)
     assert m.ar.order == 2
     assert any("has not levelled off" in w for w in m.warnings)
+
+
+def test_accelerometer_triad_magnitude_names_the_unit() -> None:
+    assert triad_unit_warning({"accel_x": 0.1, "accel_y": -0.2, "accel_z": -9.80}) is None
+    in_g = triad_unit_warning({"accel_x": 0.01, "accel_y": 0.02, "accel_z": -1.0})
+    assert in_g is not None and "--unit g" in in_g
+    in_mg = triad_unit_warning({"accel_x": 10.0, "accel_y": 20.0, "accel_z": -1000.0})
+    assert in_mg is not None and "--unit mg" in in_mg
+    assert triad_unit_warning({"accel_x": 0.0, "gyro_z": 1.0}) is None
+
+
+def test_paper_gyro_bias_logged_in_deg_per_s_is_caught() -> None:
+    """Table 3's 0.28 deg/s bias, logged in deg/s and read as rad/s."""
+    x = 0.2813 + np.random.default_rng(9).normal(0, 0.05, 4000)
+    assert any("--unit deg/s" in w for w in prepare(x, RATE, "gyro_z", "rad/s").warnings)
