@@ -60,7 +60,9 @@ __all__ = [
 ]
 
 ACF_PLOT_SECONDS = 30.0  # Figures 10-11 show the first seconds of the autocorrelation
-UNIT_ROOT = 0.999  # a pole this close to 1 means random walk, not a stationary process
+# a pole whose time constant exceeds this fraction of the record cannot be told from a
+# random walk within the record (a 60 s bias at 20 Hz, pole 0.99917, is fine in an hour)
+UNIT_ROOT_FRACTION = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,6 +140,15 @@ def fit_ar(
         stable=radius < 1.0,
         n=orders.n,
     )
+
+
+def _pole_time_constant(fit: ArFit) -> float:
+    """Time constant (s) of the slowest pole: radius r decays as r^k = exp(-k / (rate T))."""
+    if fit.pole_radius >= 1.0:
+        return math.inf
+    if fit.pole_radius <= 0.0:
+        return 0.0
+    return -1.0 / (fit.rate_hz * math.log(fit.pole_radius))
 
 
 @dataclass(frozen=True, slots=True)
@@ -247,11 +258,13 @@ def model_series(
             f"{name}: AR({fit.order}) by {method} is NOT stable (largest pole radius "
             f"{fit.pole_radius:.4f} >= 1): use burg or yule-walker, or a lower order"
         )
-    elif fit.pole_radius > UNIT_ROOT:
+    elif fit.order and _pole_time_constant(fit) > UNIT_ROOT_FRACTION * values.size / fit.rate_hz:
         warnings.append(
-            f"{name}: AR({fit.order}) has a pole at radius {fit.pole_radius:.5f}, next to a "
-            "unit root: the record behaves like a random walk (see the Allan rate random "
-            "walk), not a stationary bias; remove the trend or cut the warm-up"
+            f"{name}: AR({fit.order}) has a pole at radius {fit.pole_radius:.6f} (time "
+            f"constant {_pole_time_constant(fit):.3g} s, over a tenth of the "
+            f"{values.size / fit.rate_hz:.0f} s record), next to a unit root: within this "
+            "record it is a random walk (see the Allan rate random walk), not a stationary "
+            "bias; record longer, remove the trend or cut the warm-up"
         )
     if fit.order == max_order:
         warnings.append(
