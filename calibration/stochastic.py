@@ -368,9 +368,3 @@ def average_models(
         gm_sigma=float(np.mean(sigmas)) if sigmas else None,
         gm_beta_per_s=float(np.mean(betas)) if betas else None,
     )
-
-
-def ar_noise_density(noise_variance: float, coefficients: FloatArray, rate_hz: float) -> float:
-    """White-noise density equivalent at low frequency of an AR process (unit*sqrt(s))."""
-    gain = 1.0 + float(np.sum(coefficients))
-    return math.sqrt(noise_variance / rate_hz) / abs(gain) if gain else math.inf
