@@ -55,6 +55,7 @@ class FilterConfig:
     gps_velocity_sigma_mps: float | None = None  # None: the fix's sigma, else 0.2 m/s
     gps_velocity_sigma_floor_mps: float = 0.05
     gps_velocity_min_speed_mps: float = 0.0
+    gps_velocity_latency_s: float = 0.0  # the fix's velocity describes time - latency
     compass_sigma_deg: float = 1.0
     nhc_sigma_mps: float = 0.1
     nhc_interval_s: float = 0.1

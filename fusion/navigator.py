@@ -159,7 +159,7 @@ class Navigator:
         self._last_zupt_ns = 0
         self._yaw_sum = 0.0
         self._yaw_count = 0
-        self._yaw_rate = 0.0
+        self._yaw_rate = self._an = self._ae = 0.0
         self._mean_dt = 0.01  # running mean IMU interval (s), for averaged measurements
         self._prev: tuple[float, ...] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
         self._level_trig = (1.0, 0.0, 1.0, 0.0)  # cos/sin of roll, pitch (yaw-only IMUs)
@@ -322,7 +322,7 @@ class Navigator:
         self.vn += an * dt
         self.ve += ae * dt
         self.psi = wrap(self.psi + yaw_rate * dt)
-        self._yaw_rate = yaw_rate
+        self._yaw_rate, self._an, self._ae = yaw_rate, an, ae
         win[0] += dt
         win[1] += an * dt
         win[2] += ae * dt
@@ -488,7 +488,9 @@ class Navigator:
             sv = c.gps_velocity_sigma_mps
             s = sv if sv is not None else (fix.sigma_vel_mps or 0.2)
             s = max(s if math.isfinite(s) else 0.2, c.gps_velocity_sigma_floor_mps)
-            z = np.array([fix.vel_n - self.vn, fix.vel_e - self.ve])
+            back = lead - c.gps_velocity_latency_s  # the velocity's own time vs the filter
+            z = np.array([fix.vel_n - (self.vn + self._an * back),
+                          fix.vel_e - (self.ve + self._ae * back)])  # fmt: skip
             H = np.zeros((2, self.dim))
             H[0, VN] = H[1, VE] = 1.0
             used |= self._apply("gps-velocity", z, H, np.eye(2) * s * s)

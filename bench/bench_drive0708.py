@@ -1,0 +1,195 @@
+"""Table 4 on a real drive: drive0708-part1 (consumer MEMS IMU + RTK GNSS, 300 s).
+
+``python -m bench drive0708`` writes the ``drive0708`` section of BENCHMARKS.md.
+
+The RTK solution is the truth; the filter sees the same fixes decimated to one every
+1/5/10/20/30/60 s (position and velocity) and coasts in between.  Nothing else from the
+truth reaches the filter: the standstill detector runs on the IMU (and GPS speed when a
+fix is fresh), the initial heading is the GPS course once moving, and the two timing
+constants are estimated from the 1 Hz GPS stream and the IMU before the runs
+(fusion.timing): the receiver's velocity latency against its own positions, and the IMU
+time offset from yaw-rate integrals against course changes.
+
+Bias models: the shipped ``icm45686-drive0708`` model (fitted on the bias time scale,
+see docs/filter.md) against models fitted naively to the 100 Hz static samples with the
+engine running (AR(4) by Burg and a GM from the lag-1 autocorrelation), which mostly
+describe engine vibration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import replace
+
+import numpy as np
+from statsmodels.regression.linear_model import burg
+
+from bench.report import write_section
+from drivers.records import GpsFix, ImuSample, TruthState
+from fusion import models, offline
+from fusion.config import FilterConfig
+from fusion.geodesy import to_ne
+from fusion.navigator import _rotation
+from fusion.sensor_model import SensorModel
+from fusion.timing import estimate_imu_time_offset, estimate_velocity_latency
+from replay.importers import drive_csv
+from replay.metrics import RmsRow, Track, markdown_table4, position_errors, rms_row
+from tests.support.shared import drive0708
+
+MOUNTING = (180.0, 0.0, 185.35)  # upstream: [180, 0, 180] + yaw 5.35 deg (pitch: levelled)
+INTERVALS = (1, 5, 10, 20, 30, 60)
+STATIC_S = 30.0
+
+
+def load() -> tuple[list[ImuSample], list[GpsFix], list[TruthState]]:
+    folder = drive0708()
+    with (folder / "imu.csv").open() as f:
+        imu = list(drive_csv.parse_imu(f))
+    with (folder / "gnss_rtk.csv").open() as f:
+        gnss = list(drive_csv.parse_gnss(f))
+    fixes = [r for r in gnss if isinstance(r, GpsFix)]
+    truth = [r for r in gnss if isinstance(r, TruthState)]
+    return imu, fixes, truth
+
+
+def calibrate_timing(imu: list[ImuSample], fixes: list[GpsFix]) -> tuple[float, float]:
+    """(IMU time offset, GPS velocity latency) from the 1 Hz GPS stream and the IMU."""
+    one_hz = [f for f in fixes if (f.stamp.time_ns or 0) % 1_000_000_000 < 250_000_000]
+    t = np.array([f.stamp.time_ns or 0 for f in one_hz]) / 1e9
+    lat0, lon0 = one_hz[0].lat_rad or 0.0, one_hz[0].lon_rad or 0.0
+    ne = np.array([to_ne(f.lat_rad or 0.0, f.lon_rad or 0.0, lat0, lon0) for f in one_hz])
+    vn = np.array([f.vel_n or 0.0 for f in one_hz])
+    ve = np.array([f.vel_e or 0.0 for f in one_hz])
+    latency = estimate_velocity_latency(t, ne[:, 0], ne[:, 1], vn, ve)
+    m = np.array(_rotation(*(math.radians(a) for a in MOUNTING)))
+    imu_t = np.array([s.stamp.time_ns or 0 for s in imu]) / 1e9
+    gyro = np.array([[s.gyro_x or 0.0, s.gyro_y or 0.0, s.gyro_z or 0.0] for s in imu]) @ m.T
+    offset, _ = estimate_imu_time_offset(
+        imu_t, gyro[:, 2], t - latency, np.arctan2(ve, vn), np.hypot(vn, ve)
+    )
+    return offset, latency
+
+
+def naive_model(imu: list[ImuSample], base: SensorModel) -> tuple[SensorModel, dict[str, str]]:
+    """AR(4) (Burg) and GM (lag-1 autocorrelation) fitted to the raw 100 Hz static samples."""
+    t0 = imu[0].stamp.time_ns or 0
+    static = [s for s in imu if (s.stamp.time_ns or 0) - t0 < STATIC_S * 1e9]
+    m = np.array(_rotation(*(math.radians(a) for a in MOUNTING)))
+    acc = np.array([[s.accel_x or 0.0, s.accel_y or 0.0, s.accel_z or 0.0] for s in static]) @ m.T
+    axes = dict(base.axes)
+    notes: dict[str, str] = {}
+    for i, name in enumerate(("accel_x", "accel_y")):
+        x = acc[:, i] - acc[:, i].mean()
+        rho, sigma2 = burg(x, order=4, demean=True)
+        r1 = float(np.corrcoef(x[1:], x[:-1])[0, 1])
+        beta = -math.log(max(r1, 1e-6)) * 100.0
+        axes[name] = replace(
+            axes[name],
+            gm_sigma=float(np.std(x)),
+            gm_beta_per_s=beta,
+            ar_coefficients=tuple(-float(v) for v in rho),
+            ar_noise_variance=float(sigma2),
+            ar_rate_hz=100.0,
+        )
+        avg = x[: len(x) // 100 * 100].reshape(-1, 100).mean(axis=1)
+        notes[name] = (
+            f"100 Hz: st.d. {np.std(x):.3f} m/s^2, lag-1 corr {r1:.2f} -> GM tau "
+            f"{1 / beta:.3f} s, AR(4) a = [{', '.join(f'{-v:.2f}' for v in rho)}]; "
+            f"1 Hz averages: st.d. {np.std(avg):.4f} m/s^2"
+        )
+    return replace(base, axes=axes), notes
+
+
+def table(
+    records: list[object],
+    truth: Track,
+    *,
+    config: FilterConfig,
+    sm: SensorModel,
+    model_sets: tuple[str, ...],
+    intervals: tuple[int, ...],
+) -> list[RmsRow]:
+    rows = []
+    for model_set in model_sets:
+        cfg = replace(config, model_set=model_set)  # type: ignore[arg-type]
+        for interval in intervals:
+            poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
+            est = Track.of([p.time_ns for p in poses], [p.lat_rad for p in poses],
+                           [p.lon_rad for p in poses])  # fmt: skip
+            rows.append(rms_row(model_set, interval, [position_errors(est, truth)]))
+    return rows
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench drive0708")
+    parser.add_argument("--quick", action="store_true", help="10 and 60 s only")
+    args = parser.parse_args(argv)
+    intervals = (10, 60) if args.quick else INTERVALS
+    imu, fixes, truth_records = load()
+    offset, latency = calibrate_timing(imu, fixes)
+    truth = Track.of([t.time_ns for t in truth_records], [t.lat_rad for t in truth_records],
+                     [t.lon_rad for t in truth_records])  # fmt: skip
+    sm = models.load_default("icm45686-drive0708")
+    config = FilterConfig(
+        mounting_rpy_deg=MOUNTING,
+        init_static_s=STATIC_S,
+        imu_time_offset_s=offset,
+        gps_velocity_latency_s=latency,
+        heading_init="gps-course",
+    )
+    records = offline.merge(imu, fixes)
+    rows = table(records, truth, config=config, sm=sm,
+                 model_sets=("paper-gm", "paper-ar", "full"), intervals=intervals)  # fmt: skip
+    by = {(r.model, r.interval_s): r for r in rows}
+    full60, ar60, full10 = by[("full", 60)], by[("paper-ar", 60)], by[("full", 10)]
+    naive, notes = naive_model(imu, sm)
+    effect = table(records, truth, config=config, sm=naive,
+                   model_sets=("paper-gm", "paper-ar", "full"), intervals=(10, 60))  # fmt: skip
+    shipped = {(r.model, r.interval_s): r for r in rows}
+    lines = [
+        "## drive0708-part1: Table 4 on a real drive (consumer MEMS IMU, RTK truth)",
+        "",
+        f"IMU time offset estimated {offset * 1e3:+.0f} ms (from 1 Hz GPS course changes vs "
+        f"the yaw-rate integral), GPS velocity latency {latency * 1e3:.0f} ms (velocity vs "
+        "position differences); mounting rpy (180, 0, 185.35) deg with roll/pitch levelled "
+        "from the first 30 s; initial heading from GPS course; sensor model "
+        "`icm45686-drive0708`.  Paper columns: Park & Gao (2008) Table 4 (a different car, "
+        "IMU and GPS, flat parking lot) for orientation only.",
+        "",
+        markdown_table4(rows),
+        "",
+        f"Targets for `full`: 60 s horizontal RMS {full60.rms_h_m:.1f} m (<= 25 m: "
+        f"{'met' if full60.rms_h_m <= 25 else 'NOT met'}), "
+        f"{ar60.rms_h_m / full60.rms_h_m:.0f}x lower than paper-ar (>= 10x: "
+        f"{'met' if ar60.rms_h_m >= 10 * full60.rms_h_m else 'NOT met'}); 10 s "
+        f"{full10.rms_h_m:.2f} m (<= 5 m: {'met' if full10.rms_h_m <= 5 else 'NOT met'}).",
+        "",
+        "The paper's model sets have no roll/pitch tracking (2-D, flat-ground assumption); "
+        "on this hilly street drive the unmodelled slope leaks gravity into the horizontal "
+        "specific force, so they drift far faster than in the paper's parking lot.",
+        "",
+        "### Bias models: fitted to the bias, not to the engine vibration",
+        "",
+        "Static period (first 30 s, engine running): "
+        + "; ".join(f"{k}: {v}" for k, v in notes.items())
+        + ".",
+        "",
+        "| model set | update | horiz. RMS, naive 100 Hz fit (m) | horiz. RMS, shipped model (m) |",
+        "|---|---|---|---|",
+    ]
+    for r in effect:
+        lines.append(
+            f"| {r.model} | {r.interval_s} s | {r.rms_h_m:.2f} | "
+            f"{shipped[(r.model, r.interval_s)].rms_h_m:.2f} |"
+        )
+    lines += [
+        "",
+        "Only the first 300 s of the drive are in the repository; the rest is kept apart "
+        "to check these settings on data they were not tuned on.  Measured on a shared "
+        "2-core machine.",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    write_section("drive0708", text)
+    return 0
