@@ -35,7 +35,7 @@ from replay.sim.devices import (
     LinkOverloadedError,
     device_streams,
 )
-from replay.sim.sensors import simulate_drive
+from replay.sim.sensors import BodyMotion, simulate_drive
 from replay.sim.to_mcap import write_drive_mcap
 from replay.sim.trajectory import SCENARIOS, scenario
 
@@ -79,6 +79,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="no GPS fix from START to END seconds after the drive's start (repeatable)",
     )
     parser.add_argument("--drift-ppm", type=float, default=50.0, help="host clock drift")
+    parser.add_argument(
+        "--body-motion",
+        action="store_true",
+        help="body pitch/roll on the suspension and the lot's slope (gravity leaks into the "
+        "horizontal accelerometers; default: a level, rigid vehicle)",
+    )
     parser.add_argument("--jobs", type=int, default=0, metavar="N", help="processes (0: cores)")
 
 
@@ -94,6 +100,7 @@ class RunSpec:
     sensor_model: str
     outages: tuple[tuple[float, float], ...]
     drift_ppm: float
+    body_motion: bool = False
 
 
 def run_paths(output: str, runs: int) -> list[str]:
@@ -119,6 +126,7 @@ def simulate_one(spec: RunSpec) -> dict[str, Any]:
         imu_rate_hz=spec.imu_rate_hz,
         gps_outages=spec.outages,
         clock=clock,
+        body_motion=BodyMotion() if spec.body_motion else None,
     )
     ports = dict(DEFAULT_PORTS)
     ports["imu"] = dataclasses.replace(ports["imu"], baud=spec.imu_baud)
@@ -165,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
             sensor_model=args.sensor_model,
             outages=outages,
             drift_ppm=args.drift_ppm,
+            body_motion=args.body_motion,
         )
         for k, path in enumerate(run_paths(args.output, args.runs))
     ]

@@ -70,7 +70,7 @@ from drivers.records import (
 from fusion.models import load_default
 from fusion.sensor_model import AxisModel, SensorModel
 from replay.sim.clock import NS, HostClock, PpsModel, pps_edges
-from replay.sim.trajectory import Trajectory
+from replay.sim.trajectory import Trajectory, TrajectorySample
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -110,6 +110,24 @@ class CompassModel:
     tilt_sigma_deg: float = 0.2  # pitch and roll, white
     resolution_deg: float = 0.1
     output_latency_s: float = 0.004  # sample -> last byte (about 20 bytes at 19200 baud)
+
+
+@dataclass(frozen=True, slots=True)
+class BodyMotion:
+    """The vehicle body's attitude: suspension pitch and roll, and the lot's slope.
+
+    Off by default (a level, rigid vehicle).  On, gravity leaks into the
+    horizontal accelerometers as it does in a real car: pitch nose-down when
+    braking, roll out of the turn, plus the ground's slope under the wheels
+    (a mean slope and smooth undulations, fixed per seed: the same spot gives
+    the same tilt on every lap).  Gradients are typical passenger-car values.
+    """
+
+    pitch_per_accel_deg: float = 0.25  # deg of nose-up per m/s^2 of forward acceleration
+    roll_per_accel_deg: float = 0.45  # deg of roll out of the turn per m/s^2 lateral
+    slope_pct: float = 0.5  # the lot's mean slope, rising towards a per-seed direction
+    undulation_deg: float = 0.2  # 1-sigma of the ground's smooth undulation slope
+    undulation_length_m: float = 40.0  # typical wavelength of the undulations
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,6 +182,7 @@ def simulate_drive(
     compass_clock_ppm: float = -35.0,
     imu_latency_s: float = 0.0075,
     kind_override: str | None = None,
+    body_motion: BodyMotion | None = None,
 ) -> SimulatedDrive:
     """Simulate the three devices on ``trajectory`` (see the module docstring).
 
@@ -173,6 +192,7 @@ def simulate_drive(
     model's own (e.g. ``"gauss-markov"`` to drive a GM-truth experiment).
     ``imu_clock_ppm``/``compass_clock_ppm``: the devices' own oscillators.
     ``gravity_mps2``: local gravity (9.8080 is the paper's Calgary lab value).
+    ``body_motion``: body pitch/roll and ground slope (None: a level, rigid vehicle).
     """
     if sensor_model is None:
         sensor_model = load_default("rga300ca-paper")
@@ -191,12 +211,11 @@ def simulate_drive(
     imu_dt = 1.0 / (imu_rate_hz * (1.0 + imu_clock_ppm * 1e-6))
     imu_t = np.arange(0.013, trajectory.duration_s, imu_dt)  # first sample 13 ms in
     k = trajectory.sample(imu_t)
-    true = {
-        "accel_x": k.accel_fwd_mps2,
-        "accel_y": k.accel_lat_mps2,
-        "accel_z": np.full_like(imu_t, -gravity_mps2),
-        "gyro_z": k.yaw_rate_rps - (OMEGA_IE * math.sin(lat0) if earth_rate else 0.0),
-    }
+    attitude = _BodyAttitude(trajectory, body_motion, seed)
+    pitch, roll, pitch_rate = attitude.at(imu_t)
+    true = _specific_force_and_yaw_rate(k, pitch, roll, pitch_rate, gravity_mps2)
+    if earth_rate:
+        true["gyro_z"] = true["gyro_z"] - OMEGA_IE * math.sin(lat0)
     measured: dict[str, FloatArray] = {}
     errors: dict[str, FloatArray] = {}
     turn_on: dict[str, float] = {}
@@ -312,6 +331,8 @@ def simulate_drive(
     slow = gauss_markov(len(c_t), math.radians(cm.gm_sigma_deg), c_phi, rng)
     white = rng.normal(0.0, math.radians(cm.white_sigma_deg), len(c_t))
     tilt = rng.normal(0.0, math.radians(cm.tilt_sigma_deg), (len(c_t), 2))
+    c_pitch, c_roll, _ = attitude.at(c_t)
+    tilt += np.column_stack((c_pitch, c_roll))  # the HMR3300 reports its own tilt
     magnetic = h - math.radians(declination_deg) + deviation + slow + white
     heading_deg = _quantise(np.degrees(magnetic) % 360.0, cm.resolution_deg) % 360.0
     pitch_deg = _quantise(np.degrees(tilt[:, 0]), cm.resolution_deg)
@@ -369,6 +390,77 @@ def simulate_drive(
         imu_errors=errors,
         gps_errors_ne_m=err_ne,
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# body attitude
+
+
+class _BodyAttitude:
+    """Pitch and roll of the body over time (zero without a BodyMotion)."""
+
+    def __init__(self, trajectory: Trajectory, motion: BodyMotion | None, seed: int) -> None:
+        g = trajectory.grid
+        self.t = g.t_s
+        if motion is None:
+            self.pitch = self.roll = np.zeros_like(g.t_s)
+        else:
+            rng = np.random.default_rng([seed, 7177])  # its own stream: noise draws unchanged
+            rise = rng.uniform(0.0, 2.0 * math.pi)  # direction the lot rises towards
+            slope = math.atan(motion.slope_pct / 100.0)
+            # undulations: a few plane waves of the ground height, gradient analytic
+            grad_n = np.full_like(g.t_s, slope * math.cos(rise))
+            grad_e = np.full_like(g.t_s, slope * math.sin(rise))
+            waves = 6
+            for _ in range(waves):
+                wavelength = motion.undulation_length_m * rng.uniform(0.6, 1.6)
+                direction = rng.uniform(0.0, 2.0 * math.pi)
+                k = 2.0 * math.pi / wavelength
+                amp = math.radians(motion.undulation_deg) * math.sqrt(2.0 / waves) / k
+                phase = k * (g.north_m * math.cos(direction) + g.east_m * math.sin(direction))
+                d = amp * k * np.cos(phase + rng.uniform(0.0, 2.0 * math.pi))
+                grad_n += d * math.cos(direction)
+                grad_e += d * math.sin(direction)
+            h = g.heading_rad
+            along = grad_n * np.cos(h) + grad_e * np.sin(h)  # ground rising ahead: nose up
+            right = -grad_n * np.sin(h) + grad_e * np.cos(h)  # ground rising to the right
+            self.pitch = (
+                np.arctan(along) + math.radians(motion.pitch_per_accel_deg) * g.accel_fwd_mps2
+            )
+            # roll positive = right side down: ground falling to the right, or a left turn
+            self.roll = (
+                -np.arctan(right) - math.radians(motion.roll_per_accel_deg) * g.accel_lat_mps2
+            )
+        self.pitch_rate = np.gradient(self.pitch, self.t)
+
+    def at(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        return (
+            np.interp(t_s, self.t, self.pitch),
+            np.interp(t_s, self.t, self.roll),
+            np.interp(t_s, self.t, self.pitch_rate),
+        )
+
+
+def _specific_force_and_yaw_rate(
+    k: TrajectorySample,
+    pitch: FloatArray,
+    roll: FloatArray,
+    pitch_rate: FloatArray,
+    gravity: float,
+) -> dict[str, FloatArray]:
+    """What the body-fixed sensors feel (forward-right-down) for a body pitched and rolled
+    on a vehicle moving on the level: f_b = C_bh (a_h - g_h), C_bh = R1(roll) R2(pitch)."""
+    ax, ay = k.accel_fwd_mps2, k.accel_lat_mps2
+    cp, sp, cr, sr = np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
+    f1 = ax * cp + gravity * sp
+    f3 = ax * sp - gravity * cp
+    return {
+        "accel_x": f1,
+        "accel_y": cr * ay + sr * f3,
+        "accel_z": -sr * ay + cr * f3,
+        # body z rate from the Euler rates (roll rate does not project on z)
+        "gyro_z": k.yaw_rate_rps * cr * cp - pitch_rate * sr,
+    }
 
 
 # ---------------------------------------------------------------------------------------------

@@ -180,3 +180,35 @@ def test_host_clock_drift_steps_and_pps() -> None:
     assert (slope / NS - 1.0) * 1e6 == pytest.approx(50.0, abs=0.1)
     resid = host - np.polyval(np.polyfit(seconds, host, 1), seconds)
     assert np.std(resid) == pytest.approx(5_000.0 * 1.00005, rel=0.1)
+
+
+def test_body_motion_tilts_the_sensors_and_leaks_gravity() -> None:
+    traj = paper_drive(2, duration_s=120.0, static_start_s=5.0)
+    ideal = SensorModel(axes={})  # no sensor errors: the true specific force and rate
+    level = sensors.simulate_drive(traj, ideal, seed=2, quantisation=None, earth_rate=False)
+    tilted = sensors.simulate_drive(
+        traj, ideal, seed=2, quantisation=None, earth_rate=False, body_motion=sensors.BodyMotion()
+    )
+
+    def f(drive: sensors.SimulatedDrive) -> np.ndarray:
+        return np.array([[s.accel_x, s.accel_y, s.accel_z] for s in drive.imu])
+
+    a, b = f(level), f(tilted)
+    # a rotation of the same specific force: same magnitude, different axes
+    np.testing.assert_allclose(np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1), rtol=1e-12)
+    leak = b[:, 1] - a[:, 1]
+    assert 0.005 < np.max(np.abs(leak)) < 0.5  # tens of mg at most
+    # the body rolls out of the turn: more lateral specific force felt, not less
+    lateral = a[:, 1]
+    turning = np.abs(lateral) > 1.0
+    assert np.mean(np.sign(leak[turning]) == np.sign(lateral[turning])) > 0.9
+    # standing on the lot's slope at the start: gravity on the horizontal axes
+    still = slice(0, 80)
+    tilt = np.hypot(b[still, 0], b[still, 1]) / 9.808
+    assert 0.0005 < np.mean(tilt) < 0.02
+    # the compass reports the same tilt (its pitch and roll, to its noise)
+    c_level = np.array([c.pitch_rad for c in level.compass])
+    c_tilted = np.array([c.pitch_rad for c in tilted.compass])
+    assert np.std(c_tilted - c_level) > 0.0
+    gyro = np.array([s.gyro_z for s in tilted.imu]) - np.array([s.gyro_z for s in level.imu])
+    assert np.max(np.abs(gyro)) < math.radians(0.5)  # the yaw rate barely changes
