@@ -1,0 +1,59 @@
+"""The real drive: `full` meets its Table-4 targets with nothing from the truth in the filter."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bench import bench_drive0708 as drive
+from fusion import models, offline
+from fusion.config import FilterConfig
+from fusion.navigator import Navigator
+from fusion.timing import estimate_imu_time_offset
+from replay.metrics import Track, position_errors, rms_row
+
+
+@pytest.mark.slow
+def test_full_meets_targets_on_drive0708() -> None:
+    imu, fixes, truth_records = drive.load()
+    offset, latency = drive.calibrate_timing(imu, fixes)
+    assert -0.25 < offset < 0.0 and 0.0 < latency < 0.3
+    truth = Track.of([t.time_ns for t in truth_records], [t.lat_rad for t in truth_records],
+                     [t.lon_rad for t in truth_records])  # fmt: skip
+    sm = models.load_default("icm45686-drive0708")
+    config = FilterConfig(
+        model_set="full",
+        mounting_rpy_deg=drive.MOUNTING,
+        init_static_s=drive.STATIC_S,
+        imu_time_offset_s=offset,
+        gps_velocity_latency_s=latency,
+        heading_init="gps-course",
+    )
+    records = offline.merge(imu, fixes)
+    limits = {10: 5.0, 60: 25.0}
+    for interval, limit in limits.items():
+        nav = Navigator(config, sm)
+        poses = offline.run(records, config, sm, gps_interval_s=interval, navigator=nav)
+        est = Track.of([p.time_ns for p in poses], [p.lat_rad for p in poses],
+                       [p.lon_rad for p in poses])  # fmt: skip
+        row = rms_row("full", interval, [position_errors(est, truth)])
+        assert row.rms_h_m <= limit, f"{interval} s: {row.rms_h_m:.1f} m"
+        kinds = {r.kind for r in nav.nis_log}
+        assert {"zupt", "nhc", "gps-velocity"} <= kinds  # the detector found the stops
+
+
+def test_time_offset_estimate_recovers_a_known_shift() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 200.0, 0.01)
+    yaw_rate = 0.3 * np.sin(2 * math.pi * t / 17.0) + 0.2 * np.sin(2 * math.pi * t / 5.3)
+    heading = np.cumsum(yaw_rate) * 0.01
+    fix_t = np.arange(1.0, 199.0, 1.0)
+    course = np.interp(fix_t, t, heading) + rng.normal(0, 0.002, len(fix_t))
+    # the IMU stamps its samples 0.08 s late: the estimate must say "add -0.08 s"
+    offset, rms = estimate_imu_time_offset(
+        t + 0.08, yaw_rate + rng.normal(0, 0.01, len(t)), fix_t, course, np.full(len(fix_t), 8.0)
+    )
+    assert offset == pytest.approx(-0.08, abs=0.01)
+    assert rms < 0.01
