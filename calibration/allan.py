@@ -240,4 +240,11 @@ def fit_gauss_markov_allan(result: AllanDeviation) -> GaussMarkovAllan:
         residual, np.log([start_white, start_sigma, start_t]), method="lm", max_nfev=2000
     )
     white, sigma, t = (float(v) for v in np.exp(fit.x))
+    # the curve can only show a correlation time between a few samples and the record
+    shortest, longest = 2.0 / result.rate_hz, float(taus[-1]) / GM_PEAK_TAU
+    if not (fit.success and shortest <= t <= longest):
+        raise ModelInputError(
+            f"no Gauss-Markov bump in the Allan deviation (fitted correlation time {t:.3g} s "
+            f"outside {shortest:.3g}..{longest:.3g} s)"
+        )
     return GaussMarkovAllan(sigma=sigma, beta_per_s=1.0 / t, white=white)

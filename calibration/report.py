@@ -174,6 +174,8 @@ def summary_text(models: Sequence[SeriesModel], sources: Sequence[str]) -> str:
                 f"  - as white + Gauss-Markov: sigma {_g(m.allan_gm.sigma, u)}, beta "
                 f"{_g(m.allan_gm.beta_per_s, '1/s')}"
             )
+        else:
+            out.append(f"  - as white + Gauss-Markov: none ({m.allan_gm_error})")
         for w in m.warnings:
             out.append(f"- WARNING: {w}")
         out += [

@@ -162,6 +162,7 @@ class SeriesModel:
     allan: _allan.AllanDeviation
     allan_terms: _allan.AllanTerms | None
     allan_gm: _allan.GaussMarkovAllan | None
+    allan_gm_error: str | None
     acf: FloatArray  # normalised autocorrelation, lags 0.. at prepared.rate_hz
     psd_freq: FloatArray
     psd: FloatArray
@@ -194,6 +195,12 @@ class SeriesModel:
                 "sigma": self.allan_gm.sigma,
                 "beta_per_s": self.allan_gm.beta_per_s,
                 "white_noise_density": self.allan_gm.white,
+            }
+        else:
+            allan["gauss_markov"] = {
+                "sigma": None,
+                "beta_per_s": None,
+                "error": self.allan_gm_error,
             }
         return {
             "name": self.name,
@@ -293,11 +300,15 @@ def model_series(
     ad = allan_deviation(full, rate_hz, allan_taus, step("Allan"))
     terms: _allan.AllanTerms | None = None
     gm_allan: _allan.GaussMarkovAllan | None = None
+    gm_allan_error: str | None = None
     try:
         terms = fit_allan_terms(ad)
-        gm_allan = _allan.fit_gauss_markov_allan(ad)
-    except (ModelInputError, ValueError) as exc:
+    except ModelInputError as exc:
         warnings.append(f"{name}: Allan fit: {exc}")
+    try:
+        gm_allan = _allan.fit_gauss_markov_allan(ad)
+    except ModelInputError as exc:  # a white series has no GM bump: not a warning
+        gm_allan_error = str(exc)
     max_lag = min(values.size - 1, max(10, round(ACF_PLOT_SECONDS * prepared.rate_hz)))
     freq, power = psd(values, prepared.rate_hz)
     return SeriesModel(
@@ -310,6 +321,7 @@ def model_series(
         allan=ad,
         allan_terms=terms,
         allan_gm=gm_allan,
+        allan_gm_error=gm_allan_error,
         acf=autocorrelation(values, max_lag),
         psd_freq=freq,
         psd=power,
