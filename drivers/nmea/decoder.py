@@ -1,10 +1,13 @@
 """NMEA sentences -> records: GpsFix per receiver cycle, GpsTimeMark, SatelliteView.
 
-pynmea2 supplies the sentence classes (which types exist, their field
-layout); the framer has already enforced the checksum, so sentences are
-built with the pynmea2 class directly instead of re-parsing the text.
-Every field is converted strictly: what does not convert, or is out of
-range, is ``None`` and counted in :attr:`NmeaDecoder.stats`.
+The framer has already enforced the checksum.  Fields are read by position
+from the layouts in :mod:`drivers.nmea.spec` (pynmea2's field names, checked
+against pynmea2 in the tests) and converted strictly: what does not convert,
+or is out of range, is ``None`` and counted in :attr:`NmeaDecoder.stats`
+(pynmea2 itself returns the raw string, or 0.0 for an empty latitude).
+:func:`to_pynmea2` gives the pynmea2 object of any frame, for callers who
+want it; building one per sentence on the hot path cost more than the whole
+decode (see ``bench/bench_decode.py``).
 
 The epoch assembler merges the sentences of one receiver cycle (same UTC
 time of day; GSA/GSV/VTG carry no time and join the open cycle) into one
@@ -46,9 +49,16 @@ from drivers.records import (
 )
 
 DAY_NS = 86_400 * NS_PER_S
+_FIELDS_AT = len("$GPGGA,")  # decoded sentences have a 2-letter talker + 3-letter type
+_COMMA = ord(",")
 _HALF_DAY_NS = DAY_NS // 2
 _EPOCH_DATE = dt.date(1970, 1, 1)
 _ENDER_CONFIRMATIONS = 2  # cycles that must end with the same sentence before we trust it
+
+
+def to_pynmea2(frame: Frame) -> pynmea2.NMEASentence:
+    """The pynmea2 sentence object of a (checksum-valid) frame; raises pynmea2.ParseError."""
+    return pynmea2.parse(frame.data.decode("ascii"), check=True)
 
 
 # --- strict field conversions: None for empty or invalid -------------------------------
@@ -195,6 +205,7 @@ class NmeaDecoder:
         self._gsv_sats: list[SatelliteInfo] = []
         self._gsv_next = 1
         self._used_prns: frozenset[int] | None = None
+        self._tod_text, self._tod_value = "", time_of_day_ns("")
         self._handlers: dict[str, Callable[[list[str], Frame, list[Record]], None]] = {
             "GGA": self._gga,
             "RMC": self._rmc,
@@ -212,18 +223,15 @@ class NmeaDecoder:
         if handler is None:
             self.stats[f"ignored:{frame.kind}"] += 1
             return []
-        body = frame.data[1:-3].decode("ascii")
-        comma = body.find(",")
-        if comma < 0:
-            self.stats[f"invalid:{frame.kind}"] += 1
+        data = frame.data
+        if data[_FIELDS_AT - 1] != _COMMA:  # "$GPGGA*hh": no fields at all
+            self.stats[f"invalid-field:{frame.kind}.count"] += 1
             return []
-        cls = pynmea2.TalkerSentence.sentence_types[frame.kind]
-        sentence = cls(body[:2], frame.kind, body[comma + 1 :].split(","))
-        fields: list[str] = sentence.data
+        fields = data[_FIELDS_AT:-3].decode("ascii").split(",")
         out: list[Record] = []
         handler(fields, frame, out)
         epoch = self._epoch
-        if epoch is not None and frame.kind == self._ender and epoch.kinds[-1:] == [frame.kind]:
+        if epoch is not None and frame.kind == self._ender and epoch.kinds[-1] == frame.kind:
             self._emit(out)
         return out
 
@@ -282,6 +290,14 @@ class NmeaDecoder:
         if own_date is not None:
             self._date = own_date
 
+    def _tod(self, text: str) -> int | None:
+        """time_of_day_ns, remembered for the next sentence of the cycle (same text)."""
+        if text == self._tod_text:
+            return self._tod_value
+        value = time_of_day_ns(text)
+        self._tod_text, self._tod_value = text, value
+        return value
+
     def _bad(self, kind: str, what: str) -> None:
         self.stats[f"invalid-field:{kind}.{what}"] += 1
 
@@ -299,7 +315,7 @@ class NmeaDecoder:
         if len(f) < _GGA_ALT + 1:
             self._bad("GGA", "count")
             return
-        tod = time_of_day_ns(f[_GGA_TIME])
+        tod = self._tod(f[_GGA_TIME])
         epoch = self._open(tod, frame, out)
         if epoch is None:
             return
@@ -321,7 +337,7 @@ class NmeaDecoder:
         if len(f) < _RMC_DATE + 1:
             self._bad("RMC", "count")
             return
-        tod = time_of_day_ns(f[_RMC_TIME])
+        tod = self._tod(f[_RMC_TIME])
         epoch = self._open(tod, frame, out)
         if epoch is None:
             return
@@ -343,7 +359,7 @@ class NmeaDecoder:
         if len(f) < _GLL_STATUS + 1:
             self._bad("GLL", "count")
             return
-        tod = time_of_day_ns(f[_GLL_TIME])
+        tod = self._tod(f[_GLL_TIME])
         epoch = self._open(tod, frame, out)
         if epoch is None:
             return
@@ -360,7 +376,7 @@ class NmeaDecoder:
         if len(f) < _ZDA_YEAR + 1:
             self._bad("ZDA", "count")
             return
-        tod = time_of_day_ns(f[_ZDA_TIME])
+        tod = self._tod(f[_ZDA_TIME])
         epoch = self._open(tod, frame, out)
         if epoch is None or tod is None:
             return
@@ -377,7 +393,7 @@ class NmeaDecoder:
         if len(f) < _GSA_PDOP + 2:
             self._bad("GSA", "count")
             return
-        prns = {p for p in (to_int(x) for x in f[_GSA_PRN0 : _GSA_PRN0 + 12]) if p}
+        prns = {int(x) for x in f[_GSA_PRN0 : _GSA_PRN0 + 12] if x.isdigit() and x.strip("0")}
         self._used_prns = frozenset(prns)
         epoch = self._open(None, frame, out, timed=False)
         if epoch is None:

@@ -30,6 +30,9 @@ _HEX = frozenset(b"0123456789ABCDEFabcdef")
 _ADDRESS = re.compile(rb"[A-Z][A-Z0-9]+")
 CR, LF, DOLLAR = 0x0D, 0x0A, 0x24
 _TALKER_LEN = 5  # GPGGA: 2-letter talker + 3-letter sentence type
+_LINE_END = (CR, LF)
+_STAR = 0x2A
+_MAX_KINDS = 256  # cache of address -> kind; bounded, since garbage can invent addresses
 
 
 def sentence_kind(address: bytes) -> str:
@@ -51,6 +54,7 @@ class NmeaFramer:
         # called with (reason, bytes) for every rejected sentence, when set (tests, tools)
         self.on_reject: Callable[[str, bytes], None] | None = None
         self._buf = b""
+        self._kinds: dict[bytes, str] = {}  # address seen valid -> frame kind
 
     def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
         self.stats.bytes_in += len(data)
@@ -75,13 +79,37 @@ class NmeaFramer:
 
     def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
         """Frame ``buf[pos:end]``; return where unconsumed input starts."""
+        find, search, kinds, frames = buf.find, _STOP.search, self._kinds, self.stats.frames
         while pos < end:
-            start = buf.find(b"$", pos, end)
+            start = find(b"$", pos, end)
             if start < 0:
                 self.junk(buf, pos, end)
                 return end
-            self.junk(buf, pos, start)
-            after = self.step(buf, start, end, arrival_ns, out)
+            if start > pos:
+                self.junk(buf, pos, start)
+            # Fast path: a well-formed sentence that ends in a line end.
+            stop = search(buf, start + 1, end)
+            if stop is not None:
+                at = stop.start()
+                star = at - 3
+                if (
+                    buf[at] in _LINE_END
+                    and star > start
+                    and buf[star] == _STAR
+                    and buf[star + 1] in _HEX
+                    and buf[star + 2] in _HEX
+                    and at - start <= self.max_sentence_bytes
+                ):
+                    body = buf[start + 1 : star]
+                    comma = body.find(b",")
+                    kind = kinds.get(body if comma < 0 else body[:comma])
+                    if kind is not None and checksum(body) == int(buf[star + 1 : at], 16):
+                        frames[kind] += 1
+                        out.append(Frame("nmea", kind, buf[start:at], arrival_ns))
+                        # step over CR LF here, so the next gap is empty, not "junk"
+                        pos = at + 2 if buf[at : at + 2] == b"\r\n" else at + 1
+                        continue
+            after = self.step(buf, start, end, arrival_ns, out)  # the slow, exact path
             if after is None:
                 return start  # wait for the rest of the line
             pos = after
@@ -148,5 +176,7 @@ class NmeaFramer:
             self.reject("bad-address", buf, start, stop)
             return
         kind = sentence_kind(address)
+        if len(self._kinds) < _MAX_KINDS:
+            self._kinds[address] = kind
         self.stats.frames[kind] += 1
         out.append(Frame("nmea", kind, buf[start:stop], arrival_ns))

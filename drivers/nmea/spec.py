@@ -9,6 +9,9 @@ which checks the two agree).
 
 from __future__ import annotations
 
+import functools
+import operator
+
 KNOTS_TO_MPS = 1852.0 / 3600.0
 KMH_TO_MPS = 1000.0 / 3600.0
 
@@ -77,14 +80,24 @@ def index(sentence: str, name: str) -> int:
 
 
 def checksum(body: bytes) -> int:
-    """XOR of all bytes between ``$`` and ``*``, without a per-byte Python loop."""
-    n = len(body)
+    """XOR of all bytes between ``$`` and ``*``, without a per-byte Python loop.
+
+    After ``x ^= x >> 8k`` for k = 64, 32, ..., 1, the low byte holds the XOR of
+    the bytes at every position 0..127 exactly once (each position is one sum of
+    distinct powers of two).  Longer bodies (not NMEA, but the framer allows a
+    larger limit) take the plain loop.
+    """
+    if len(body) > 128:
+        return functools.reduce(operator.xor, body, 0)
     x = int.from_bytes(body, "little")
-    while n > 1:  # fold the integer in halves: XOR is associative
-        half = (n + 1) // 2
-        x = (x & ((1 << (8 * half)) - 1)) ^ (x >> (8 * half))
-        n = half
-    return x
+    x ^= x >> 512
+    x ^= x >> 256
+    x ^= x >> 128
+    x ^= x >> 64
+    x ^= x >> 32
+    x ^= x >> 16
+    x ^= x >> 8
+    return x & 0xFF
 
 
 def sentence(address: str, fields: list[str] | tuple[str, ...]) -> bytes:

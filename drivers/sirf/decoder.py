@@ -13,10 +13,12 @@
 
 from __future__ import annotations
 
+import collections
 import datetime as dt
 import math
 from collections import Counter
 from collections.abc import Callable
+from typing import Any
 
 from drivers import gpstime
 from drivers.base import Frame
@@ -50,6 +52,13 @@ from drivers.sirf.spec import (
 _MID2, _MID4H, _MID4C = MID2.struct, MID4_HEADER.struct, MID4_CHANNEL.struct
 _MID7, _MID41, _MID52 = MID7.struct, MID41.struct, MID52.struct
 _DGPS_BIT = 0x80
+_DAY_NS = 86_400 * gpstime.NS_PER_S
+_UNIX_ORDINAL = dt.date(1970, 1, 1).toordinal()
+_HALF_DEG = math.radians(0.5)
+_TWO_PI = 2 * math.pi
+_ONE_AND_HALF_DEG = math.radians(1.5)
+# MID 41 fields by name (a namedtuple built from the layout table; typed loosely)
+Mid41: Any = collections.namedtuple("Mid41", MID41.names)  # type: ignore[misc]
 _MID52_TIME_VALID, _MID52_UTC, _MID52_OFFSET_VALID = 0x01, 0x02, 0x04
 
 
@@ -69,6 +78,8 @@ class SirfDecoder:
         self.stats: Counter[str] = Counter()
         self._reference_ns = options.reference_utc_ns
         self._receiver_leap: int | None = None  # from MID 52, when it says the offset is valid
+        self._leap_day, self._leap_value, self._last_leap_guess = -1, 0, 18
+        self._weeks: dict[int, int] = {}  # 10-bit week -> full week
         self._handlers: dict[str, Callable[[bytes, Stamp], list[Record]]] = {
             "2": self._mid2,
             "4": self._mid4,
@@ -85,21 +96,30 @@ class SirfDecoder:
         payload = frame.data[HEADER_LEN:-TRAILER_LEN]
         return handler(payload, Stamp(arrival_ns=frame.arrival_ns))
 
-    # -- time
+    # -- time (cached: these run for every message, and change once a day / week)
 
-    def leap_seconds(self, utc_ns_guess: int) -> int:
+    def leap_seconds(self, utc_ns: int) -> int:
         if self.options.leap_seconds is not None:
             return self.options.leap_seconds
         if self._receiver_leap is not None:
             return self._receiver_leap
-        return gpstime.leap_seconds_at_utc(utc_ns_guess)
+        day = utc_ns // _DAY_NS
+        if day != self._leap_day:  # leap seconds change only at the end of a UTC day
+            self._leap_day, self._leap_value = day, gpstime.leap_seconds_at_utc(utc_ns)
+        return self._leap_value
 
     def full_week(self, week: int) -> int:
-        return gpstime.resolve_week(week % 1024, self._reference_ns)
+        week %= 1024
+        full = self._weeks.get(week)
+        if full is None:
+            full = self._weeks[week] = gpstime.resolve_week(week, self._reference_ns)
+        return full
 
     def utc_ns(self, week: int, tow_s: float) -> int:
-        guess = gpstime.gps_to_utc_ns(week, tow_s, 18)
-        return gpstime.gps_to_utc_ns(week, tow_s, self.leap_seconds(guess))
+        gps_ns = gpstime.GPS_EPOCH_UTC_NS + week * gpstime.WEEK_NS + round(tow_s * 1e9)
+        leap = self.leap_seconds(gps_ns - self._last_leap_guess * gpstime.NS_PER_S)
+        self._last_leap_guess = leap
+        return gps_ns - leap * gpstime.NS_PER_S
 
     def _size_ok(self, payload: bytes, layout: Layout, size: int) -> bool:
         if len(payload) < size:
@@ -119,62 +139,59 @@ class SirfDecoder:
         week = self.full_week(week10)
         tow_s = tow_raw / 100
         mode = fix_mode(mode1)
-        common = {
-            "gps_week": week,
-            "gps_tow_s": tow_s,
-            "num_sats": svs,
-            "hdop": hdop_raw / 5 or None,  # 0: not computed
-        }
         time = self.utc_ns(week, tow_s)
+        hdop = hdop_raw / 5 or None  # 0: not computed
         if mode == FixMode.NO_FIX:
-            return [GpsFix(stamp, "sirf:2", time, mode, **common)]
+            fix = GpsFix(
+                stamp, "sirf:2", time, mode, num_sats=svs, hdop=hdop, gps_week=week, gps_tow_s=tow_s
+            )
+            return [fix]
         lat, lon, h = ecef.to_geodetic(x, y, z)
         vn, ve, vd = ecef.ecef_to_ned(lat, lon, vx / 8, vy / 8, vz / 8)
-        speed = math.hypot(vn, ve)
-        track = math.atan2(ve, vn) % (2 * math.pi)
         return [
             GpsFix(
                 stamp, "sirf:2", time, mode,
                 lat_rad=lat, lon_rad=lon, alt_m=h if mode == FixMode.FIX_3D else None,
-                speed_mps=speed, track_rad=track, vel_n=vn, vel_e=ve, vel_d=vd,
-                **common,
+                speed_mps=math.hypot(vn, ve), track_rad=math.atan2(ve, vn) % _TWO_PI,
+                vel_n=vn, vel_e=ve, vel_d=vd, num_sats=svs, hdop=hdop,
+                gps_week=week, gps_tow_s=tow_s,
             )
         ]  # fmt: skip
 
     def _mid41(self, payload: bytes, stamp: Stamp) -> list[Record]:
         if not self._size_ok(payload, MID41, _MID41.size):
             return []
-        f = dict(zip(MID41.names, _MID41.unpack_from(payload), strict=True))
-        week = self.full_week(f["week"])
-        tow_s = f["tow_s"] / 1000
+        f: Any = Mid41._make(_MID41.unpack_from(payload))
+        week = self.full_week(f.week)
+        tow_s = f.tow_s / 1000
         out: list[Record] = []
         utc = self._mid41_utc(f)
         if utc is not None:
             out.append(GpsTimeMark(stamp, "sirf:41", utc, week, tow_s))
         if self.options.fix_from != "mid41":
             return out
-        mode = fix_mode(f["nav_type"]) if f["nav_valid"] == 0 else FixMode.NO_FIX
+        mode = fix_mode(f.nav_type) if f.nav_valid == 0 else FixMode.NO_FIX
         time = utc if utc is not None else self.utc_ns(week, tow_s)
         common = {
             "gps_week": week,
             "gps_tow_s": tow_s,
-            "num_sats": f["svs"],
-            "hdop": f["hdop"] / 5 or None,
+            "num_sats": f.svs,
+            "hdop": f.hdop / 5 or None,
         }
         if mode == FixMode.NO_FIX:
             out.append(GpsFix(stamp, "sirf:41", time, mode, **common))
             return out
-        speed, track = f["speed_mps"] / 100, math.radians(f["course_deg"] / 100)
-        ehpe, ehve = f["ehpe_m"] / 100, f["ehve_mps"] / 100
+        speed, track = f.speed_mps / 100, math.radians(f.course_deg / 100)
+        ehpe, ehve = f.ehpe_m / 100, f.ehve_mps / 100
         out.append(
             GpsFix(
                 stamp, "sirf:41", time, mode,
-                lat_rad=math.radians(f["lat_deg"] * 1e-7),
-                lon_rad=math.radians(f["lon_deg"] * 1e-7),
-                alt_m=f["alt_msl_m"] / 100 if mode == FixMode.FIX_3D else None,
+                lat_rad=math.radians(f.lat_deg * 1e-7),
+                lon_rad=math.radians(f.lon_deg * 1e-7),
+                alt_m=f.alt_msl_m / 100 if mode == FixMode.FIX_3D else None,
                 speed_mps=speed, track_rad=track,
                 vel_n=speed * math.cos(track), vel_e=speed * math.sin(track),
-                vel_d=-f["climb_mps"] / 100 if mode == FixMode.FIX_3D else None,
+                vel_d=-f.climb_mps / 100 if mode == FixMode.FIX_3D else None,
                 # EHPE is a horizontal estimate; taken as the 1-sigma of each axis (unconfirmed)
                 sigma_n_m=ehpe or None, sigma_e_m=ehpe or None, sigma_vel_mps=ehve or None,
                 **common,
@@ -182,35 +199,32 @@ class SirfDecoder:
         )  # fmt: skip
         return out
 
-    def _mid41_utc(self, f: dict[str, int]) -> int | None:
-        if f["utc_year"] == 0:
+    def _mid41_utc(self, f: Any) -> int | None:
+        if f.utc_year == 0:
             return None  # firmware <= 2.3.1 leaves UTC zero
+        if f.utc_hour > 23 or f.utc_minute > 59 or f.utc_second_ms > 60_999:
+            self.stats["invalid-field:41.utc"] += 1
+            return None
         try:
-            when = dt.datetime(
-                f["utc_year"], f["utc_month"], f["utc_day"], f["utc_hour"], f["utc_minute"],
-                tzinfo=dt.UTC,
-            )  # fmt: skip
+            days = dt.date(f.utc_year, f.utc_month, f.utc_day).toordinal() - _UNIX_ORDINAL
         except ValueError:
             self.stats["invalid-field:41.utc"] += 1
             return None
-        return gpstime.utc_datetime_to_ns(when) + f["utc_second_ms"] * 1_000_000
+        minutes = (days * 24 + f.utc_hour) * 60 + f.utc_minute
+        return int(minutes * 60 * gpstime.NS_PER_S + f.utc_second_ms * 1_000_000)
 
     def _mid4(self, payload: bytes, stamp: Stamp) -> list[Record]:
         size = _MID4H.size + MID4_CHANNELS * _MID4C.size
         if not self._size_ok(payload, MID4_HEADER, size):
             return []
         sats = []
-        for i in range(MID4_CHANNELS):
-            prn, az, el, state, *cn0 = _MID4C.unpack_from(payload, _MID4H.size + i * _MID4C.size)
+        channels = payload[_MID4H.size : _MID4H.size + MID4_CHANNELS * _MID4C.size]
+        for prn, az, el, state, cn0 in _MID4C.iter_unpack(channels):
             if prn == 0 or az == 0 or el == 0:  # gpsd's "good" channel test
                 continue
             sats.append(
                 SatelliteInfo(
-                    prn,
-                    elevation_rad=math.radians(el * 0.5),
-                    azimuth_rad=math.radians(az * 1.5),
-                    snr_dbhz=sum(cn0) / len(cn0),
-                    used=bool(state & 0x01),
+                    prn, el * _HALF_DEG, az * _ONE_AND_HALF_DEG, sum(cn0) / 10, bool(state & 1)
                 )
             )
         return [SatelliteView(stamp, "sirf:4", tuple(sats))]
@@ -233,15 +247,21 @@ class SirfDecoder:
             self.stats["not-valid:52"] += 1
             return []
         try:
-            t_ns = gpstime.utc_datetime_to_ns(dt.datetime(year, month, day, hh, mm, ss))
+            days = dt.date(year, month, day).toordinal() - _UNIX_ORDINAL
         except ValueError:
+            days = -1
+        if days < 0 or hh > 23 or mm > 59 or ss > 60:
             self.stats["invalid-field:52.time"] += 1
             return []
+        t_ns = (((days * 24 + hh) * 60 + mm) * 60 + ss) * gpstime.NS_PER_S
         leap = offset if status & _MID52_OFFSET_VALID else None
         if not status & _MID52_UTC:  # the receiver states GPS time, not UTC yet
             t_ns -= self.leap_seconds(t_ns) * gpstime.NS_PER_S
-        week, tow = gpstime.utc_to_gps(t_ns, leap if leap is not None else self.leap_seconds(t_ns))
-        return [GpsTimeMark(stamp, "sirf:52", t_ns, week, tow, leap, pps_aligned=True)]
+        gps_s = (t_ns - gpstime.GPS_EPOCH_UTC_NS) // gpstime.NS_PER_S + (
+            leap if leap is not None else self.leap_seconds(t_ns)
+        )
+        week, tow = divmod(gps_s, gpstime.SECONDS_PER_WEEK)
+        return [GpsTimeMark(stamp, "sirf:52", t_ns, week, float(tow), leap, pps_aligned=True)]
 
 
 __all__ = ["MID52_ALL_VALID", "SirfDecoder", "fix_mode"]

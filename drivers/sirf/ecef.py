@@ -12,19 +12,21 @@ EP2 = (A * A - B * B) / (B * B)  # second eccentricity squared
 
 
 def to_geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
-    """ECEF (m) -> (lat rad, lon rad, height above the ellipsoid m); Bowring, then 2 refinements."""
+    """ECEF (m) -> (lat rad, lon rad, height above the ellipsoid m), Bowring's formula.
+
+    One Bowring step is good to well under a millimetre for heights a
+    vehicle sees (checked against the inverse in the tests).
+    """
     lon = math.atan2(y, x)
     p = math.hypot(x, y)
     if p < 1e-9:  # on the axis
         return (math.copysign(math.pi / 2, z), 0.0, abs(z) - B)
     theta = math.atan2(z * A, p * B)
-    lat = math.atan2(z + EP2 * B * math.sin(theta) ** 3, p - E2 * A * math.cos(theta) ** 3)
-    for _ in range(2):
-        n = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
-        h = p / math.cos(lat) - n
-        lat = math.atan2(z, p * (1 - E2 * n / (n + h)))
-    n = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
-    h = p / math.cos(lat) - n
+    st, ct = math.sin(theta), math.cos(theta)
+    lat = math.atan2(z + EP2 * B * st * st * st, p - E2 * A * ct * ct * ct)
+    sl, cl = math.sin(lat), math.cos(lat)
+    n = A / math.sqrt(1 - E2 * sl * sl)
+    h = p / cl - n if abs(cl) > 1e-3 else abs(z) / abs(sl) - n * (1 - E2)
     return lat, lon, h
 
 

@@ -106,9 +106,9 @@ def encode_mid4(view: SatelliteView) -> bytes:
             el = 0 if s.elevation_rad is None else _clamp(math.degrees(s.elevation_rad) * 2, 0, 255)
             cn0 = 0 if s.snr_dbhz is None else _clamp(s.snr_dbhz, 0, 255)
             state = 0xBF if s.used else 0x3E  # tracking bits set; bit 0 = used in solution
-            parts.append(MID4_CHANNEL.struct.pack(s.prn, az, el, state, *[cn0] * 10))
+            parts.append(MID4_CHANNEL.struct.pack(s.prn, az, el, state, bytes([cn0]) * 10))
         else:
-            parts.append(MID4_CHANNEL.struct.pack(0, 0, 0, 0, *[0] * 10))
+            parts.append(MID4_CHANNEL.struct.pack(0, 0, 0, 0, bytes(10)))
     return frame(b"".join(parts))
 
 

@@ -64,7 +64,7 @@ MID4_CHANNEL = Layout(4, "tracker channel", (
     ("azimuth_deg", "B", 1.5),
     ("elevation_deg", "B", 0.5),
     ("state", "H", None),  # bit 0 taken as "used in solution" (gpsd)
-    *((f"cn0_{i}", "B", None) for i in range(10)),  # dB-Hz, one per 100 ms
+    ("cn0", "10s", None),  # 10 x U1 dB-Hz, one per 100 ms
 ))  # fmt: skip
 MID4_CHANNELS = 12
 

@@ -117,7 +117,7 @@ def test_ecef_round_trip() -> None:
     for lat_deg, lon_deg, h in ((0, 0, 0), (48.15, 11.58, 500), (-89.9, -179.9, 9000), (90, 0, 10)):
         lat, lon = math.radians(lat_deg), math.radians(lon_deg)
         back = ecef.to_geodetic(*ecef.to_ecef(lat, lon, h))
-        assert abs(back[0] - lat) < 1e-11 and abs(back[2] - h) < 1e-4
+        assert abs(back[0] - lat) < 1e-10 and abs(back[2] - h) < 1e-3  # < 1 mm
         if abs(lat_deg) < 90:
             assert abs(back[1] - lon) < 1e-11
 

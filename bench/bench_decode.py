@@ -1,0 +1,237 @@
+"""Decode throughput per protocol (frames/s), beside plain pynmea2 on the same NMEA input.
+
+Every protocol in ``drivers.registry`` is measured end to end (framer fed in
+4 KiB chunks, then the decoder on every frame).  The streams are made by the
+protocols' own encoders: a SiRF Star II-like 1 Hz cycle for NMEA
+(GGA, GSA, RMC, and 3 GSV every 5 s), MIDs 41, 4, 2, 7 and 52 for SiRF, both
+interleaved for ``gps``, IMU packets for the RGA300CA and heading lines for the
+HMR3300.  The peer: ``pynmea2.parse`` on every line of the NMEA stream
+(bytes decoded and split, as it needs ``str`` lines).
+
+Targets (issue 2): NMEA within 1.3x pynmea2's time per sentence, RGA300CA
+>= 200,000 packets/s, SiRF >= 100,000 frames/s.  Exit status 1 when missed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import math
+import time
+from collections.abc import Callable, Mapping
+
+import pynmea2
+
+from bench.report import write_section
+from drivers import gpstime, registry
+from drivers.records import (
+    ClockStatus,
+    CompassReading,
+    FixMode,
+    GpsFix,
+    GpsTimeMark,
+    ImuSample,
+    ImuVariant,
+    SatelliteInfo,
+    SatelliteView,
+    Stamp,
+)
+
+STAMP = Stamp(0)
+T0 = gpstime.utc_datetime_to_ns(dt.datetime(2025, 7, 8, 12))
+CHUNK = 4096
+
+
+def _fix(i: int) -> GpsFix:
+    return GpsFix(
+        STAMP, "bench", T0 + i * gpstime.NS_PER_S, FixMode.FIX_3D,
+        lat_rad=math.radians(48.1 + i * 1e-6), lon_rad=math.radians(11.5 - i * 1e-6),
+        alt_m=500.0 + (i % 7), speed_mps=12.5, track_rad=math.radians(i % 360), vel_d=0.0,
+        num_sats=7, hdop=1.2, pdop=2.1,
+    )  # fmt: skip
+
+
+def _view(i: int) -> SatelliteView:
+    sats = tuple(SatelliteInfo(p, math.radians(10 + 5 * p % 80), math.radians(15 * p % 360),
+                               30.0 + p % 15, p % 2 == 0) for p in range(1, 11))  # fmt: skip
+    return SatelliteView(STAMP, "bench", sats)
+
+
+def nmea_stream(cycles: int) -> bytes:
+    out = []
+    for i in range(cycles):
+        out.append(registry.encode("nmea", _fix(i)))
+        if i % 5 == 0:
+            out.append(registry.encode("nmea", _view(i)))
+    return b"".join(out)
+
+
+def sirf_stream(cycles: int) -> bytes:
+    mid41: Mapping[str, object] = {"fix_from": "mid41"}
+    out = []
+    for i in range(cycles):
+        fix = _fix(i)
+        out += [
+            registry.encode("sirf", fix, mid41),
+            registry.encode("sirf", _view(i)),
+            registry.encode("sirf", fix),
+            registry.encode("sirf", ClockStatus(STAMP, 2374, 216000.0 + i, 7, 94000.0, 1200.0, i)),
+            registry.encode("sirf", GpsTimeMark(STAMP, "bench", T0 + (i + 1) * gpstime.NS_PER_S)),
+        ]
+    return b"".join(out)
+
+
+def gps_stream(cycles: int) -> bytes:
+    half = cycles // 2
+    nmea, sirf = nmea_stream(half), sirf_stream(half)
+    return b"".join(
+        (
+            nmea[i * len(nmea) // 10 : (i + 1) * len(nmea) // 10]
+            + sirf[i * len(sirf) // 10 : (i + 1) * len(sirf) // 10]
+        )
+        for i in range(10)
+    )  # fmt: skip  (cut at arbitrary bytes: the framer must resync between formats)
+
+
+def imu_stream(n: int) -> bytes:
+    return b"".join(
+        registry.encode(
+            "rga300ca",
+            ImuSample(
+                STAMP,
+                ImuVariant.AA55,
+                gyro_z=0.01 * (i % 50),
+                accel_x=0.1,
+                accel_y=-0.2,
+                accel_z=9.8,
+                roll=0.01,
+                pitch=-0.02,
+                temperature_c=25.0,
+                timer_raw=i % 65536,
+                status=0,
+                part_number=300,
+            ),
+        )
+        for i in range(n)
+    )
+
+
+def compass_stream(n: int) -> bytes:
+    return b"".join(
+        registry.encode("hmr3300", CompassReading(STAMP, math.radians(i % 360), 0.01, -0.02))
+        for i in range(n)
+    )
+
+
+STREAMS: dict[str, Callable[[int], bytes]] = {
+    "nmea": nmea_stream,
+    "sirf": sirf_stream,
+    "gps": gps_stream,
+    "rga300ca": imu_stream,
+    "hmr3300": compass_stream,
+}
+SIZES = {"nmea": 4000, "sirf": 4000, "gps": 4000, "rga300ca": 40000, "hmr3300": 20000}
+
+
+def ours(protocol: str, data: bytes) -> tuple[int, int]:
+    framer = registry.make_framer(protocol)
+    decoder = registry.make_decoder(protocol)
+    frames = records = 0
+    for at in range(0, len(data), CHUNK):
+        for frame in framer.feed(data[at : at + CHUNK]):
+            frames += 1
+            records += len(list(decoder.decode(frame)))
+    for frame in framer.flush():
+        frames += 1
+        records += len(list(decoder.decode(frame)))
+    flush = getattr(decoder, "flush", None)
+    if flush is not None:
+        records += len(flush())
+    return frames, records
+
+
+def pynmea2_parse(data: bytes) -> int:
+    n = 0
+    for line in data.decode("ascii").splitlines():
+        pynmea2.parse(line, check=True)
+        n += 1
+    return n
+
+
+def best_of(repeat: int, fn: Callable[[], object]) -> float:
+    """Least CPU time of ``repeat`` runs: the machine is shared, wall time is not ours alone."""
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench decode", description=__doc__)
+    parser.add_argument("--scale", type=float, default=1.0, help="stream sizes x this")
+    parser.add_argument("--repeat", type=int, default=5, help="best of N runs")
+    parser.add_argument("--no-write", action="store_true", help="print only, leave BENCHMARKS.md")
+    args = parser.parse_args(argv)
+
+    rows, results = [], {}
+    for protocol in registry.PROTOCOLS:
+        data = STREAMS[protocol](max(10, int(SIZES[protocol] * args.scale)))
+        frames, records = ours(protocol, data)
+        seconds = best_of(args.repeat, lambda p=protocol, d=data: ours(p, d))  # type: ignore[misc]
+        results[protocol] = (frames, seconds)
+        rows.append(
+            f"| {protocol} | {len(data):,} | {frames:,} | {records:,} | {frames / seconds:,.0f} "
+            f"| {seconds / frames * 1e6:.2f} |"
+        )
+        print(rows[-1])
+    # The ratio that matters is measured interleaved (ours, peer, ours, ...), so that
+    # load from other jobs on this shared machine hits both alike.
+    nmea_data = STREAMS["nmea"](max(10, int(SIZES["nmea"] * args.scale)))
+    lines = pynmea2_parse(nmea_data)
+    ours_s = peer_s = math.inf
+    for _ in range(args.repeat * 2):
+        ours_s = min(ours_s, best_of(1, lambda: ours("nmea", nmea_data)))
+        peer_s = min(peer_s, best_of(1, lambda: pynmea2_parse(nmea_data)))
+    results["nmea"] = (results["nmea"][0], ours_s)
+    rows.append(
+        f"| pynmea2.parse (peer, NMEA input) | {len(nmea_data):,} | {lines:,} | {lines:,} "
+        f"| {lines / peer_s:,.0f} | {peer_s / lines * 1e6:.2f} |"
+    )
+    print(rows[-1])
+    nmea_frames, nmea_s = results["nmea"]
+    ratio = (nmea_s / nmea_frames) / (peer_s / lines)
+    sirf_rate = results["sirf"][0] / results["sirf"][1]
+    imu_rate = results["rga300ca"][0] / results["rga300ca"][1]
+    targets = [
+        ("NMEA time per sentence vs pynmea2.parse", f"{ratio:.2f}x", "<= 1.3x", ratio <= 1.3),
+        ("SiRF frames/s", f"{sirf_rate:,.0f}", ">= 100,000", sirf_rate >= 100_000),
+        ("RGA300CA packets/s", f"{imu_rate:,.0f}", ">= 200,000", imu_rate >= 200_000),
+    ]
+    md = [
+        "## Decode throughput (`python -m bench decode`)",
+        "",
+        "Framer (4 KiB chunks) + decoder, end to end, best of "
+        f"{args.repeat}; streams made by the protocols' own encoders. Our NMEA path includes "
+        "framing, checksum, pynmea2 sentence objects, strict field conversion and the epoch "
+        "assembler; the peer is `pynmea2.parse(line, check=True)` on every line of the same "
+        "bytes (decode + split included). The machine was shared with other engineers' "
+        "jobs while this ran, so absolute numbers are noisy.",
+        "",
+        "| protocol | bytes | frames | records | frames/s | us/frame |",
+        "|---|---:|---:|---:|---:|---:|",
+        *rows,
+        "",
+        "| target | measured | wanted | met |",
+        "|---|---:|---:|---|",
+        *(
+            f"| {name} | {got} | {want} | {'yes' if ok else 'NO'} |"
+            for name, got, want, ok in targets
+        ),
+    ]
+    text = "\n".join(md)
+    print(text)
+    if not args.no_write:
+        write_section("decode", text)
+    return 0 if all(ok for *_, ok in targets) else 1
