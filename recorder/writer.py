@@ -418,7 +418,8 @@ class Recorder:
         self._closed = False
         self._reported_drops = 0
         self._next_space_check = 0.0
-        self._session_utc = self.to_utc(time.monotonic_ns())
+        self._fallback_to_utc = realtime_offset_to_utc()
+        self._session_utc = self._utc(time.monotonic_ns())
         self._thread = threading.Thread(target=self._run, name="memsnav-recorder", daemon=True)
         if config.enabled:
             self._thread.start()
@@ -437,27 +438,27 @@ class Recorder:
             self.stats.dropped_queue_full += 1
 
     def write_raw(self, chunk: RawChunk) -> None:
-        self._put(("write_raw", chunk, self.to_utc(chunk.arrival_ns)))
+        self._put(("write_raw", chunk, self._utc(chunk.arrival_ns)))
 
     def write_record(self, port: str, record: Record) -> None:
-        self._put(("write_record", port, record, self.to_utc(record.stamp.arrival_ns)))
+        self._put(("write_record", port, record, self._utc(record.stamp.arrival_ns)))
 
     def write_pps(self, edge: PpsEdge) -> None:
-        self._put(("write_pps", edge, self.to_utc(edge.host_ns)))
+        self._put(("write_pps", edge, self._utc(edge.host_ns)))
 
     def write_clock(self, state: ClockState) -> None:
-        self._put(("write_clock", state, self.to_utc(state.host_ns)))
+        self._put(("write_clock", state, self._utc(state.host_ns)))
 
     def write_pose(self, pose: Pose, arrival_ns: int | None = None) -> None:
         """``arrival_ns``: monotonic time the pose was computed (default: now)."""
         mono = time.monotonic_ns() if arrival_ns is None else arrival_ns
-        self._put(("write_pose", pose, self.to_utc(mono)))
+        self._put(("write_pose", pose, self._utc(mono)))
 
     def write_truth(self, truth: TruthState) -> None:
         self._put(("write_truth", truth, truth.time_ns))
 
     def write_status(self, status: Mapping[str, Any]) -> None:
-        self._put(("write_status", dict(status), self.to_utc(time.monotonic_ns())))
+        self._put(("write_status", dict(status), self._utc(time.monotonic_ns())))
 
     def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
         self._put(("write_log", level, name, message, time_ns))
@@ -517,6 +518,7 @@ class Recorder:
             if now >= next_flush:
                 self._tick(now)
                 next_flush = now + interval
+        self._report_drops()
         self._finish_file()
         self.stats.state = "closed"
         self._report("closed")
@@ -727,13 +729,16 @@ class Recorder:
             except Exception:
                 log.exception("recorder on_status callback failed")
 
-    def _now_utc(self) -> int:
-        """UTC now, from the recorder thread: to_utc belongs to the caller, so a failure
-        of it must not stop recording."""
+    def _utc(self, mono_ns: int) -> int:
+        """to_utc, which belongs to the caller: if it fails, the host realtime offset
+        (recording must not stop over a timebase bug)."""
         try:
-            return self.to_utc(time.monotonic_ns())
+            return self.to_utc(mono_ns)
         except Exception:
-            return time.time_ns()
+            return self._fallback_to_utc(mono_ns)
+
+    def _now_utc(self) -> int:
+        return self._utc(time.monotonic_ns())
 
     def _recover_leftovers(self) -> None:
         """Rebuild unfinished files a previous run left (crash, power cut)."""
