@@ -27,38 +27,15 @@ from pathlib import Path
 from typing import Any
 
 from daemon.config import parse_config
-from daemon.pipeline import NullOutput, Pipeline
-from drivers.records import ClockState, PpsEdge, RawChunk, Record, TruthState
+from daemon.pipeline import Pipeline
+from drivers.records import PpsEdge, RawChunk, TruthState
 from fusion.sensor_model import dumps
 from recorder.writer import FileWriter
-from replay.runner import CONFIG_METADATA
+from replay.runner import CONFIG_METADATA, RecordingOutput
 from replay.sim.config import daemon_config_text
 from replay.sim.devices import DeviceStreams
 
 STATUS_INTERVAL_NS = 1_000_000_000
-
-
-class _ToFile(NullOutput):
-    """The pipeline's outputs into one MCAP file (the recorder's part of the daemon)."""
-
-    def __init__(self, writer: FileWriter) -> None:
-        self.writer = writer
-        self.host_ns = 0  # the host time of the input being processed
-
-    def on_raw(self, chunk: RawChunk) -> None:
-        self.writer.write_raw(chunk)
-
-    def on_record(self, port: str, record: Record) -> None:
-        self.writer.write_record(port, record)
-
-    def on_pps(self, edge: PpsEdge) -> None:
-        self.writer.write_pps(edge)
-
-    def on_clock(self, state: ClockState) -> None:
-        self.writer.write_clock(state)
-
-    def on_status(self, status: dict[str, object]) -> None:
-        self.writer.write_status(status, self.writer.to_utc(self.host_ns))
 
 
 def _events(streams: DeviceStreams) -> Iterator[tuple[int, int, object]]:
@@ -115,10 +92,9 @@ def write_drive_mcap(
     path = Path(path)
     with path.open("wb") as f:
         writer = FileWriter(f, to_utc=drive.clock.utc_ns, metadata=metadata)
-        output = _ToFile(writer)
+        output = RecordingOutput(writer)  # what replay writes: the recorder's layout
         pipeline = Pipeline(config, [output])
         for host_ns, _, item in _events(streams):
-            output.host_ns = host_ns
             if isinstance(item, RawChunk):
                 pipeline.feed(item.port, item.arrival_ns, item.data)
             elif isinstance(item, PpsEdge):
@@ -126,6 +102,7 @@ def write_drive_mcap(
             elif isinstance(item, TruthState):
                 writer.write_truth(item, drive.clock.utc_ns(host_ns))
             else:
+                output.status_log_time_ns = drive.clock.utc_ns(host_ns)
                 pipeline.status(host_ns)
         summary = pipeline.close()
         writer.finish()

@@ -59,9 +59,8 @@ def test_drive_to_mcap_holds_every_byte_record_edge_and_the_truth(tmp_path: Path
     assert set(config.devices) == {"imu", "gps", "compass"}
     assert config.filter.declination_deg == pytest.approx(math.degrees(drive.declination_rad))
     assert meta["simulation"]["seed"] == "8"
-    # replay's loader decodes it through the pipeline: every IMU sample, GPS-locked
+    # replay's loader takes it: every IMU sample with a GPS-locked time
     loaded = load_drive(path)
-    assert loaded.mode == "raw"
     assert loaded.imu_samples >= counts["imu"] - 40  # all but the first ~2 s, before PPS lock
     # the daemon's timebase on the simulated bytes finds the simulator's measurement times
     sim_times = np.array([s.stamp.time_ns for s in drive.imu], dtype=np.int64)
