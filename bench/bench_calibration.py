@@ -19,15 +19,18 @@ from scipy import signal
 from bench.report import write_section
 
 
-def _time(fn: Callable[[], object], repeat: int, warm: bool = True) -> float:
-    if warm:
-        fn()  # warm caches and imports
-    times = []
+def _pair(
+    ours: Callable[[], object], peer: Callable[[], object], repeat: int
+) -> tuple[float, float]:
+    """Median times of ours and the peer, run alternately so load swings hit both alike."""
+    ours()  # warm caches and imports
+    times: tuple[list[float], list[float]] = ([], [])
     for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        for fn, out in ((ours, times[0]), (peer, times[1])):
+            start = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - start)
+    return statistics.median(times[0]), statistics.median(times[1])
 
 
 def main(argv: list[str]) -> int:
@@ -62,58 +65,62 @@ def main(argv: list[str]) -> int:
         for m in range(1, p + 1):
             sm_burg(x, order=m)
 
+    cases: list[tuple[str, str, Callable[[], object], str, Callable[[], object], int]] = [
+        (
+            "Burg, orders 1..20: every order's coefficients and residual variance",
+            "calibration.ar.burg(x, 20)",
+            lambda: ar.burg(x, p),
+            "statsmodels burg(x, order=m) for m = 1..20",
+            sm_every_order,
+            1,
+        ),
+        (
+            "Burg, order 20 only (statsmodels' single call)",
+            "calibration.ar.burg(x, 20)",
+            lambda: ar.burg(x, p),
+            "statsmodels burg(x, order=20)",
+            lambda: sm_burg(x, order=p),
+            args.repeat,
+        ),
+        (
+            "Burg residual variance of orders 0..20",
+            "calibration.ar.burg(x, 20)",
+            lambda: ar.burg(x, p),
+            "statsmodels pacf_burg(x, 20)",
+            lambda: pacf_burg(x, p),
+            args.repeat,
+        ),
+        (
+            f"Overlapping ADEV, octave taus ({ad.taus.size})",
+            "calibration.allan.allan_deviation(x, 20, 'octave')",
+            lambda: allan.allan_deviation(x, rate, "octave"),
+            "allantools.oadev(x, 20, 'freq', taus='octave')",
+            lambda: allantools.oadev(x, rate=rate, data_type="freq", taus="octave"),
+            args.repeat,
+        ),
+        (
+            f"Overlapping ADEV, dense taus ({dense.size})",
+            "calibration.allan.allan_deviation(x, 20, 'dense')",
+            lambda: allan.allan_deviation(x, rate, "dense"),
+            "allantools.oadev(x, 20, 'freq', taus=same)",
+            lambda: allantools.oadev(x, rate=rate, data_type="freq", taus=dense),
+            max(3, args.repeat // 2),
+        ),
+    ]
+    rows = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rows = [
-            (
-                "Burg, orders 1..20: every order's coefficients and residual variance",
-                "calibration.ar.burg(x, 20)",
-                _time(lambda: ar.burg(x, p), args.repeat),
-                "statsmodels burg(x, order=m) for m = 1..20",
-                _time(sm_every_order, 1, warm=False),
-            ),
-            (
-                "Burg, order 20 only (statsmodels' single call)",
-                "calibration.ar.burg(x, 20)",
-                _time(lambda: ar.burg(x, p), args.repeat),
-                "statsmodels burg(x, order=20)",
-                _time(lambda: sm_burg(x, order=p), args.repeat),
-            ),
-            (
-                "Burg residual variance of orders 0..20",
-                "calibration.ar.burg(x, 20)",
-                _time(lambda: ar.burg(x, p), args.repeat),
-                "statsmodels pacf_burg(x, 20)",
-                _time(lambda: pacf_burg(x, p), args.repeat),
-            ),
-            (
-                f"Overlapping ADEV, octave taus ({ad.taus.size})",
-                "calibration.allan.allan_deviation(x, 20, 'octave')",
-                _time(lambda: allan.allan_deviation(x, rate, "octave"), args.repeat),
-                "allantools.oadev(x, 20, 'freq', taus='octave')",
-                _time(
-                    lambda: allantools.oadev(x, rate=rate, data_type="freq", taus="octave"),
-                    args.repeat,
-                ),
-            ),
-            (
-                f"Overlapping ADEV, dense taus ({dense.size})",
-                "calibration.allan.allan_deviation(x, 20, 'dense')",
-                _time(lambda: allan.allan_deviation(x, rate, "dense"), max(3, args.repeat // 2)),
-                "allantools.oadev(x, 20, 'freq', taus=same)",
-                _time(
-                    lambda: allantools.oadev(x, rate=rate, data_type="freq", taus=dense),
-                    max(3, args.repeat // 2),
-                ),
-            ),
-        ]
+        for task, ours_name, ours_fn, peer_name, peer_fn, repeat in cases:
+            ours_t, peer_t = _pair(ours_fn, peer_fn, repeat)
+            rows.append((task, ours_name, ours_t, peer_name, peer_t))
 
     load = os.getloadavg()[0]
     lines = [
         "## calibration: Burg AR and Allan deviation, 8 h at 20 Hz",
         "",
         f"{n:,} samples of an AR(4) (phi = 0.75, -0.5, 0.2, -0.1) plus a mean; median of "
-        f"{args.repeat} runs each (one run of the 20-call statsmodels loop).  Same numbers first: "
+        f"{args.repeat} alternating runs each (one of the 20-call statsmodels loop).  "
+        "Same numbers first: "
         f"Burg order-20 coefficients differ from statsmodels by at most {burg_diff:.1e}; "
         f"ADEV differs from allantools by at most {allan_diff:.1e} (relative).",
         "",
