@@ -96,7 +96,8 @@ def test_every_sample_decoded_and_stamped_on_gps_time() -> None:
         assert pipe.ports[name].framer.stats.rejected.total() == 0
     # Measurement-time error of the IMU and compass, once PPS-locked.
     truth = {name: [m.measured_utc_ns for m in s.messages] for name, s in streams.streams.items()}
-    for name, kind in (("imu", ImuSample), ("compass", CompassReading)):
+    # IMU 24-byte packets at 38400 baud; compass lines of varying length at 19200 baud.
+    for name, kind, limit_ns in (("imu", ImuSample, 100_000), ("compass", CompassReading, 400_000)):
         stamped = [r for p, r in out.records if p == name and isinstance(r, kind)]
         assert len(stamped) == len(truth[name])
         errs = [
@@ -106,7 +107,7 @@ def test_every_sample_decoded_and_stamped_on_gps_time() -> None:
         ]
         assert len(errs) > 0.8 * len(stamped)
         rms = math.sqrt(sum(e * e for e in errs[50:]) / len(errs[50:]))
-        assert rms < 600_000, f"{name}: RMS {rms / 1e3:.0f} us"
+        assert rms < limit_ns, f"{name}: RMS {rms / 1e3:.0f} us"
     fixes = [r for _, r in out.records if isinstance(r, GpsFix)]
     assert all(f.stamp.time_ns == f.time_utc_ns for f in fixes[5:])
     assert out.clocks and out.clocks[-1].quality == TimeQuality.PPS_LOCKED
