@@ -20,7 +20,7 @@ from drivers.records import Record
 from drivers.sirf import encoder as sirf_encoder
 from drivers.sirf.decoder import SirfDecoder
 from drivers.sirf.options import SirfOptions
-from drivers.tables import from_table
+from drivers.tables import ConfigError, from_table
 
 __all__ = ["GpsDecoder", "GpsFramer", "encode", "make_decoder", "make_framer"]
 
@@ -37,7 +37,7 @@ def gps_options(table: Mapping[str, object] | None, where: str = "gps") -> GpsOp
     table = dict(table or {})
     encode_as = table.pop("encode_as", "nmea")
     if encode_as not in ("nmea", "sirf"):
-        raise ValueError(f"{where}.encode_as: {encode_as!r} is not one of 'nmea', 'sirf'")
+        raise ConfigError(f"{where}.encode_as: {encode_as!r} is not one of 'nmea', 'sirf'")
     nmea_keys = {f.name for f in fields(NmeaOptions)}
     nmea = from_table(NmeaOptions, {k: v for k, v in table.items() if k in nmea_keys}, where)
     sirf = from_table(SirfOptions, {k: v for k, v in table.items() if k not in nmea_keys}, where)
