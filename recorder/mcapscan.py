@@ -9,11 +9,17 @@ Afterwards ``truncated`` / ``error`` say how it ended.
 
 from __future__ import annotations
 
+import io
+import struct
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+import lz4.frame  # type: ignore[import-untyped]
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.records import (
     Attachment,
     Channel,
@@ -25,9 +31,44 @@ from mcap.records import (
     Metadata,
     Schema,
 )
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader
 
 MAGIC = b"\x89MCAP0\r\n"
+_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+
+
+def chunk_records(chunk: Chunk) -> list[Schema | Channel | Message]:
+    """The records of one chunk, CRC checked (faster than mcap's breakup_chunk, which
+    reads every field through a stream object); raises on any damage."""
+    if chunk.compression == "zstd":
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("chunk CRC mismatch")
+    records: list[Schema | Channel | Message] = []
+    pos, end = 0, len(data)
+    while pos < end:
+        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
+        pos += _RECORD_HEAD.size
+        body_end = pos + length
+        if body_end > end:
+            raise ValueError("record runs past the end of its chunk")
+        if opcode == _OP_MESSAGE:
+            channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, pos)
+            body = data[pos + _MESSAGE_HEAD.size : body_end]
+            records.append(Message(channel_id, log_time, body, publish_time, sequence))
+        elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
+            stream = ReadDataStream(io.BytesIO(data[pos:body_end]))
+            records.append(Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream))
+        pos = body_end
+    return records
 
 
 def is_finished(path: str | Path) -> bool:
@@ -70,7 +111,7 @@ class McapScan:
             for record in reader.records:
                 if isinstance(record, Chunk):
                     try:
-                        inner = breakup_chunk(record, validate_crc=True)
+                        inner = chunk_records(record)
                     except Exception:
                         self.skipped_chunks += 1
                         continue

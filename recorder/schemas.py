@@ -40,7 +40,6 @@ from functools import cache
 from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from google.protobuf.descriptor import Descriptor
 from google.protobuf.message import Message
 
 from drivers.records import (
@@ -285,42 +284,54 @@ class MessageCodec:
         self.schema_name = schema_name
         self._message_class = message_factory.GetMessageClass(desc)
         self._record_type = TYPE_BY_SCHEMA.get(schema_name)
-        self._names = _present_names(desc)
 
     def decode(self, data: bytes) -> Any:
         msg = self._message_class.FromString(data)
         if self._record_type is None:
             return msg
-        return _to_record(self._record_type, msg, self._names)
+        return _to_record(self._record_type, msg)
 
 
-def _present_names(desc: Descriptor) -> frozenset[str]:
-    return frozenset(desc.fields_by_name)
+@dataclasses.dataclass(frozen=True, slots=True)
+class _DecodePlan:
+    by_name: dict[str, _FieldSpec]
+    unset: dict[str, Any]  # what an absent field means: None if optional, () if repeated
 
 
-def _to_record(cls: type[Any], msg: Any, names: frozenset[str] | None = None) -> Any:
-    names = frozenset(msg.DESCRIPTOR.fields_by_name) if names is None else names
-    values: dict[str, Any] = {}
-    for spec in _field_specs_cached(cls):
-        if spec.name not in names:
-            continue  # older file without this field: the dataclass default applies
-        if spec.repeated:
-            items = getattr(msg, spec.name)
-            if spec.kind == "message":
-                values[spec.name] = tuple(_to_record(spec.py_type, m) for m in items)
-            else:
-                values[spec.name] = tuple(_py_scalar(spec, v) for v in items)
-        elif not msg.HasField(spec.name):
-            if spec.optional:
-                values[spec.name] = None
-        elif spec.kind == "message":
-            values[spec.name] = _to_record(spec.py_type, getattr(msg, spec.name))
+def _decode_plan(cls: type[Any]) -> _DecodePlan:
+    found = _plans.get(cls)
+    if found is None:
+        specs = _field_specs_cached(cls)
+        unset: dict[str, Any] = {s.name: () for s in specs if s.repeated}
+        unset |= {s.name: None for s in specs if s.optional and not s.repeated}
+        found = _plans[cls] = _DecodePlan({s.name: s for s in specs}, unset)
+    return found
+
+
+_plans: dict[type[Any], _DecodePlan] = {}
+
+
+def _to_record(cls: type[Any], msg: Any) -> Any:
+    """Fields the message carries (ListFields: one call), by name; unknown ones (a newer
+    writer) are ignored, absent ones are None / () or the dataclass default."""
+    plan = _decode_plan(cls)
+    values = dict(plan.unset)
+    for fd, value in msg.ListFields():
+        spec = plan.by_name.get(fd.name)
+        if spec is None:
+            continue
+        if spec.kind == "scalar":
+            values[fd.name] = tuple(value) if spec.repeated else value
+        elif spec.repeated:
+            values[fd.name] = tuple(_py_value(spec, v) for v in value)
         else:
-            values[spec.name] = _py_scalar(spec, getattr(msg, spec.name))
+            values[fd.name] = _py_value(spec, value)
     return cls(**values)
 
 
-def _py_scalar(spec: _FieldSpec, value: Any) -> Any:
+def _py_value(spec: _FieldSpec, value: Any) -> Any:
+    if spec.kind == "message":
+        return _to_record(spec.py_type, value)
     if spec.kind in ("int_enum", "str_enum"):
         return spec.py_type(value)
     return value
