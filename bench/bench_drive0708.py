@@ -30,7 +30,7 @@ from drivers.records import GpsFix, ImuSample, TruthState
 from fusion import models, offline
 from fusion.config import FilterConfig
 from fusion.geodesy import to_ne
-from fusion.navigator import _rotation
+from fusion.mounting import rotation_rpy_deg
 from fusion.sensor_model import SensorModel
 from fusion.timing import estimate_imu_time_offset, estimate_velocity_latency
 from replay.importers import drive_csv
@@ -62,7 +62,7 @@ def calibrate_timing(imu: list[ImuSample], fixes: list[GpsFix]) -> tuple[float, 
     vn = np.array([f.vel_n or 0.0 for f in one_hz])
     ve = np.array([f.vel_e or 0.0 for f in one_hz])
     latency = estimate_velocity_latency(t, ne[:, 0], ne[:, 1], vn, ve)
-    m = np.array(_rotation(*(math.radians(a) for a in MOUNTING)))
+    m = np.array(rotation_rpy_deg(MOUNTING))
     imu_t = np.array([s.stamp.time_ns or 0 for s in imu]) / 1e9
     gyro = np.array([[s.gyro_x or 0.0, s.gyro_y or 0.0, s.gyro_z or 0.0] for s in imu]) @ m.T
     offset, _ = estimate_imu_time_offset(
@@ -75,7 +75,7 @@ def naive_model(imu: list[ImuSample], base: SensorModel) -> tuple[SensorModel, d
     """AR(4) (Burg) and GM (lag-1 autocorrelation) fitted to the raw 100 Hz static samples."""
     t0 = imu[0].stamp.time_ns or 0
     static = [s for s in imu if (s.stamp.time_ns or 0) - t0 < STATIC_S * 1e9]
-    m = np.array(_rotation(*(math.radians(a) for a in MOUNTING)))
+    m = np.array(rotation_rpy_deg(MOUNTING))
     acc = np.array([[s.accel_x or 0.0, s.accel_y or 0.0, s.accel_z or 0.0] for s in static]) @ m.T
     axes = dict(base.axes)
     notes: dict[str, str] = {}

@@ -20,41 +20,16 @@ import time
 import numpy as np
 
 from bench import filterpy_reference as reference
-from bench.filter_consistency import STATES, run_seeds
+from bench.filter_consistency import STATES, horizontal_rms, run_seeds, start_navigator
 from bench.report import write_section
-from drivers.records import CompassReading, GpsFix, ImuSample
+from drivers.records import ImuSample
 from fusion import models, offline
 from fusion.config import FilterConfig
-from fusion.geodesy import to_ne
-from fusion.navigator import Navigator, Phase
-from fusion.pose import Pose
-from replay.sim.sensors import SimulatedDrive, simulate_drive
+from fusion.navigator import Navigator
+from replay.sim.sensors import simulate_drive
 from replay.sim.trajectory import paper_drive
 
 SM = models.load_default("rga300ca-paper")
-
-
-def _start(nav: Navigator, records: list[object]) -> int:
-    i = 0
-    while nav.phase is not Phase.RUNNING:
-        record = records[i]
-        i += 1
-        if isinstance(record, ImuSample):
-            nav.predict(record)
-        elif isinstance(record, GpsFix | CompassReading):
-            nav.update(record)
-    return i
-
-
-def _rms(poses: list[Pose], drive: SimulatedDrive) -> float:
-    origin = (poses[0].origin_lat_rad, poses[0].origin_lon_rad)
-    tt = np.array([t.time_ns for t in drive.truth])
-    tn = np.array([to_ne(t.lat_rad, t.lon_rad, *origin) for t in drive.truth])
-    pt = np.array([p.time_ns for p in poses])
-    m = (tt >= pt[0]) & (tt <= pt[-1])
-    en = np.interp(tt[m], pt, [p.north_m for p in poses]) - tn[m, 0]
-    ee = np.interp(tt[m], pt, [p.east_m for p in poses]) - tn[m, 1]
-    return math.sqrt(float(np.mean(en**2 + ee**2)))
 
 
 def side_by_side(lines: list[str]) -> None:
@@ -78,11 +53,11 @@ def side_by_side(lines: list[str]) -> None:
             cfg = FilterConfig(model_set=model_set, init_static_s=20, covariance_every_n=n,
                                gating=False)  # fmt: skip
             nav = Navigator(cfg, SM)
-            i = _start(nav, records)
+            i = start_navigator(nav, records)
             rest = records[i:]
             imu = [r for r in rest if isinstance(r, ImuSample)]
             probe = Navigator(cfg, SM)
-            _start(probe, records)
+            start_navigator(probe, records)
             t0 = time.perf_counter()
             for sample in imu:
                 probe.predict(sample)
@@ -93,7 +68,7 @@ def side_by_side(lines: list[str]) -> None:
             dim = nav.dim
             if n == 1:
                 fresh = Navigator(cfg, SM)
-                _start(fresh, records)
+                start_navigator(fresh, records)
                 start = reference.Start.of(fresh)
                 ref = reference.PaperFilter(SM, model_set, start)
                 t0 = time.perf_counter()
@@ -156,7 +131,7 @@ def decimation(lines: list[str], seeds: range) -> None:
                     base.append(xy)
                 m = min(len(xy), len(base[k]))
                 diffs.append(float(np.max(np.abs(xy[:m] - base[k][:m]))))
-                rms.append(_rms(poses, drive))
+                rms.append(horizontal_rms(poses, drive.truth))
             lines.append(f"| {model_set} | {n} | {np.mean(rms):.3f} | {np.max(diffs):.3f} |")
     lines.append("")
 

@@ -18,13 +18,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from drivers.records import CompassReading, GpsFix, ImuSample
+from drivers.records import CompassReading, GpsFix, ImuSample, TruthState
 from fusion import models
 from fusion.config import FilterConfig
 from fusion.geodesy import to_ne, wrap
 from fusion.navigator import Navigator, Phase
 from fusion.offline import merge
+from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
+from replay.metrics import Track, position_errors, rms_row
 from replay.sim.sensors import CompassModel, GpsModel, simulate_drive
 from replay.sim.trajectory import paper_drive
 
@@ -153,6 +155,28 @@ def run_seed(
         nis={k: float(np.mean(v)) for k, v in kinds.items()},
         rms_horizontal_m=math.sqrt(sq / max(count, 1)),
     )
+
+
+def horizontal_rms(poses: list[Pose], truth: list[TruthState]) -> float:
+    """Horizontal RMS of a pose track against truth (replay.metrics, pooled over epochs)."""
+    est = Track.of([p.time_ns for p in poses], [p.lat_rad for p in poses],
+                   [p.lon_rad for p in poses])  # fmt: skip
+    ref = Track.of([t.time_ns for t in truth], [t.lat_rad for t in truth],
+                   [t.lon_rad for t in truth])  # fmt: skip
+    return rms_row("-", 0, [position_errors(est, ref)]).rms_h_m
+
+
+def start_navigator(nav: Navigator, records: list[object]) -> int:
+    """Feed records until the navigator runs; returns how many were used."""
+    i = 0
+    while nav.phase is not Phase.RUNNING:
+        record = records[i]
+        i += 1
+        if isinstance(record, ImuSample):
+            nav.predict(record)
+        elif isinstance(record, GpsFix | CompassReading):
+            nav.update(record)
+    return i
 
 
 def run_seeds(

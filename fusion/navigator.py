@@ -33,6 +33,7 @@ from fusion import kalman, modelsets
 from fusion.blocks import AutoRegressive, Block, GaussMarkov, White
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
+from fusion.mounting import rotation_rpy_deg
 from fusion.pose import Pose
 from fusion.sensor_model import AxisModel, SensorModel
 from fusion.standstill import RunningSpread, StandstillDetector
@@ -68,17 +69,6 @@ class Epoch:
     P_post: Matrix
 
 
-def _rotation(roll: float, pitch: float, yaw: float) -> tuple[tuple[float, ...], ...]:
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return (
-        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-        (-sp, cp * sr, cp * cr),
-    )
-
-
 class _Correction:
     """Nominal calibration of one axis: ``true = (measured - bias) / (1 + sf)``."""
 
@@ -102,7 +92,7 @@ class Navigator:
         axes = sensor_model.axes
         self._corr = {name: _Correction(axes.get(name)) for name in
                       ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")}  # fmt: skip
-        self._mount = _rotation(*(math.radians(a) for a in config.mounting_rpy_deg))
+        self._mount = rotation_rpy_deg(config.mounting_rpy_deg)
         self._offset_ns = round(config.imu_time_offset_s * 1e9)
         self._calibration()
         ax, ay = sensor_model.axis("accel_x"), sensor_model.axis("accel_y")

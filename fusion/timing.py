@@ -9,6 +9,8 @@ that best matches the GPS course changes (least squares, fixes faster than
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -34,14 +36,13 @@ def estimate_imu_time_offset(
     fast = (speed_mps[1:] > min_speed_mps) & (speed_mps[:-1] > min_speed_mps)
     t0, t1 = fix_time_s[:-1][fast], fix_time_s[1:][fast]
     turn = turn[fast]
-    best = (0.0, float("inf"))
-    for tau in np.arange(-search_s, search_s + step_s / 2, step_s):
+
+    def misfit(tau: float) -> float:
         shifted = imu_time_s + tau
         predicted = np.interp(t1, shifted, integral) - np.interp(t0, shifted, integral)
-        rms = float(np.sqrt(np.mean((turn - predicted) ** 2)))
-        if rms < best[1]:
-            best = (float(tau), rms)
-    return best
+        return float(np.sqrt(np.mean((turn - predicted) ** 2)))
+
+    return _grid_minimum(misfit, search_s, step_s)
 
 
 def estimate_velocity_latency(
@@ -63,11 +64,22 @@ def estimate_velocity_latency(
     dn = np.gradient(north_m, fix_time_s)
     de = np.gradient(east_m, fix_time_s)
     inner = slice(3, -3)
-    best = (0.0, float("inf"))
-    for lag in np.arange(-search_s, search_s + step_s / 2, step_s):
+
+    def misfit(lag: float) -> float:
         vn = np.interp(fix_time_s + lag, fix_time_s, vel_n)
         ve = np.interp(fix_time_s + lag, fix_time_s, vel_e)
-        rms = float(np.sqrt(np.mean(((vn - dn) ** 2 + (ve - de) ** 2)[inner])))
-        if rms < best[1]:
-            best = (float(lag), rms)
-    return best[0]
+        return float(np.sqrt(np.mean(((vn - dn) ** 2 + (ve - de) ** 2)[inner])))
+
+    return _grid_minimum(misfit, search_s, step_s)[0]
+
+
+def _grid_minimum(
+    misfit: Callable[[float], float], search_s: float, step_s: float
+) -> tuple[float, float]:
+    """(argument, value) of the smallest misfit on a grid over [-search_s, search_s]."""
+    best = (0.0, float("inf"))
+    for x in np.arange(-search_s, search_s + step_s / 2, step_s):
+        value = misfit(float(x))
+        if value < best[1]:
+            best = (float(x), value)
+    return best

@@ -27,6 +27,11 @@ from dataclasses import dataclass, field
 
 from drivers.gpstime import gps_to_utc_ns
 from drivers.records import FixMode, GpsFix, ImuSample, ImuVariant, Stamp, TimeQuality, TruthState
+from fusion.mounting import Rotation, rotation_rpy, rotation_rpy_deg
+
+# rotation_rpy is re-exported for replay.importer
+__all__ = ["GNSS_COLUMNS", "IMU_COLUMNS", "ParseStats", "make_fix", "parse_gnss", "parse_imu",
+           "rotation_rpy"]  # fmt: skip
 
 IMU_COLUMNS = (
     "gps_week",
@@ -73,20 +78,7 @@ class ParseStats:
             self.errors.append(f"line {line_no}: {why}")
 
 
-def rotation_rpy(roll: float, pitch: float, yaw: float) -> tuple[tuple[float, ...], ...]:
-    """Direction cosines C (3x3, rows) with v_body = C v_sensor for a Z-Y-X (yaw, pitch, roll)
-    rotation of the sensor relative to the body."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return (
-        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-        (-sp, cp * sr, cp * cr),
-    )
-
-
-def _rotate(c: tuple[tuple[float, ...], ...], v: tuple[float, float, float]) -> tuple[float, ...]:
+def _rotate(c: Rotation, v: tuple[float, float, float]) -> tuple[float, ...]:
     return tuple(row[0] * v[0] + row[1] * v[1] + row[2] * v[2] for row in c)
 
 
@@ -118,7 +110,7 @@ def parse_imu(
 ) -> Iterator[ImuSample]:
     """IMU rows -> ImuSample with ``stamp.time_ns`` (UTC ns) set."""
     stats = stats if stats is not None else ParseStats()
-    c = rotation_rpy(*(math.radians(a) for a in mounting_rpy_deg)) if mounting_rpy_deg else None
+    c = rotation_rpy_deg(mounting_rpy_deg) if mounting_rpy_deg else None
     previous: list[str] | None = None
     for line_no, cells in _rows(lines, IMU_COLUMNS, stats):
         # the logger sometimes repeats the previous measurement under a new time: stale, skip

@@ -8,11 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from bench import filter_consistency
 from drivers.records import ImuSample, ImuVariant, Stamp
 from drivers.tables import ConfigError
 from fusion import models, offline, smoother
 from fusion.config import FilterConfig, from_filter_table
-from fusion.geodesy import to_ne
 from fusion.navigator import Navigator, Phase
 from fusion.pose import Pose
 from replay.sim.sensors import SimulatedDrive, simulate_drive
@@ -27,14 +27,7 @@ def drive() -> SimulatedDrive:
 
 
 def horizontal_rms(poses: list[Pose], drive: SimulatedDrive) -> float:
-    origin = (poses[0].origin_lat_rad, poses[0].origin_lon_rad)
-    tt = np.array([t.time_ns for t in drive.truth])
-    tn = np.array([to_ne(t.lat_rad, t.lon_rad, *origin) for t in drive.truth])
-    pt = np.array([p.time_ns for p in poses])
-    m = (tt >= pt[0]) & (tt <= pt[-1])
-    en = np.interp(tt[m], pt, [p.north_m for p in poses]) - tn[m, 0]
-    ee = np.interp(tt[m], pt, [p.east_m for p in poses]) - tn[m, 1]
-    return math.sqrt(float(np.mean(en**2 + ee**2)))
+    return filter_consistency.horizontal_rms(poses, drive.truth)
 
 
 def config(drive: SimulatedDrive, model_set: str, **kw: object) -> FilterConfig:

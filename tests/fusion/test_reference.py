@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from bench import filterpy_reference as reference
-from drivers.records import ImuSample
+from bench.filter_consistency import start_navigator
 from fusion import models, offline
 from fusion.config import FilterConfig
-from fusion.navigator import Navigator, Phase
+from fusion.navigator import Navigator
 from replay.sim.sensors import simulate_drive
 from replay.sim.trajectory import paper_drive
 
@@ -22,14 +22,7 @@ def test_same_estimates_as_filterpy(model_set: str) -> None:
     records = offline.merge(drive.imu, drive.gps, drive.compass)
     cfg = FilterConfig(model_set=model_set, init_static_s=10, covariance_every_n=1, gating=False)  # type: ignore[arg-type]
     nav = Navigator(cfg, sm)
-    i = 0
-    while nav.phase is not Phase.RUNNING:
-        record = records[i]
-        i += 1
-        if isinstance(record, ImuSample):
-            nav.predict(record)
-        else:
-            nav.update(record)  # type: ignore[arg-type]
+    i = start_navigator(nav, records)
     start = reference.Start.of(nav)
     theirs = reference.run(records[i:], sm, model_set, start)
     ours = offline.run(records[i:], cfg, sm, navigator=nav)
