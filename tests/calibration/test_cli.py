@@ -355,3 +355,30 @@ def test_sensor_model_kind_gauss_markov(tmp_path: Path) -> None:
     assert axis.gm_sigma == pytest.approx(0.01, rel=0.3)
     assert axis.gm_beta_per_s == pytest.approx(0.5, rel=0.5)
     assert axis.noise_density == pytest.approx(1e-3, rel=0.3)
+
+
+def test_compass_csv_with_wmm_declination(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    heading = np.radians(np.arange(0, 360, 3.0))
+    xy = np.column_stack([10 + 480 * np.cos(heading), 5 - 520 * np.sin(heading)])
+    path = tmp_path / "turn.csv"
+    np.savetxt(path, xy, delimiter=",", header="x,y", comments="")
+    args = ["calibrate", "compass", str(path), "--lat", "51.08", "--lon", "-114.13"]
+    assert main([*args, "--date", "2026-12-13", "--json"]) == 0
+    decl = json.loads(capsys.readouterr().out)["declination"]
+    assert decl["source"] == "WMM-2025"
+    assert 11.0 < decl["degrees_east"] < 16.0
+    assert main([*args, "--date", "2008-06-01"]) == 1  # no WMM for the paper's year
+    assert "life span" in capsys.readouterr().err
+
+
+def test_model_end_keeps_the_first_seconds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    csv = _static_csv(tmp_path / "static.csv")
+    args = ["model", str(csv), "--column", "gyro_z", "--quiet", "--json", "--max-order", "4"]
+    assert main([*args, "--warmup", "60", "--end", "360"]) == 0
+    entry = json.loads(capsys.readouterr().out)["series"][0]
+    assert entry["samples"] == 300 * 20
+    assert entry["warmup_s"] == pytest.approx(60.0)
