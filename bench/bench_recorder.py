@@ -8,7 +8,7 @@ pose 100 Hz with its three Foxglove views, status 1 Hz):
 1. sustained: as fast as possible, ``FileWriter`` (our encoding + mcap) in
    one thread, the bare ``mcap.writer.Writer`` given the same, already encoded
    payloads (the peer), and the threaded ``Recorder`` end to end (enqueue ->
-   thread -> file);
+   thread -> file); reading back, ours against mcap's reader;
 2. design rates in real time: a ``Recorder`` fed at the design rates for
    ``--seconds``, flushing every 0.5 s with fsync, CPU of the recorder thread
    and of the write_* calls, drops, queue high water, bytes per hour;
@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import psutil
+from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from bench.report import write_section
@@ -50,6 +51,7 @@ from drivers.records import (
 from fusion.pose import Pose
 from recorder import schemas, topics, views
 from recorder.config import RecorderConfig
+from recorder.reader import read_messages
 from recorder.writer import FileWriter, Recorder
 
 S = 1_000_000_000
@@ -238,6 +240,15 @@ def sustained(tmp: Path, items: list[Item]) -> dict[str, float]:
     _peer_write(tmp / "peer.mcap", peer_msgs, flush_ns=0)
     peer_s = time.perf_counter() - t
 
+    t = time.perf_counter()
+    n_read = sum(1 for _ in read_messages(tmp / "ours.mcap"))
+    read_s = time.perf_counter() - t
+    t = time.perf_counter()
+    with open(tmp / "ours.mcap", "rb") as f:
+        n_peer_read = sum(1 for _ in make_reader(f).iter_messages(log_time_order=False))
+    peer_read_s = time.perf_counter() - t
+    assert n_read == n_peer_read == n_msgs
+
     rec = Recorder(
         RecorderConfig(
             directory=str(tmp / "rec"), min_free_mb=0, queue_size=len(items) + 10, fsync=False
@@ -263,6 +274,8 @@ def sustained(tmp: Path, items: list[Item]) -> dict[str, float]:
         "recorder_enqueue_us": enqueue_s / len(items) * 1e6,
         "recorder_bytes": rec_bytes,
         "recorder_dropped": summary["dropped"],
+        "read_s": read_s,
+        "peer_read_s": peer_read_s,
     }
 
 
@@ -389,6 +402,11 @@ building and testing, so absolute numbers are under load).
 | peer, bare `mcap.writer.Writer`, payloads pre-encoded | \
 {a["messages"] / a["peer_s"]:,.0f} | {a["peer_bytes"] / a["peer_s"] / mb:.2f} | \
 {a["peer_bytes"] / a["messages"]:.1f} |
+
+Reading the same file back: ours, `read_messages` (tolerant pass, payloads decoded to
+records) {a["messages"] / a["read_s"]:,.0f} messages/s; peer, `mcap` `make_reader(f)
+.iter_messages(log_time_order=False)` (payloads left as bytes)
+{a["messages"] / a["peer_read_s"]:,.0f} messages/s.
 
 A `Recorder.write_*` call (what the event loop pays) took {a["recorder_enqueue_us"]:.1f} µs;
 drops with a queue as large as the burst: {a["recorder_dropped"]}. The sustained rate is
