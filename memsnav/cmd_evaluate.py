@@ -44,11 +44,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--sensor-model",
-        type=Path,
-        metavar="FILE",
-        help="sensor-model TOML (default: the shipped RGA300CA paper model)",
+        metavar="NAME|FILE",
+        help="the filter's sensor model: shipped name or TOML (default: the recorded one)",
     )
     parser.add_argument("--workers", type=int, help="processes (default: all cores)")
+    parser.add_argument(
+        "--raw",
+        action="store_true",
+        help="decode the raw device bytes again instead of the recorded decoded channels",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -59,21 +63,20 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"memsnav evaluate: {exc}", file=sys.stderr)
         return 2
-    missing = [
-        str(f) for f in [*args.files, args.config, args.sensor_model] if f and not f.is_file()
-    ]
+    missing = [str(f) for f in [*args.files, args.config] if f and not f.is_file()]
     if missing:
         print(f"memsnav evaluate: no such file: {', '.join(missing)}", file=sys.stderr)
         return 2
     result = evaluate(
         args.files,
         config_path=args.config,
-        sensor_model_path=args.sensor_model,
+        sensor_model=args.sensor_model,
         models=models,
         intervals=intervals,
         report_dir=args.report,
         workers=args.workers,
         progress=None if args.quiet else sys.stderr,
+        from_raw=args.raw,
     )
     if args.json:
         print(json.dumps(result.as_json(), indent=2))

@@ -1,11 +1,12 @@
 """One recording made ready for evaluation: time-stamped measurements and the truth.
 
-A recording with raw device channels (a field drive, a simulated drive) is
-decoded and time-stamped by the daemon's own pipeline, filter off, exactly as
-in the vehicle; a recording with decoded channels only (an imported dataset)
-is taken as recorded.  The filter settings come with the drive: its recorded
-config (or the one given), because things like the magnetic declination and
-the IMU mounting belong to the vehicle and the place.
+The recorded decoded channels are what the daemon's filter got in the
+vehicle (or the simulator's pipeline, filter off, wrote); a recording without
+them, or on request, is decoded and time-stamped again from its raw device
+bytes by the daemon's own pipeline, filter off, exactly as in the vehicle.
+The filter settings come with the drive: its recorded config (or the one
+given), because things like the magnetic declination and the IMU mounting
+belong to the vehicle and the place.
 """
 
 from __future__ import annotations
@@ -27,10 +28,9 @@ from drivers.records import (
 )
 from fusion.config import FilterConfig
 from fusion.sensor_model import SensorModel
-from recorder.reader import read_messages
+from replay import source
 from replay.metrics import Track
 from replay.runner import PoseCollector, recording_config
-from replay.source import RECORD_TYPES
 
 Measurement = ImuSample | GpsFix | CompassReading
 
@@ -51,27 +51,38 @@ class DriveData:
 
 
 def load_drive(
-    path: Path, config_path: Path | None = None, sensor_model: SensorModel | None = None
+    path: Path,
+    config_path: Path | None = None,
+    sensor_model: SensorModel | None = None,
+    *,
+    from_raw: bool = False,
 ) -> DriveData:
-    """Read ``path`` once; decode its raw channels through the pipeline if it has any."""
+    """The drive's measurements and truth.
+
+    By default the recorded decoded channels are used (what the daemon's
+    filter got); a recording without them, or ``from_raw``, is decoded and
+    stamped again from its raw bytes through the pipeline.
+    """
     config = recording_config(path, config_path)
-    raw: list[RawChunk | PpsEdge] = []
-    decoded: list[Measurement] = []
+    ports = list(config.devices) or None  # None: every port's channels
+    records: list[Measurement] = []
     truth: list[TruthState] = []
-    for message in read_messages(path):
-        item = message.record
-        if isinstance(item, RawChunk | PpsEdge):
-            raw.append(item)
-        elif isinstance(item, TruthState):
-            truth.append(item)
-        elif isinstance(item, ImuSample | GpsFix | CompassReading) and isinstance(
-            item, RECORD_TYPES
-        ):
-            decoded.append(item)
-    if raw:
+    mode = "decoded"
+    if not from_raw:
+        for event in source.events(path, decoded=True, ports=ports):
+            if isinstance(event.item, TruthState):
+                truth.append(event.item)
+            elif isinstance(event.item, ImuSample | GpsFix | CompassReading):
+                records.append(event.item)
+    if from_raw or not records:
+        raw: list[RawChunk | PpsEdge] = []
+        truth = []
+        for event in source.events(path, decoded=False, ports=ports):
+            if isinstance(event.item, TruthState):
+                truth.append(event.item)
+            elif isinstance(event.item, RawChunk | PpsEdge):
+                raw.append(event.item)
         records, mode = stamp_raw(raw, config), "raw"
-    else:
-        records, mode = decoded, "decoded"
     # as the pipeline's filter: only records with a GPS-locked (or NMEA) time
     records = [
         r

@@ -29,8 +29,8 @@ from typing import TextIO, cast, get_args
 
 import numpy as np
 
+from daemon.pipeline import load_sensor_model
 from fusion import offline
-from fusion import sensor_model as fusion_sensor_model
 from fusion.config import FilterConfig, ModelSet
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
@@ -90,10 +90,23 @@ class Evaluation:
 _worker_cache: dict[str, DriveData] = {}
 
 
-def _load_job(args: tuple[int, str, str, str | None, str | None]) -> tuple[int, str, DriveSummary]:
-    index, path, out_dir, config_path, model_path = args
-    model = fusion_sensor_model.load(Path(model_path)) if model_path else None
-    drive = load_drive(Path(path), Path(config_path) if config_path else None, model)
+@dataclass(frozen=True, slots=True)
+class LoadJob:
+    index: int
+    path: str
+    out_dir: str
+    config_path: str | None
+    sensor_model: str | None  # a shipped name or a TOML path
+    from_raw: bool
+
+
+def _load_job(job: LoadJob) -> tuple[int, str, DriveSummary]:
+    model_path, config_path = job.sensor_model, job.config_path
+    model = load_sensor_model(model_path) if model_path else None
+    drive = load_drive(
+        Path(job.path), Path(config_path) if config_path else None, model, from_raw=job.from_raw
+    )
+    index, out_dir = job.index, job.out_dir
     out = str(Path(out_dir) / f"drive{index:04d}.pickle")
     with open(out, "wb") as f:
         pickle.dump(drive, f, protocol=pickle.HIGHEST_PROTOCOL)
@@ -195,19 +208,21 @@ def evaluate(
     paths: Sequence[Path],
     *,
     config_path: Path | None = None,
-    sensor_model_path: Path | None = None,
+    sensor_model: str | None = None,
     models: Sequence[str] = DEFAULT_MODELS,
     intervals: Sequence[int] = DEFAULT_INTERVALS,
     report_dir: Path | None = None,
     workers: int | None = None,
     progress: TextIO | None = sys.stderr,
+    from_raw: bool = False,
 ) -> Evaluation:
     """Run the experiment; write table, JSON and figures into ``report_dir`` if given.
 
     ``config_path``: a memsnav config whose devices/timebase decode the raw
     channels and whose ``[filter]`` table is used (default: each recording's
-    own recorded config).  ``sensor_model_path``: a sensor-model TOML
-    (default: the config's ``[daemon] sensor_model``).
+    own recorded config).  ``sensor_model``: a shipped model name or a
+    sensor-model TOML (default: the config's ``[daemon] sensor_model``).  ``from_raw``: decode
+    the raw device bytes again instead of using the recorded decoded channels.
     """
     if not paths:
         raise ValueError("no recordings to evaluate")
@@ -227,7 +242,7 @@ def evaluate(
         drive_files: dict[int, str] = {}
         summaries: dict[int, DriveSummary] = {}
         load_args = [
-            (i, str(p), tmp, _opt(config_path), _opt(sensor_model_path))
+            LoadJob(i, str(p), tmp, _opt(config_path), sensor_model, from_raw)
             for i, p in enumerate(paths)
         ]
         for index, drive_file, summary in pool.imap_unordered(_load_job, load_args):
