@@ -53,7 +53,10 @@ _FIELDS_AT = len("$GPGGA,")  # decoded sentences have a 2-letter talker + 3-lett
 _COMMA = ord(",")
 _HALF_DAY_NS = DAY_NS // 2
 _EPOCH_DATE = dt.date(1970, 1, 1)
-_ENDER_CONFIRMATIONS = 2  # cycles that must end with the same sentence before we trust it
+_ENDER_CONFIRMATIONS = 2
+_FIX_SENTENCES = frozenset(
+    {"GGA", "RMC", "GLL", "GSA"}
+)  # cycles that must end with the same sentence before we trust it
 
 
 def to_pynmea2(frame: Frame) -> pynmea2.NMEASentence:
@@ -202,8 +205,8 @@ class NmeaDecoder:
         self._epoch: _Epoch | None = None
         self._ender: str | None = None  # sentence type that ends a cycle, once learned
         self._ender_votes: tuple[str | None, int] = (None, 0)
-        self._gsv_sats: list[SatelliteInfo] = []
-        self._gsv_next = 1
+        self._gsv_parts: dict[str, list[SatelliteInfo]] = {}  # talker -> satellites so far
+        self._gsv_next: dict[str, int] = {}  # talker -> the GSV number expected next
         self._used_prns: frozenset[int] | None = None
         self._tod_text, self._tod_value = "", time_of_day_ns("")
         self._handlers: dict[str, Callable[[list[str], Frame, list[Record]], None]] = {
@@ -244,8 +247,11 @@ class NmeaDecoder:
     # -- cycle bookkeeping
 
     def _emit(self, out: list[Record]) -> None:
-        if self._epoch is not None:
-            out.append(self._epoch.fix())
+        epoch = self._epoch
+        if epoch is not None:
+            # a cycle of only ZDA (or VTG, GSV) says nothing about the fix: no GpsFix
+            if not _FIX_SENTENCES.isdisjoint(epoch.kinds):
+                out.append(epoch.fix())
             self._epoch = None
 
     def _open(
@@ -433,16 +439,21 @@ class NmeaDecoder:
         if total is None or number is None or number < 1 or number > total:
             self._bad("GSV", "count")
             return
+        talker = frame.data[1:3].decode("ascii")  # GPGSV and GLGSV groups may interleave
         if number == 1:
-            self._gsv_sats = []
-        elif number != self._gsv_next:
-            self.stats["gsv-incomplete"] += 1
-            self._gsv_next = 1
-            return
-        for g in range(GSV_SATS_PER_SENTENCE):
-            at = 3 + 4 * g
-            if at >= len(f):
-                break
+            parts: list[SatelliteInfo] = []
+            self._gsv_parts[talker] = parts
+        else:
+            pending = self._gsv_parts.get(talker)
+            if pending is None or self._gsv_next.get(talker) != number:
+                self.stats["gsv-incomplete"] += 1
+                self._gsv_parts.pop(talker, None)
+                return
+            parts = pending
+        groups = len(f) - 3
+        if groups % 4 == 1:  # NMEA 4.10 adds a signal ID after the groups
+            groups -= 1
+        for at in range(3, 3 + min(groups, 4 * GSV_SATS_PER_SENTENCE), 4):
             prn = to_int(f[at])
             if not prn:
                 continue
@@ -453,13 +464,12 @@ class NmeaDecoder:
             if az is not None and not 0.0 <= az <= 360.0:
                 az = None
             used = None if self._used_prns is None else prn in self._used_prns
-            self._gsv_sats.append(SatelliteInfo(prn, _radians(elev), _radians(az), snr, used))
-        self._gsv_next = number + 1
+            parts.append(SatelliteInfo(prn, _radians(elev), _radians(az), snr, used))
+        self._gsv_next[talker] = number + 1
         if number == total:
-            self._gsv_next = 1
+            del self._gsv_parts[talker]
             stamp = Stamp(arrival_ns=frame.arrival_ns)
-            out.append(SatelliteView(stamp, "nmea:GSV", tuple(self._gsv_sats)))
-            self._gsv_sats = []
+            out.append(SatelliteView(stamp, f"nmea:{talker}GSV", tuple(parts)))
 
 
 _GGA_TIME = index("GGA", "timestamp")

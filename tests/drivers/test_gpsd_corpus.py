@@ -51,7 +51,7 @@ def read_chk(path: Path) -> GpsdOutput:
     for line in path.read_bytes().splitlines():
         line = line.strip()
         if line.startswith(b"$"):
-            out.accepted.append(line)
+            out.accepted.append(b"$" + line.lstrip(b"$"))  # some receivers send "$$GPGGA"
         elif line.startswith(b"{"):
             report = json.loads(line)
             if report.get("class") == "TPV":
