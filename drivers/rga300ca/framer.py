@@ -27,6 +27,29 @@ PROTOCOL = "rga300ca"
 _PRINTABLE = frozenset(range(0x20, 0x7F)) - {spec.VERSION_TERMINATOR}
 
 
+def version_end(buf: bytes, start: int, n: int, max_length: int, final: bool) -> int:
+    """Index of the '$' ending a version text that starts at ``start``; -1 if the text may
+    still be arriving; 0 if there is none (empty, too long, or a non-printable byte)."""
+    limit = min(n, start + max_length + 1)
+    at = start
+    while at < limit and buf[at] in _PRINTABLE:
+        at += 1
+    if at < limit and buf[at] == spec.VERSION_TERMINATOR and at > start:
+        return at
+    if at == n and not final and at - start <= max_length:
+        return -1
+    return 0
+
+
+def not_version_like(serial: int) -> bool:
+    """False for the rare serial numbers whose reply reads as a version text: printable
+    bytes up to a '$' (real serials have a zero high byte, which is not printable)."""
+    reply = spec.SERIAL_REPLY
+    body = serial.to_bytes(4, "big")
+    data = reply.header + body + bytes([sum(body) & 0xFF])
+    return version_end(data, 1, len(data), 80, final=True) == 0
+
+
 class Rga300caFramer:
     def __init__(self, options: Rga300caOptions) -> None:
         self.stats = FramerStats()
@@ -41,6 +64,8 @@ class Rga300caFramer:
         self._mask = layout.checksum_mask
         self._wide_sum = layout.checksum_size == 2
         self._version_max = options.version_max_length
+        # in the DMU variant replies (serial, version) start with the packet header FF
+        self._replies_share_header = layout.header[0] == spec.VERSION_PREFIX
         self._buf = b""
         self._synced = True  # the start of a stream is a frame boundary
 
@@ -87,10 +112,25 @@ class Rga300caFramer:
                 elif buf.startswith(header, pos):
                     sent = (buf[end - 2] << 8 | buf[end - 1]) if self._wide_sum else buf[end - 1]
                     if sum(buf[pos + sum_from : pos + sum_to]) & mask == sent:
-                        frames.append(Frame(PROTOCOL, kind, buf[pos:end], arrival_ns))
-                        packets += 1
-                        pos = end
-                        continue
+                        choice = 1
+                        # DMU variant at a boundary: could these bytes read as a reply too?
+                        # (the cheap test first; the full one is rare)
+                        if (
+                            self._replies_share_header
+                            and (packets or self._synced)
+                            and (
+                                buf[pos + 1] in _PRINTABLE
+                                or sum(buf[pos + 1 : pos + 5]) & 0xFF == buf[pos + 5]
+                            )
+                        ):
+                            choice = self._packet_or_reply(buf, pos, n, final)
+                        if choice > 0:
+                            frames.append(Frame(PROTOCOL, kind, buf[pos:end], arrival_ns))
+                            packets += 1
+                            pos = end
+                            continue
+                        if choice < 0:
+                            break  # cannot tell packet from reply yet
             if packets:
                 self._synced = True
                 counts[kind] += packets
@@ -136,33 +176,75 @@ class Rga300caFramer:
         self, buf: bytes, pos: int, n: int, arrival_ns: int, frames: list[Frame], *, final: bool
     ) -> int:
         """A command reply at ``pos``: its length, 0 if none, -1 if more bytes are needed."""
+        kind, length = self._match_reply(buf, pos, n, final)
+        if length > 0:
+            self._emit(frames, kind, buf[pos : pos + length], arrival_ns)
+        return length
+
+    def _match_reply(self, buf: bytes, pos: int, n: int, final: bool) -> tuple[str, int]:
+        """(kind, length) of the reply at ``pos``; length 0: none, -1: more bytes needed."""
         b = buf[pos]
         reply = spec.SINGLE_BYTE_REPLIES.get(b)
         if reply is not None:
-            self._emit(frames, reply, buf[pos : pos + 1], arrival_ns)
-            return 1
-        start = pos
-        if b == spec.VERSION_PREFIX:
+            return reply, 1
+        # version text first: printable ASCII up to '$', after an optional FF
+        start = pos + 1 if b == spec.VERSION_PREFIX else pos
+        end = version_end(buf, start, n, self._version_max, final)
+        if end > 0:
+            return "version", end + 1 - pos
+        if end < 0:
+            return "", -1  # text still arriving
+        if b == spec.VERSION_PREFIX:  # serial number: FF, U32, sum of the 4 bytes mod 256
             serial = spec.SERIAL_REPLY
             end = pos + serial.length
             if end > n:
-                if not final:
-                    return -1
-            elif sum(buf[pos + 1 : end - 1]) & 0xFF == buf[end - 1]:
-                self._emit(frames, serial.kind, buf[pos:end], arrival_ns)
-                return serial.length
-            start = pos + 1
-        # version text: printable ASCII up to '$'
-        limit = min(n, start + self._version_max + 1)
-        at = start
-        while at < limit and buf[at] in _PRINTABLE:
-            at += 1
-        if at < limit and buf[at] == spec.VERSION_TERMINATOR and at > start:
-            self._emit(frames, "version", buf[pos : at + 1], arrival_ns)
-            return at + 1 - pos
-        if at == n and not final and at - start <= self._version_max:
-            return -1  # text still arriving
-        return 0
+                return "", 0 if final else -1
+            if sum(buf[pos + 1 : end - 1]) & 0xFF == buf[end - 1]:
+                return serial.kind, serial.length
+        return "", 0
+
+    def _packet_or_reply(self, buf: bytes, pos: int, n: int, final: bool) -> int:
+        """At a boundary, FF-led bytes that check out as a DMU packet may also read as a
+        serial or version reply.  Rare (1 in 256), so only then look one frame further:
+        the reading after which a valid frame starts wins, the packet when both do.
+        1: the packet, 0: the reply, -1: wait for more bytes."""
+        _, reply_length = self._match_reply(buf, pos, n, final)
+        if reply_length == 0:
+            return 1
+        if reply_length < 0:
+            return 1 if final else -1  # a reply may still be arriving
+        after_reply = self._frame_starts(buf, pos + reply_length, n, final)
+        after_packet = self._frame_starts(buf, pos + self._length, n, final)
+        if after_reply is False or after_packet is True:
+            return 1
+        if after_reply is True and after_packet is False:
+            return 0
+        if final:  # at the end of the stream an unknown continuation is none
+            return 0 if after_reply else 1
+        return -1
+
+    def _frame_starts(self, buf: bytes, at: int, n: int, final: bool) -> bool | None:
+        """Whether a valid frame starts at ``at``; None when the bytes are not there yet
+        (at the end of the stream: True, nothing has to follow the last frame)."""
+        if at >= n:
+            return True if final else None
+        b = buf[at]
+        if b in spec.SINGLE_BYTE_REPLIES:
+            return True
+        if b == self._h0:
+            end = at + self._length
+            if end <= n:
+                sent = buf[end - 1]
+                if sum(buf[at + self._sum_from : at + self._sum_to]) & self._mask == sent:
+                    return True
+        else:  # a version text without its FF is too weak a sign to decide on
+            return False
+        _, length = self._match_reply(buf, at, n, final)
+        if length != 0:
+            return None if length < 0 else True
+        if b == self._h0 and at + self._length > n and not final:
+            return None
+        return False
 
     def _emit(self, frames: list[Frame], kind: str, data: bytes, arrival_ns: int) -> None:
         frames.append(Frame(PROTOCOL, kind, data, arrival_ns))

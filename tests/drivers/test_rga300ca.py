@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from drivers import registry, rga300ca
 from drivers.records import DeviceReply, ImuSample, ImuVariant, Stamp
 from drivers.rga300ca import commands, spec
+from drivers.rga300ca.framer import not_version_like
 from drivers.tables import ConfigError
 
 
@@ -191,7 +192,9 @@ reply_records = st.one_of(
     st.sampled_from([("ping", "H"), ("bias-zeroed", "Z"), ("scaled-mode", "C")]).map(
         lambda kt: DeviceReply(Stamp(0), "rga300ca", kt[0], kt[1])
     ),
-    st.integers(0, 2**32 - 1).map(lambda v: DeviceReply(Stamp(0), "rga300ca", "serial", str(v), v)),
+    st.integers(0, 2**32 - 1)
+    .filter(not_version_like)
+    .map(lambda v: DeviceReply(Stamp(0), "rga300ca", "serial", str(v), v)),
     st.text(st.characters(min_codepoint=0x20, max_codepoint=0x7E, exclude_characters="$"))
     .filter(bool)
     .map(lambda t: DeviceReply(Stamp(0), "rga300ca", "version", t[:80])),
@@ -323,3 +326,23 @@ def test_timer_wraps_from_arrival_times_when_configured() -> None:
     assert ticks({}) == [0, 1000, 2000]  # default: modulo 2^16 only
     resolved = ticks({"timer_tick_ns": tick_ns, "timer_wraps_from_arrival": True})
     assert resolved == [0, 1000, 2 * 65536 + 2000]
+
+
+def test_four_character_version_wins_over_a_look_alike_serial_reply() -> None:
+    # FF '?' 'H' '-' 'p' '$': the four bytes also sum to '$' (a valid serial checksum)
+    (reply,) = decode_all(b"\xff?H-p$")
+    assert isinstance(reply, DeviceReply)
+    assert (reply.kind, reply.text) == ("version", "?H-p")
+    assert not not_version_like(int.from_bytes(b"?H-p", "big"))
+    assert not_version_like(123456)
+
+
+def test_dmu_packet_look_alike_made_of_replies_is_read_as_replies() -> None:
+    # found by hypothesis: these 20 bytes of replies also pass the 18-byte packet checksum
+    options = {"variant": "dmu-scaled"}
+    packet = dmu_packet((0, 0, 0, 0, 0, 0, 1126, 0))
+    replies = b"\xff0;-^lm||$" + b"H" + b"\xff;^m||00$"
+    assert sum(replies[1:17]) & 0xFF == replies[17]  # the look-alike
+    records = decode_all(packet + replies, options)
+    kinds = [r.kind if isinstance(r, DeviceReply) else "sample" for r in records]
+    assert kinds == ["sample", "version", "ping", "version"]

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import pytest
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers.records import ImuSample, ImuVariant, Stamp
+from drivers import registry
+from drivers.records import DeviceReply, ImuSample, ImuVariant, Stamp
+from drivers.rga300ca.framer import not_version_like
 from tests.drivers.contract import FramerContract, ProtocolCase
 
 G = 9.80665
@@ -95,3 +100,43 @@ class TestRga300caDmuScaledContract(FramerContract):
     case = ProtocolCase(
         "rga300ca", records=dmu_samples(), same=same_sample, options={"variant": "dmu-scaled"}
     )
+
+
+replies = st.one_of(
+    st.sampled_from([("ping", "H"), ("bias-zeroed", "Z"), ("scaled-mode", "C")]).map(
+        lambda kt: DeviceReply(Stamp(0), "rga300ca", kt[0], kt[1])
+    ),
+    st.integers(0, 2**32 - 1)
+    .filter(not_version_like)
+    .map(lambda v: DeviceReply(Stamp(0), "rga300ca", "serial", str(v), v)),
+    st.text(st.characters(min_codepoint=0x20, max_codepoint=0x7E, exclude_characters="$"))
+    .filter(bool)
+    .map(lambda t: DeviceReply(Stamp(0), "rga300ca", "version", t[:80])),
+)
+
+
+@pytest.mark.parametrize("variant", ["aa55", "dmu-scaled"])
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_packets_and_replies_mixed_any_chunking(variant: str, data: st.DataObject) -> None:
+    options = {"variant": variant}
+    samples = aa55_samples() if variant == "aa55" else dmu_samples()
+    records = data.draw(st.lists(st.one_of(samples, replies), min_size=1, max_size=8))
+    stream = b"".join(registry.encode("rga300ca", r, options) for r in records)
+    cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=8)))
+    framer = registry.make_framer("rga300ca", options)
+    frames = []
+    for a, b in zip([0, *cuts], [*cuts, len(stream)], strict=True):
+        frames += framer.feed(stream[a:b])
+    frames += framer.flush()
+    assert b"".join(f.data for f in frames) == stream  # nothing lost, nothing invented
+    decoder = registry.make_decoder("rga300ca", options)
+    got = [r for f in frames for r in decoder.decode(f)]
+    assert len(got) == len(records)
+    for g, want in zip(got, records, strict=True):
+        if isinstance(want, DeviceReply):
+            assert isinstance(g, DeviceReply)
+            assert (g.kind, g.text, g.value) == (want.kind, want.text, want.value)
+        else:
+            assert isinstance(g, ImuSample)
+            assert same_sample(dataclasses.replace(g, timer_ticks=0), want)
