@@ -494,6 +494,7 @@ class Recorder:
             self._loop()
         except Exception as exc:  # supervised: a bug must not kill recording silently
             log.exception("recorder thread failed")
+            self._closed = True  # later writes are counted as not recorded
             self._abandon_file()
             self.stats.errors.append(f"internal: {exc!r}")
             self.stats.state = "stopped"
