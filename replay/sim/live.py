@@ -4,9 +4,11 @@
 pty per device.  The reader (the daemon, with the real pyserial path) opens
 ``sim.ports[name]``: a symlink to the pty's slave side that stays the same
 when a port is closed and reopened (a new pty behind the same name, as udev's
-stable names do for a re-plugged USB adapter).  PPS edges go to a
-:class:`drivers.pps.sim.PpsSimSender` on a Unix datagram socket (the daemon
-binds it with ``SimPpsSource(path)``).
+stable names do for a re-plugged USB adapter).  While a port is closed, and
+after the simulator closes, the name does not exist (a reader reopening by
+name gets "no such file", never a recycled /dev/pts/N of another pty).
+PPS edges go to a :class:`drivers.pps.sim.PpsSimSender` on a Unix datagram
+socket (the daemon binds it with ``SimPpsSource(path)``).
 
 Ptys do not pace by baud rate: every chunk is written at its own arrival time
 (the device's baud rate, output latency and the serial read latency are in
@@ -32,8 +34,9 @@ API (one background thread; everything is safe to call from another thread)::
         sim.sent             # {"imu": samples whose last byte was written, ...}
     # leaving the block stops the thread and closes the ptys
 
-``sent`` counts a sample when its message's last byte was written (bytes
-written while a port was closed are lost and counted in ``lost`` instead);
+``sent`` counts a sample when its message's last byte was written to the pty
+(samples whose bytes were due while a port was closed, or still waiting in a
+closed or overrun port's buffer, are counted in ``lost`` instead);
 ``pps_sent`` counts edges delivered.  ``real_ns(sim_host_ns)`` and
 ``sim_host_ns(real_ns)`` convert between the two time scales;
 ``utc_ns(real_ns)`` is the simulated GPS time at a real monotonic instant
@@ -42,6 +45,7 @@ written while a port was closed are lost and counted in ``lost`` instead);
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import errno
 import heapq
@@ -96,6 +100,10 @@ class _Pty:
         tmp.replace(self.link)  # atomic: a reader never sees the name missing
 
     def close(self) -> None:
+        # the name goes first, as /dev/ttyUSB0 does on an unplug: a reader reopening by
+        # name must not find a recycled /dev/pts/N that another pty now owns
+        with contextlib.suppress(FileNotFoundError):
+            self.link.unlink()
         for fd in (self.master, self.slave):
             if fd >= 0:
                 with contextlib.suppress(OSError):
@@ -139,6 +147,13 @@ class LiveSimulator:
         self._first_sim_ns = self._events[0].sim_ns if self._events else 0
         self._t0_real_ns = 0
         self._pending: dict[str, bytearray] = {name: bytearray() for name in streams.streams}
+        # stream positions: pending[0] is byte _head of everything queued; _awaiting holds
+        # (end position, samples) of messages not yet completely written
+        self._queued = dict.fromkeys(streams.streams, 0)
+        self._head = dict.fromkeys(streams.streams, 0)
+        self._awaiting: dict[str, collections.deque[tuple[int, int]]] = {
+            name: collections.deque() for name in streams.streams
+        }
         self._injected: dict[str, list[bytes]] = {name: [] for name in streams.streams}
         self._reopen_at: dict[str, int] = {}
         self._pps_paused = False
@@ -224,7 +239,7 @@ class LiveSimulator:
         name after ``reopen_after_s`` real seconds (None: stays closed)."""
         with self._lock:
             self._ptys[name].close()
-            self._pending[name].clear()
+            self._drop(name, len(self._pending[name]))  # bytes in flight die with the port
             if reopen_after_s is not None:
                 self._reopen_at[name] = time.monotonic_ns() + round(reopen_after_s * NS)
 
@@ -359,15 +374,25 @@ class LiveSimulator:
         injected = self._injected[name]
         pending = self._pending[name]
         pending += data
+        self._queued[name] += len(data)
         if samples:  # a message ends here: injected bytes go between messages
+            self._awaiting[name].append((self._queued[name], samples))
             for burst in injected:
                 pending += burst
+                self._queued[name] += len(burst)
             injected.clear()
         if len(pending) > _MAX_PENDING:  # the reader is not reading: the UART overruns
             self.overrun_bytes[name] += len(pending) - _MAX_PENDING
-            del pending[: len(pending) - _MAX_PENDING]
+            self._drop(name, len(pending) - _MAX_PENDING)
         self._flush(name)
-        self.sent[name] += samples
+
+    def _drop(self, name: str, nbytes: int) -> None:
+        """The oldest ``nbytes`` pending bytes never reach the reader."""
+        del self._pending[name][:nbytes]
+        self._head[name] += nbytes
+        awaiting = self._awaiting[name]
+        while awaiting and awaiting[0][0] <= self._head[name]:
+            self.lost[name] += awaiting.popleft()[1]
 
     def _flush(self, name: str) -> None:
         pty = self._ptys[name]
@@ -383,3 +408,7 @@ class LiveSimulator:
                 raise
             self.bytes_written[name] += n
             del pending[:n]
+            self._head[name] += n
+            awaiting = self._awaiting[name]
+            while awaiting and awaiting[0][0] <= self._head[name]:
+                self.sent[name] += awaiting.popleft()[1]

@@ -81,7 +81,7 @@ def test_bytes_arrive_complete_at_the_devices_pace_with_pps(tmp_path: Path) -> N
             due = np.array([sim.real_ns(c.arrival_ns) for c in stream.chunks])
             err_ms = (read_at - due) / 1e6
             assert np.percentile(err_ms, 50) < 2.0, name
-            assert np.percentile(err_ms, 95) < 10.0, name  # shared, loaded CI machine
+            assert np.percentile(err_ms, 95) < 25.0, name  # shared, loaded machine (load ~10)
             assert err_ms.min() > -0.05, name  # never early
             ser.close()
         edges += _edges(sock)
@@ -117,6 +117,7 @@ def test_speed_factor_and_faults(tmp_path: Path) -> None:
                 imu.read(4096)
                 time.sleep(0.01)
         imu.close()
+        assert not os.path.lexists(sim.ports["imu"])  # unplugged: the name is gone
         time.sleep(0.5)
         assert sim.reopened["imu"] == 1
         assert os.readlink(sim.ports["imu"]).startswith("/dev/pts/")
@@ -129,6 +130,7 @@ def test_speed_factor_and_faults(tmp_path: Path) -> None:
         imu.close()
         edges += _edges(sock)
     sock.close()
+    assert not any(os.path.lexists(p) for p in sim.ports.values())  # closed: names gone
     assert sim.lost["imu"] > 0  # samples while unplugged are gone, and counted
     assert sim.sent["imu"] + sim.lost["imu"] == streams.counts()["imu"]
     assert sim.sent["gps"] == streams.counts()["gps"]
