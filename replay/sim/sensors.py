@@ -183,6 +183,7 @@ def simulate_drive(
     imu_latency_s: float = 0.0075,
     kind_override: str | None = None,
     body_motion: BodyMotion | None = None,
+    pps_during_outages: bool = False,
 ) -> SimulatedDrive:
     """Simulate the three devices on ``trajectory`` (see the module docstring).
 
@@ -193,6 +194,8 @@ def simulate_drive(
     ``imu_clock_ppm``/``compass_clock_ppm``: the devices' own oscillators.
     ``gravity_mps2``: local gravity (9.8080 is the paper's Calgary lab value).
     ``body_motion``: body pitch/roll and ground slope (None: a level, rigid vehicle).
+    ``pps_during_outages``: a receiver without a fix keeps pulsing (False: the
+    pulse stops with the fix, as receivers that gate 1PPS on a valid fix do).
     """
     if sensor_model is None:
         sensor_model = load_default("rga300ca-paper")
@@ -367,6 +370,8 @@ def simulate_drive(
                 heading_rad=float(tr.heading_rad[i]) % (2.0 * math.pi),
             )
         )
+    if not pps_during_outages and gps_outages:
+        pps_model = replace(pps_model, pauses=(*pps_model.pauses, *gps_outages))
     pps = pps_edges(clock, start, end, pps_model, rng)
 
     return SimulatedDrive(

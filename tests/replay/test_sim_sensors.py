@@ -212,3 +212,15 @@ def test_body_motion_tilts_the_sensors_and_leaks_gravity() -> None:
     assert np.std(c_tilted - c_level) > 0.0
     gyro = np.array([s.gyro_z for s in tilted.imu]) - np.array([s.gyro_z for s in level.imu])
     assert np.max(np.abs(gyro)) < math.radians(0.5)  # the yaw rate barely changes
+
+
+def test_pps_stops_with_the_fix_unless_asked_to_go_on() -> None:
+    traj = paper_drive(1, duration_s=60.0, static_start_s=5.0)
+    gated = sensors.simulate_drive(traj, seed=1, gps_outages=((20.0, 30.0),))
+    free = sensors.simulate_drive(
+        traj, seed=1, gps_outages=((20.0, 30.0),), pps_during_outages=True
+    )
+    assert len(free.pps) - len(gated.pps) == 10
+    seconds = [(gated.clock.utc_ns(e.host_ns) - traj.start_utc_ns) / NS for e in gated.pps]
+    assert not any(20.0 <= round(s) < 30.0 for s in seconds)
+    assert [e.sequence for e in gated.pps] == list(range(1, len(gated.pps) + 1))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -135,3 +136,16 @@ def test_named_scenarios() -> None:
     assert np.all(tr.scenario("static").grid.speed_mps == 0.0)
     with pytest.raises(ValueError, match="unknown scenario"):
         tr.scenario("nope")
+
+
+def test_a_route_file_is_a_scenario(tmp_path: Path) -> None:
+    path = tmp_path / "loop.toml"
+    path.write_text(
+        '[route]\nname = "loop"\nstatic_start_s = 2.0\n'
+        "[route.waypoints]\nnorth_m = [0.0, 50.0, 50.0, 0.0]\neast_m = [0.0, 0.0, 50.0, 50.0]\n"
+    )
+    traj = tr.scenario(str(path), seed=2)
+    assert traj.name == "loop"
+    assert math.degrees(traj.grid.heading_rad[-1] - traj.grid.heading_rad[0]) == pytest.approx(
+        360.0, abs=5.0
+    )
