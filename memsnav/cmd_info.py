@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--gap-factor",
         type=float,
         default=3.0,
-        help="a gap is an interval longer than this many median intervals (default 3)",
+        help="a gap: longer than this many 90th-percentile intervals (default 3)",
     )
     parser.add_argument("--min-gap", type=float, default=0.1, help="and longer than this (s)")
     parser.add_argument("--max-gaps", type=int, default=3, help="gaps listed per channel")

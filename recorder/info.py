@@ -2,8 +2,10 @@
 
 Works on truncated files too (one linear pass, :mod:`recorder.mcapscan`).
 A gap is an interval between consecutive messages of a channel longer than
-``gap_factor`` times the channel's median interval (and at least
-``min_gap_s``), so a 1 Hz GPS is not flagged where a 100 Hz IMU would be.
+``gap_factor`` times the channel's 90th-percentile interval (and at least
+``min_gap_s``), so a 1 Hz GPS is not flagged where a 100 Hz IMU would be, and the
+bursty raw channels (several reads per GPS epoch, then a pause) are judged by
+their pauses rather than by the short intervals inside a burst.
 """
 
 from __future__ import annotations
@@ -151,7 +153,7 @@ def _time_stats(summary: ChannelSummary, t: list[int], gap_factor: float, min_ga
     if len(t) < 2:
         return
     intervals = [b - a for a, b in itertools.pairwise(t)]
-    median = statistics.median(intervals)
-    summary.median_interval_s = median / 1e9
-    threshold = max(gap_factor * median, min_gap_s * 1e9)
+    summary.median_interval_s = statistics.median(intervals) / 1e9
+    p90 = statistics.quantiles(intervals, n=10)[-1] if len(intervals) > 1 else intervals[0]
+    threshold = max(gap_factor * p90, min_gap_s * 1e9)
     summary.gaps = [Gap(a, b) for a, b in itertools.pairwise(t) if b - a > threshold]

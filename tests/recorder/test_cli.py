@@ -20,10 +20,10 @@ from tests.recorder import samples
 S = 1_000_000_000
 
 
-def _drive(path: Path) -> None:
-    """10 s of 1 Hz GPS with a 3 s outage, 10 Hz poses, 100 Hz raw IMU bytes."""
+def _drive(path: Path, seconds: int = 10) -> None:
+    """1 Hz GPS with an outage from 3 s to 6 s, 10 Hz poses, 100 Hz raw IMU bytes."""
     items: list[object] = []
-    for k in range(1000):
+    for k in range(100 * seconds):
         t = k * S // 100
         items.append(RawChunk("imu", t, b"\xaa\x55" + bytes(22)))
         if k % 10 == 0:
@@ -38,17 +38,17 @@ def _drive(path: Path) -> None:
 
 def test_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "d.mcap"
-    _drive(path)
+    _drive(path, seconds=60)
     s = summarize(path)
     by_topic = {c.topic: c for c in s.channels}
-    assert by_topic["/imu/raw"].messages == 1000
+    assert by_topic["/imu/raw"].messages == 6000
     assert by_topic["/imu/raw"].rate_hz == pytest.approx(100.0)
     assert by_topic["/imu/raw"].gaps == []
     gps = by_topic["/gps/fix"]
-    assert gps.messages == 7 and gps.schema == "memsnav.GpsFix"
+    assert gps.messages == 57 and gps.schema == "memsnav.GpsFix"
     assert [g.seconds for g in gps.gaps] == [pytest.approx(4.0)]  # 2 s -> 6 s
     assert by_topic["/gps/location"].schema == "foxglove.LocationFix"
-    assert s.finished and s.time_range == (samples.UTC0, samples.UTC0 + 999 * S // 100)
+    assert s.finished and s.time_range == (samples.UTC0, samples.UTC0 + 5999 * S // 100)
     assert memsnav(["info", str(path)]) == 0
     text = capsys.readouterr().out
     assert "/gps/fix" in text and "gap 4.000 s" in text and "config: k=v" in text
@@ -86,3 +86,17 @@ def test_export_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     names = [t.find("g:name", ns).text for t in tracks]  # type: ignore[union-attr]
     assert names == ["/pose", "/gps/fix"]  # in order of first appearance
     assert len(tracks[0].findall(".//g:trkpt", ns)) == 100
+
+
+def test_bursty_raw_channel_has_no_false_gaps(tmp_path: Path) -> None:
+    """A GPS port read in bursts (3 reads 1 ms apart every 200 ms): only the real outage."""
+    items: list[object] = []
+    for epoch in range(100):
+        if 40 <= epoch < 50:
+            continue  # a 2 s outage
+        for k in range(3):
+            items.append(RawChunk("gps", epoch * S // 5 + k * 1_000_000, b"$GPGGA"))
+    path = tmp_path / "bursty.mcap"
+    write_file(path, items, to_utc=lambda ns: samples.UTC0 + ns)
+    (raw,) = summarize(path).channels
+    assert [round(g.seconds, 3) for g in raw.gaps] == [2.198]
