@@ -215,12 +215,14 @@ def _imu_payloads(drive: SimulatedDrive, spec: PortSpec) -> list[_Payload]:
     variant = str(spec.options.get("variant", "aa55"))
     tick_ns = float(spec.options.get("timer_tick_ns", 790.0))  # type: ignore[arg-type]
     down = spec.options.get("timer_direction", "down") == "down"
-    t0 = _time_of(drive.imu[0]) if drive.imu else 0
+    # the timer counts the unit's own oscillator, which also paces its samples: in
+    # device time the samples are exactly one nominal period apart
+    period_ns = NS / drive.imu_rate_hz
     encode = _Encoder(spec)
     out: list[_Payload] = []
-    for sample in drive.imu:
+    for index, sample in enumerate(drive.imu):
         t = _time_of(sample)
-        ticks = round((t - t0) / tick_ns)
+        ticks = round(index * period_ns / tick_ns)
         g = math.hypot(sample.accel_y or 0.0, sample.accel_z or 0.0)
         record = replace(
             sample,

@@ -60,7 +60,7 @@ def test_imu_packets_decode_back_to_the_simulated_samples(drive: SimulatedDrive)
         assert got.accel_z == pytest.approx(sim.accel_z, abs=1e-12)
     # the unit's 16-bit timer unwraps to the device clock: 20 Hz at 0.79 us/tick
     ticks = np.diff([s.timer_ticks for s in decoded])
-    assert np.median(ticks) * 790e-9 == pytest.approx(0.05, rel=1e-3)
+    assert np.median(ticks) * 790e-9 == pytest.approx(0.05, rel=1e-4)
 
 
 def test_gps_nmea_cycles_decode_back_to_the_fixes(drive: SimulatedDrive) -> None:
