@@ -108,6 +108,7 @@ def test_speed_factor_and_faults(tmp_path: Path) -> None:
         sim.start()
         _read_all({"gps": gps, "imu": imu}, time.monotonic() + 1.0, got, (sock, edges))
         sim.garbage("gps", 50)
+        sim.wrong_baud("gps", 40, rx_baud=38400)  # what a reader at the wrong speed gets
         sim.pause_pps()
         sim.gps_outage(5.0)  # drive seconds
         # unplug the IMU: the reader sees a hang-up; the name comes back with a new pty
@@ -140,3 +141,4 @@ def test_speed_factor_and_faults(tmp_path: Path) -> None:
     text = b"".join(b for _, b in got["gps"])
     assert b",0,00," in text  # GGA with fix quality 0: the outage
     assert text != streams.streams["gps"].data  # garbage went in
+    assert b"\x00\x00\x00" in text  # the wrong-baud burst: 4800 baud bits read at 38400
