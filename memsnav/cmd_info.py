@@ -19,7 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=3.0,
         help="a gap: longer than this many 90th-percentile intervals (default 3)",
     )
-    parser.add_argument("--min-gap", type=float, default=0.1, help="and longer than this (s)")
+    parser.add_argument(
+        "--min-gap", type=float, default=1.0, help="and longer than this (s, default 1)"
+    )
     parser.add_argument("--max-gaps", type=int, default=3, help="gaps listed per channel")
 
 

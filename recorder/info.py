@@ -2,10 +2,10 @@
 
 Works on truncated files too (one linear pass, :mod:`recorder.mcapscan`).
 A gap is an interval between consecutive messages of a channel longer than
-``gap_factor`` times the channel's 90th-percentile interval (and at least
-``min_gap_s``), so a 1 Hz GPS is not flagged where a 100 Hz IMU would be, and the
-bursty raw channels (several reads per GPS epoch, then a pause) are judged by
-their pauses rather than by the short intervals inside a burst.
+``gap_factor`` times the channel's 90th-percentile interval and longer than
+``min_gap_s`` (1 s): a 1 Hz GPS is judged by its seconds, and a raw channel that
+arrives in bursts (reads for a third of a second, then silence) is not flagged
+for its pauses.
 """
 
 from __future__ import annotations
@@ -112,7 +112,7 @@ class FileSummary:
         }
 
 
-def summarize(path: str | Path, gap_factor: float = 3.0, min_gap_s: float = 0.1) -> FileSummary:
+def summarize(path: str | Path, gap_factor: float = 3.0, min_gap_s: float = 1.0) -> FileSummary:
     by_id: dict[int, ChannelSummary] = {}
     times: dict[int, list[int]] = {}
     with open(path, "rb") as f:
