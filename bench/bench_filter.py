@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -40,59 +41,67 @@ def side_by_side(lines: list[str]) -> None:
         "### Ours vs FilterPy (paper model, simulated 100 Hz RGA300CA drive, 300 s)",
         "",
         "| model set | states | max abs position diff (m) | predict: ours N=1 / N=5 / N=10 "
-        "| predict: FilterPy | ratio N=1 / N=5 | end to end: ours N=1 / N=5 | end to end: "
+        "| predict: FilterPy | ratio N=1 / N=5 / N=10 | end to end: ours N=1 / N=5 | end to end: "
         "FilterPy | ratio N=1 / N=5 |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for model_set in ("paper-ar", "paper-gm"):
-        rates: dict[int, float] = {}
-        e2e: dict[int, float] = {}
-        diff = math.nan
-        dim = 0
-        for n in (1, 5, 10):
-            cfg = FilterConfig(model_set=model_set, init_static_s=20, covariance_every_n=n,
-                               gating=False)  # fmt: skip
-            nav = Navigator(cfg, SM)
-            i = start_navigator(nav, records)
-            rest = records[i:]
-            imu = [r for r in rest if isinstance(r, ImuSample)]
-            probe = Navigator(cfg, SM)
-            start_navigator(probe, records)
-            t0 = time.perf_counter()
-            for sample in imu:
-                probe.predict(sample)
-            rates[n] = len(imu) / (time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            ours = offline.run(rest, cfg, SM, navigator=nav)
-            e2e[n] = len(imu) / (time.perf_counter() - t0)
-            dim = nav.dim
-            if n == 1:
-                fresh = Navigator(cfg, SM)
-                start_navigator(fresh, records)
-                start = reference.Start.of(fresh)
-                ref = reference.PaperFilter(SM, model_set, start)
+
+        def config(n: int, model_set: str = model_set) -> FilterConfig:
+            return FilterConfig(model_set=model_set, init_static_s=20, covariance_every_n=n,  # type: ignore[arg-type]
+                                gating=False)  # fmt: skip
+
+        def started(n: int) -> tuple[Navigator, int]:
+            nav = Navigator(config(n), SM)
+            return nav, start_navigator(nav, records)
+
+        nav1, i = started(1)
+        rest = records[i:]
+        imu = [r for r in rest if isinstance(r, ImuSample)]
+        start = reference.Start.of(nav1)
+        makers: dict[str, Callable[[], Navigator | reference.PaperFilter]] = {
+            "1": lambda: started(1)[0],
+            "5": lambda: started(5)[0],
+            "10": lambda: started(10)[0],
+            "ref": lambda m=model_set, st=start: reference.PaperFilter(SM, m, st),  # type: ignore[misc]
+        }
+        rates = dict.fromkeys(makers, 0.0)
+        for _ in range(3):  # interleaved, best of 3: the machine is shared
+            for name, make in makers.items():
+                obj = make()
                 t0 = time.perf_counter()
                 for sample in imu:
-                    ref.predict(sample)
-                ref_rate = len(imu) / (time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                theirs = reference.run(rest, SM, model_set, start)
-                ref_e2e = len(imu) / (time.perf_counter() - t0)
-                a = np.array([(p.north_m, p.east_m) for p in ours])
-                b = np.array([(x, y) for _, x, y in theirs])
-                diff = float(np.max(np.abs(a - b)))
+                    obj.predict(sample)
+                rates[name] = max(rates[name], len(imu) / (time.perf_counter() - t0))
+        e2e: dict[str, float] = {}
+        t0 = time.perf_counter()
+        ours = offline.run(rest, config(1), SM, navigator=nav1)
+        e2e["1"] = len(imu) / (time.perf_counter() - t0)
+        nav5, j = started(5)
+        t0 = time.perf_counter()
+        offline.run(records[j:], config(5), SM, navigator=nav5)
+        e2e["5"] = len(imu) / (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        theirs = reference.run(rest, SM, model_set, start)
+        e2e["ref"] = len(imu) / (time.perf_counter() - t0)
+        a = np.array([(p.north_m, p.east_m) for p in ours])
+        b = np.array([(x, y) for _, x, y in theirs])
+        diff = float(np.max(np.abs(a - b)))
+        ref_rate = rates["ref"]
         lines.append(
-            f"| {model_set} | {dim} | {diff:.1e} | {rates[1]:,.0f} / {rates[5]:,.0f} / "
-            f"{rates[10]:,.0f} | {ref_rate:,.0f} | {rates[1] / ref_rate:.1f}x / "
-            f"{rates[5] / ref_rate:.1f}x | {e2e[1]:,.0f} / {e2e[5]:,.0f} | {ref_e2e:,.0f} | "
-            f"{e2e[1] / ref_e2e:.1f}x / {e2e[5] / ref_e2e:.1f}x |"
+            f"| {model_set} | {nav1.dim} | {diff:.1e} | {rates['1']:,.0f} / {rates['5']:,.0f} / "
+            f"{rates['10']:,.0f} | {ref_rate:,.0f} | {rates['1'] / ref_rate:.1f}x / "
+            f"{rates['5'] / ref_rate:.1f}x / {rates['10'] / ref_rate:.1f}x | {e2e['1']:,.0f} / "
+            f"{e2e['5']:,.0f} | {e2e['ref']:,.0f} | {e2e['1'] / e2e['ref']:.1f}x / "
+            f"{e2e['5'] / e2e['ref']:.1f}x |"
         )
     lines += [
         "",
         "IMU samples per second (higher is better); N = covariance propagated every N IMU "
         "samples (mechanization and bias models every sample; N = 1 is the FilterPy "
-        "reference's discretisation, hence the identical estimates).  End to end includes "
-        "GPS position updates at 1 Hz and building a Pose per sample.",
+        "reference's discretisation, hence the identical estimates).  `predict` alone: best of "
+        "3 interleaved runs.  End to end (one run) includes GPS position updates at 1 Hz and "
+        "building a Pose per sample.",
         "",
     ]
 

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from drivers.records import CompassReading, GpsFix, ImuSample, TimeQuality
 from fusion import kalman, modelsets
-from fusion.blocks import AutoRegressive, Block, GaussMarkov, White
+from fusion.blocks import AutoRegressive, Block, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
 from fusion.mounting import rotation_rpy_deg
@@ -112,6 +112,9 @@ class Navigator:
         self._phi_index: NDArray[np.intp] | None = None
         self._q_index: NDArray[np.intp] | None = None
         self._eye: Matrix = np.eye(1)
+        self._scalar_blocks: list[Block] = []
+        self._scalar_at: list[tuple[int, int]] = []
+        self._ar_blocks: list[tuple[int, int, AutoRegressive]] = []
         self._rejections: dict[str, int] = {}
         self.nis_log: list[NisRecord] = []
         self.epochs: list[Epoch] = []
@@ -150,6 +153,7 @@ class Navigator:
         self._yaw_sum = 0.0
         self._yaw_count = 0
         self._yaw_rate = self._an = self._ae = 0.0
+        self._quality = TimeQuality.NONE  # of the latest IMU sample's time
         self._mean_dt = 0.01  # running mean IMU interval (s), for averaged measurements
         self._prev: tuple[float, ...] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
         self._level_trig = (1.0, 0.0, 1.0, 0.0)  # cos/sin of roll, pitch (yaw-only IMUs)
@@ -245,6 +249,7 @@ class Navigator:
         if imu.stamp.time_ns is None:
             raise ValueError("ImuSample.stamp.time_ns must be set (stamp records first)")
         t = imu.stamp.time_ns + self._offset_ns
+        self._quality = imu.stamp.quality
         if self.tilt is None:
             self._layout(imu.gyro_x is not None and imu.gyro_y is not None)
         sample = self._body(imu)
@@ -332,32 +337,36 @@ class Navigator:
             self._index_layout()
         assert self._phi_index is not None and self._q_index is not None
         phi = self._eye.copy()
-        Q = np.zeros_like(phi)
+        Q = np.zeros((self.dim, self.dim))
         values = [T, T, -sae, san, -sc, ss, -ss, -sc, -T]
         q_values = [self._vrw2 * T, self._vrw2 * T, 0.0 if self._yaw_white else self._arw2 * T]
         if self.tilt:
             values += [*self._win[5:9], -T, -T]
             walk2 = self.config.tilt_gyro_bias_walk**2 * T
             q_values += [self._gy_noise**2 * T, self._gx_noise**2 * T, walk2, walk2]
+        # scalar bias blocks: their exact transition over T, written with the others
+        exp = math.exp
+        for block in self._scalar_blocks:
+            if isinstance(block, GaussMarkov):
+                f = exp(-block.beta_per_s * T)
+                values.append(f)
+                q_values.append(block.sigma**2 * (1.0 - f * f))
+            elif isinstance(block, White):
+                values.append(0.0)
+                q_values.append(block.density**2 / max(T, 1e-6))
+            elif isinstance(block, RandomConstant):
+                values.append(1.0)
+                q_values.append(block.random_walk**2 * T)
         phi.flat[self._phi_index] = values
         Q.flat[self._q_index] = q_values
         ticks: list[int] = []
-        for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
-            steps = 0
-            if isinstance(block, AutoRegressive):
-                assert self.time_ns is not None
-                steps = block.ticks(self._ar_t0_ns, self.time_ns) - self._ar_ticks[i]
-                if steps:  # no tick in this window: identity, no noise
-                    pb, qb = block.transition(T, steps)
-                    phi[at : at + block.size, at : at + block.size] = pb
-                    Q[at : at + block.size, at : at + block.size] = qb
-            elif isinstance(block, GaussMarkov):
-                f = math.exp(-block.beta_per_s * T)
-                phi[at, at], Q[at, at] = f, block.sigma**2 * (1.0 - f * f)
-            elif isinstance(block, White):
-                phi[at, at], Q[at, at] = 0.0, block.density**2 / max(T, 1e-6)
-            elif block.random_walk:
-                Q[at, at] = block.random_walk**2 * T
+        assert self.time_ns is not None
+        for i, at, ar in self._ar_blocks:  # AR: identity unless the AR clock ticked
+            steps = ar.ticks(self._ar_t0_ns, self.time_ns) - self._ar_ticks[i]
+            if steps:
+                pb, qb = ar.transition(T, steps)
+                phi[at : at + ar.size, at : at + ar.size] = pb
+                Q[at : at + ar.size, at : at + ar.size] = qb
             ticks.append(steps)
         return phi, Q, ticks
 
@@ -371,6 +380,15 @@ class Navigator:
         if self.tilt:
             pairs += [(VN, 5), (VE, 5), (VN, 6), (VE, 6), (5, 7), (6, 8)]
             q_pairs += [(5, 5), (6, 6), (7, 7), (8, 8)]
+        self._scalar_blocks, self._scalar_at, self._ar_blocks = [], [], []
+        for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
+            if isinstance(block, AutoRegressive):
+                self._ar_blocks.append((i, at, block))
+            else:
+                self._scalar_blocks.append(block)
+                self._scalar_at.append((at, at - self._block_at[0]))
+                pairs.append((at, at))
+                q_pairs.append((at, at))
         self._phi_index = np.array([i * d + j for i, j in pairs])
         self._q_index = np.array([i * d + j for i, j in q_pairs])
         self._eye = np.eye(d)
@@ -382,14 +400,16 @@ class Navigator:
         phi, Q, ticks = self.transition()
         self.P = kalman.propagate(self.P, phi, Q)
         base = self._block_at[0]
-        for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
-            s = slice(at - base, at - base + block.size)
-            if isinstance(block, AutoRegressive):
-                if ticks[i]:
-                    self._ar_ticks[i] += ticks[i]
-                    self._xb[s] = phi[at : at + block.size, at : at + block.size] @ self._xb[s]
-            elif isinstance(block, GaussMarkov | White):
-                self._xb[s] *= phi[at, at]
+        xb = self._xb
+        for (i, at, ar), steps in zip(self._ar_blocks, ticks, strict=True):
+            if steps:
+                self._ar_ticks[i] += steps
+                k = at - base
+                xb[k : k + ar.size] = (
+                    phi[at : at + ar.size, at : at + ar.size] @ xb[k : k + ar.size]
+                )
+        for at, k in self._scalar_at:  # GM decays, white resets, RC holds
+            xb[k] *= phi[at, at]
         self._refresh_biases()
         self._win = [0.0] * 9
         self._win_count = 0
@@ -649,7 +669,7 @@ class Navigator:
             sigma_heading_rad=math.sqrt(P[PSI, PSI]),
             model_set=self.config.model_set,
             gps_age_s=age,
-            time_quality=TimeQuality.PPS_LOCKED,
+            time_quality=self._quality,
             origin_lat_rad=self.origin[0],
             origin_lon_rad=self.origin[1],
         )
