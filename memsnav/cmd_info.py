@@ -1,4 +1,4 @@
-"""``memsnav info FILE``: channels, schemas, counts, time range, rate per channel, gaps."""
+"""``memsnav info FILE...``: channels, schemas, counts, time range, rate per channel, gaps."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from recorder.info import FileSummary, summarize
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", help="an MCAP recording (finished or truncated)")
+    parser.add_argument(
+        "files", nargs="+", metavar="FILE", help="MCAP recordings (finished or not)"
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
         "--gap-factor",
@@ -61,13 +63,16 @@ def format_summary(s: FileSummary, max_gaps: int) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        s = summarize(args.file, gap_factor=args.gap_factor, min_gap_s=args.min_gap)
-    except OSError as exc:
-        print(f"memsnav info: {exc}", file=sys.stderr)
-        return 1
+    summaries = []
+    for path in args.files:
+        try:
+            summaries.append(summarize(path, gap_factor=args.gap_factor, min_gap_s=args.min_gap))
+        except OSError as exc:
+            print(f"memsnav info: {exc}", file=sys.stderr)
+            return 1
     if args.json:
-        print(json.dumps(s.as_dict(), indent=1))
+        data = [s.as_dict() for s in summaries]
+        print(json.dumps(data[0] if len(data) == 1 else data, indent=1))
     else:
-        print(format_summary(s, args.max_gaps))
+        print("\n\n".join(format_summary(s, args.max_gaps) for s in summaries))
     return 0

@@ -60,6 +60,9 @@ def test_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     assert memsnav(["info", str(cut)]) == 0
     assert "NOT finished" in capsys.readouterr().out
+    assert memsnav(["info", str(path), str(cut), "--json"]) == 0
+    both = json.loads(capsys.readouterr().out)
+    assert [d["finished"] for d in both] == [True, False]
 
 
 def test_export_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
