@@ -88,7 +88,9 @@ class Result:
     sim_late_ms: float
 
 
-def measure_daemon(name: str, imu_hz: float, imu_baud: int, drive_s: float, tmp: Path) -> Result:
+def measure_daemon(
+    name: str, *, imu_hz: float, imu_baud: int, drive_s: float, pose_rate_hz: float, tmp: Path
+) -> Result:
     trajectory = paper_drive(1, duration_s=drive_s, static_start_s=WARM_UP_S, static_end_s=2.0)
     drive = simulate_drive(
         trajectory, seed=1, imu_rate_hz=imu_hz, gps_model=GpsModel(horizontal_sigma_m=0.0)
@@ -114,7 +116,9 @@ def measure_daemon(name: str, imu_hz: float, imu_baud: int, drive_s: float, tmp:
             extra=f'[mqtt]\nhost = "{broker.host}"\nport = {broker.port}\n'
             f'[recorder]\ndirectory = "{run_dir / "rec"}"\nfsync = false\n',
         )
-        text = text.replace("[daemon]\n", '[daemon]\npose_rate_hz = 0.0\nlog_level = "warning"\n')
+        text = text.replace(
+            "[daemon]\n", f'[daemon]\npose_rate_hz = {pose_rate_hz}\nlog_level = "warning"\n'
+        )
         config = run_dir / "memsnav.toml"
         config.write_text(text)
         got = Received()
@@ -205,14 +209,26 @@ def measure_peer(rate_hz: float, seconds: float, tmp: Path) -> tuple[float, floa
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench latency")
     parser.add_argument("--seconds", type=float, default=10.0, help="driving time per scenario")
+    parser.add_argument(
+        "--pose-rate", type=float, default=10.0, help="[daemon] pose_rate_hz (0: every sample)"
+    )
     args = parser.parse_args(argv)
+    sys.setswitchinterval(0.001)  # the subscriber shares this process with the simulator
     rows = []
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="memsnav-bench-latency-") as tmp_name:
         tmp = Path(tmp_name)
         for name, imu_hz, baud in (("paper rates", 20.0, 38400), ("IMU 200 Hz", 200.0, 115200)):
-            result = measure_daemon(name.replace(" ", "-"), imu_hz, baud, args.seconds, tmp)
-            peer = measure_peer(imu_hz, min(args.seconds, 15.0), tmp)
+            result = measure_daemon(
+                name.replace(" ", "-"),
+                imu_hz=imu_hz,
+                imu_baud=baud,
+                drive_s=args.seconds,
+                pose_rate_hz=args.pose_rate,
+                tmp=tmp,
+            )
+            peer_rate = args.pose_rate or imu_hz
+            peer = measure_peer(peer_rate, min(args.seconds, 15.0), tmp)
             rows.append((name, result, peer))
             print(
                 f"{name}: {result.poses} poses, p50 {result.p50_ms:.2f} ms, "
@@ -225,9 +241,11 @@ def main(argv: list[str]) -> int:
         "",
         "Last byte of an IMU packet written to its pty -> the pose from that sample received "
         "by an MQTT subscriber (mosquitto on loopback); the daemon is `memsnav run` as a "
-        "subprocess, one pose per IMU sample, compass 8 Hz, GPS 1 Hz, PPS. CPU is the "
+        f"subprocess, poses at {args.pose_rate:g} Hz (0: one per IMU sample; each pose is "
+        "measured against the IMU packet it was computed from), compass 8 Hz, GPS 1 Hz, "
+        "PPS, recording to MCAP. CPU is the "
         "daemon process's user+system time over the measured window, in % of one core. "
-        "Peer: a bare aiomqtt publish -> subscribe round trip at the IMU rate, 520-byte "
+        "Peer: a bare aiomqtt publish -> subscribe round trip at the same rate, 520-byte "
         "payload, on a broker of its own. Targets: p99 <= 5 ms; CPU <= 5 % at the paper's "
         "rates.",
         "",

@@ -13,7 +13,6 @@ not reentrant).  The status topic is retained, its last will says
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import ssl
 from collections import deque
@@ -130,8 +129,13 @@ class MqttPublisher:
                     self.stats.connected = True
                     self.stats.connects += 1
                     log.info("connected to %s:%d", self.config.host, self.config.port)
-                    await self._publish_loop(client)
-            except aiomqtt.MqttError as exc:
+                    # Iterating the (unsubscribed) message stream is how aiomqtt reports
+                    # a lost connection while there is nothing to send.
+                    async with asyncio.TaskGroup() as tasks:
+                        tasks.create_task(_until_disconnected(client))
+                        tasks.create_task(self._send_loop(client))
+            except* aiomqtt.MqttError as group:
+                exc = group.exceptions[0]
                 if self.stats.connected:
                     self.stats.disconnects += 1
                     log.warning("broker connection lost: %s", exc)
@@ -142,36 +146,23 @@ class MqttPublisher:
                 self.stats.connected = False
             await asyncio.sleep(self.config.reconnect_s)
 
-    async def _publish_loop(self, client: aiomqtt.Client) -> None:
-        # Iterating the (unsubscribed) message stream is how aiomqtt reports a lost
-        # connection while we have nothing to send.
-        watcher = asyncio.ensure_future(_until_disconnected(client))
-        try:
-            while True:
-                message = self._next()
-                if message is None:
-                    self._wake.clear()
-                    wake = asyncio.ensure_future(self._wake.wait())
-                    await asyncio.wait({wake, watcher}, return_when=asyncio.FIRST_COMPLETED)
-                    wake.cancel()
-                    if watcher.done():
-                        watcher.result()  # raises the MqttError
-                        raise aiomqtt.MqttError("disconnected")
-                    continue
-                try:
-                    await client.publish(
-                        message.topic, message.payload, qos=message.qos, retain=message.retain
-                    )
-                except aiomqtt.MqttError:
-                    self._put_back(message)
-                    raise
-                self.stats.published += 1
-                by_topic = self.stats.published_by_topic
-                by_topic[message.topic] = by_topic.get(message.topic, 0) + 1
-        finally:
-            watcher.cancel()
-            with contextlib.suppress(BaseException):
-                await watcher
+    async def _send_loop(self, client: aiomqtt.Client) -> None:
+        while True:
+            message = self._next()
+            if message is None:
+                self._wake.clear()
+                await self._wake.wait()
+                continue
+            try:
+                await client.publish(
+                    message.topic, message.payload, qos=message.qos, retain=message.retain
+                )
+            except aiomqtt.MqttError:
+                self._put_back(message)
+                raise
+            self.stats.published += 1
+            by_topic = self.stats.published_by_topic
+            by_topic[message.topic] = by_topic.get(message.topic, 0) + 1
 
     def _next(self) -> Outgoing | None:
         if self._status is not None:
@@ -206,6 +197,7 @@ class MqttPublisher:
 async def _until_disconnected(client: aiomqtt.Client) -> None:
     async for _ in client.messages:
         pass
+    raise aiomqtt.MqttError("disconnected")
 
 
 def _password(config: MqttConfig) -> str | None:

@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import logging
 import signal
+import sys
 import threading
 import time
 from collections import deque
@@ -41,6 +42,7 @@ log = logging.getLogger("memsnav.daemon")
 
 STARTUP_GRACE_S = 10.0  # the watchdog is petted while devices come up
 MAX_EVENTS = 20  # recent events kept in the status
+GIL_SWITCH_INTERVAL_S = 0.001
 
 
 class RecorderOutput(NullOutput):
@@ -276,6 +278,9 @@ class Daemon:
 
     async def run(self) -> dict[str, Any]:
         loop = asyncio.get_running_loop()
+        # The recorder's thread runs Python too: hand the GIL over after 1 ms instead of
+        # the default 5 ms, so a reader callback never waits long for it (pose latency).
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         for sig, handler in (
             (signal.SIGTERM, lambda: self.request_stop("SIGTERM")),
             (signal.SIGINT, lambda: self.request_stop("SIGINT")),
