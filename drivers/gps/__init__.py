@@ -39,8 +39,10 @@ def gps_options(table: Mapping[str, object] | None, where: str = "gps") -> GpsOp
     if encode_as not in ("nmea", "sirf"):
         raise ConfigError(f"{where}.encode_as: {encode_as!r} is not one of 'nmea', 'sirf'")
     nmea_keys = {f.name for f in fields(NmeaOptions)}
+    shared = {"reference_date"}  # the date the data is near: the same for both formats
     nmea = from_table(NmeaOptions, {k: v for k, v in table.items() if k in nmea_keys}, where)
-    sirf = from_table(SirfOptions, {k: v for k, v in table.items() if k not in nmea_keys}, where)
+    sirf_table = {k: v for k, v in table.items() if k not in nmea_keys or k in shared}
+    sirf = from_table(SirfOptions, sirf_table, where)
     return GpsOptions(nmea, sirf, encode_as)
 
 
@@ -48,7 +50,7 @@ class GpsDecoder:
     """Hands each frame to the NMEA or SiRF decoder by the frame's protocol."""
 
     def __init__(self, options: GpsOptions) -> None:
-        self.nmea = NmeaDecoder()
+        self.nmea = NmeaDecoder(options.nmea.reference_date)
         self.sirf = SirfDecoder(options.sirf)
 
     @property

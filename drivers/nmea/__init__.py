@@ -21,8 +21,7 @@ def make_framer(options: Mapping[str, object] | None = None) -> NmeaFramer:
 
 
 def make_decoder(options: Mapping[str, object] | None = None) -> NmeaDecoder:
-    nmea_options(options)  # validated, though the decoder has no options of its own yet
-    return NmeaDecoder()
+    return NmeaDecoder(nmea_options(options).reference_date)
 
 
 def encode(record: Record, options: Mapping[str, object] | None = None) -> bytes:

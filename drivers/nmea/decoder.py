@@ -16,7 +16,8 @@ starts, or as soon as the sentence that ended the last two cycles arrives.
 
 Time and date follow gpsd, so that fixes agree with gpsd's on its captures:
 
-* a date comes only from RMC with status ``A`` and from ZDA; it is carried
+* a date comes only from RMC with status ``A`` (moved by whole 10-bit week
+  rollovers to the one nearest ``reference_date``) and from ZDA; it is carried
   to later cycles and advanced by a day when the time of day wraps past
   midnight (GGA at 00:00:00 after RMC at 23:59:59);
 * a time of day is trusted from GGA, GLL, ZDA and RMC ``A``, not from RMC
@@ -37,6 +38,7 @@ import pynmea2
 
 from drivers.base import Frame
 from drivers.gpstime import NS_PER_S
+from drivers.nmea.options import DEFAULT_REFERENCE_DATE
 from drivers.nmea.spec import GSV_SATS_PER_SENTENCE, KMH_TO_MPS, KNOTS_TO_MPS, index
 from drivers.records import (
     FixMode,
@@ -54,6 +56,7 @@ _COMMA = ord(",")
 _HALF_DAY_NS = DAY_NS // 2
 _EPOCH_DATE = dt.date(1970, 1, 1)
 _ENDER_CONFIRMATIONS = 2
+_ROLLOVER_DAYS = 1024 * 7
 _FIX_SENTENCES = frozenset(
     {"GGA", "RMC", "GLL", "GSA"}
 )  # cycles that must end with the same sentence before we trust it
@@ -110,6 +113,19 @@ def date_ddmmyy(text: str) -> dt.date | None:
         return None
 
 
+def nearest_rollover(date: dt.date, reference: dt.date) -> dt.date:
+    """RMC's date moved by whole 1024-week GPS rollovers to the one nearest ``reference``.
+
+    Receivers with the 10-bit week bug send dates 19.6 years in the past
+    (a 2002 date in 2022); the two-digit year cannot tell.  Dates within
+    9.8 years of the reference are unchanged.  ZDA's four-digit year is
+    taken as sent.
+    """
+    days = (reference - date).days
+    shifts = round(days / _ROLLOVER_DAYS)
+    return date + dt.timedelta(days=shifts * _ROLLOVER_DAYS) if shifts else date
+
+
 def angle_deg(value: str, hemisphere: str, negative: str, max_deg: float) -> float | None:
     """``(d)ddmm.mmmm`` + hemisphere letter -> signed degrees."""
     number = to_float(value)
@@ -155,15 +171,15 @@ class _Epoch:
     pdop: float | None = None
     last_arrival_ns: int = 0
 
-    def fix(self) -> GpsFix:
+    def fix(self, previous_mode: FixMode) -> GpsFix:
         if self.no_fix:
             mode = FixMode.NO_FIX
         elif self.gsa_mode in (2, 3):
             mode = FixMode(self.gsa_mode)
         elif self.gga_quality:
             mode = FixMode.FIX_3D if self.alt_m is not None else FixMode.FIX_2D
-        elif self.valid_2d:
-            mode = FixMode.FIX_2D
+        elif self.valid_2d:  # valid, dimension not stated (RMC/GLL only): as before, at least 2-D
+            mode = max(previous_mode, FixMode.FIX_2D)
         else:
             mode = FixMode.NO_FIX
         kinds = "+".join(sorted(set(self.kinds)))
@@ -198,8 +214,10 @@ class _Epoch:
 class NmeaDecoder:
     """Stateful: carries the date, the open cycle and the GSV parts between sentences."""
 
-    def __init__(self) -> None:
+    def __init__(self, reference_date: str = DEFAULT_REFERENCE_DATE) -> None:
         self.stats: Counter[str] = Counter()
+        self._reference = dt.date.fromisoformat(reference_date)
+        self._last_mode = FixMode.NO_FIX
         self._date: dt.date | None = None
         self._last_tod_ns: int | None = None
         self._epoch: _Epoch | None = None
@@ -251,7 +269,9 @@ class NmeaDecoder:
         if epoch is not None:
             # a cycle of only ZDA (or VTG, GSV) says nothing about the fix: no GpsFix
             if not _FIX_SENTENCES.isdisjoint(epoch.kinds):
-                out.append(epoch.fix())
+                fix = epoch.fix(self._last_mode)
+                self._last_mode = fix.fix_mode
+                out.append(fix)
             self._epoch = None
 
     def _open(
@@ -352,7 +372,10 @@ class NmeaDecoder:
             return
         epoch.valid_2d = True
         if tod is not None:
-            self._trusted_time(epoch, tod, date_ddmmyy(f[_RMC_DATE]), frame, out)
+            date = date_ddmmyy(f[_RMC_DATE])
+            if date is not None:
+                date = nearest_rollover(date, self._reference)
+            self._trusted_time(epoch, tod, date, frame, out)
         self._position(epoch, f, _RMC_LAT, "RMC")
         knots = to_float(f[_RMC_SPEED])
         if knots is not None:

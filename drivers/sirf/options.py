@@ -8,13 +8,12 @@ from dataclasses import dataclass
 from typing import Literal
 
 from drivers.gpstime import utc_datetime_to_ns
+
+# The 10-bit GPS week is resolved to the epoch nearest the reference date (it must be
+# within ~9.8 years of the data); the default is the one NMEA dates use.
+from drivers.nmea.options import DEFAULT_REFERENCE_DATE
 from drivers.sirf.spec import MAX_PAYLOAD
 from drivers.tables import from_table
-
-# The 10-bit GPS week is resolved to the epoch nearest this date (it must be
-# within ~9.8 years of the data): the release date of this software.  Set it
-# to the recording date when decoding old captures.
-DEFAULT_REFERENCE_DATE = "2026-01-01"
 
 
 @dataclass(frozen=True, slots=True)

@@ -34,7 +34,8 @@ def _grid(lo: float, hi: float, step: float) -> st.SearchStrategy[float]:
     return st.integers(round(lo / step), round(hi / step)).map(lambda k: k * step)
 
 
-# SiRF: 10-bit weeks resolve within ~9.8 years of the reference date (2026-01-01 by default)
+# 10-bit weeks (SiRF) and RMC dates resolve within ~9.8 years of the reference date
+# (2026-01-01 by default)
 SIRF_T_MIN_S, SIRF_T_MAX_S = 1_483_228_800, 1_956_528_000  # 2017-01-01 .. 2032-01-01
 
 
@@ -74,7 +75,10 @@ def gps_fixes(
 
 
 def nmea_fixes(with_time_when_no_fix: bool) -> st.SearchStrategy[GpsFix]:
-    return gps_fixes(with_time_when_no_fix=with_time_when_no_fix)
+    # RMC dates are resolved within ~9.8 years of the reference date (2026-01-01)
+    return gps_fixes(
+        with_time_when_no_fix=with_time_when_no_fix, t_min_s=SIRF_T_MIN_S, t_max_s=SIRF_T_MAX_S
+    )
 
 
 def close(a: float | None, b: float | None, tol: float) -> bool:

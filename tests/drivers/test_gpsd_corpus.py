@@ -7,15 +7,17 @@ For each ``*.log`` in the corpus (CI has more than the three in shared/):
   ones gpsd drops (and every input byte is accounted for);
 * every fix agrees with a gpsd TPV report of the same receiver cycle: fix
   mode, time (ms, as gpsd prints it), lat/lon to 1e-6 deg, speed, track.
-  A field gpsd leaves out must be ``None`` in ours, and the other way round;
-  where we have no time, gpsd's TPV has none either or repeats an earlier one;
+  What we report must be in gpsd's TPV and agree; a field gpsd leaves out
+  must be ``None`` in ours (gpsd may know more: it carries values over from
+  earlier cycles and derives speed from position changes); where we have no
+  time, gpsd's TPV has none either or repeats an earlier one;
 * every time gpsd reports is the time of one of our fixes.
 
 NMEA fixes are matched to the TPV lines gpsd printed after the sentences of
 the same cycle (the ``.chk`` interleaves them); SiRF fixes by time.  The SiRF
 logs carry no leap-second count and gpsd applies its built-in 18 s, so the
-decoder is told the same; the 10-bit week is resolved against the
-capture's ``# Date:``.
+decoder is told the same; SiRF's 10-bit week is resolved against the
+capture's ``# Date:``, NMEA RMC dates against our default reference date.
 """
 
 from __future__ import annotations
@@ -70,14 +72,17 @@ class Decoded:
 
 def decode(path: Path) -> Decoded:
     header, payload = split_capture(path.read_bytes())
-    options: dict[str, object] = {"leap_seconds": GPSD_LEAP_SECONDS}
-    date = capture_date(header)
-    if date:
-        options["reference_date"] = date
-    framer = registry.make_framer("gps", options)
+    framer = registry.make_framer("gps")
     rejected: list[tuple[str, bytes]] = []
     framer._nmea.on_reject = lambda reason, data: rejected.append((reason, data))  # type: ignore[attr-defined]
     frames = framer.feed(payload) + framer.flush()
+    options: dict[str, object] = {"leap_seconds": GPSD_LEAP_SECONDS}
+    date = capture_date(header)
+    if date and any(f.protocol == "sirf" for f in frames):
+        # gpsd resolves SiRF's 10-bit weeks near the capture's date (bu303b: 2002), but
+        # moves NMEA RMC dates near its own build date (tn204's 2002 RMC dates -> 2022),
+        # which our default reference date does as well.
+        options["reference_date"] = date
     decoder = gps.make_decoder(options)
     fixes: list[GpsFix] = []
     for i, frame in enumerate(frames):
@@ -116,8 +121,11 @@ def disagreement(fix: GpsFix, tpv: dict[str, Any], earlier_times: set[str]) -> s
     )
     for key, ours, tol in checks:
         theirs = tpv.get(key)
-        if (ours is None) != (theirs is None):
-            return f"{key}: ours {ours}, gpsd {theirs}"
+        # We report what the receiver said in this cycle; gpsd also carries values over
+        # from earlier cycles and derives speed from position changes.  So what we report
+        # must be in gpsd's TPV and agree, and what gpsd leaves out we must not have.
+        if ours is not None and theirs is None:
+            return f"{key}: ours {ours}, gpsd has none"
         if ours is not None and theirs is not None:
             diff = abs(ours - theirs)
             if key == "track":

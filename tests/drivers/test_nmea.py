@@ -196,3 +196,27 @@ def test_commands_are_exact() -> None:
     assert query.startswith(b"$PSRF103,00,01,00,01*")
     assert pynmea2.parse(query.decode().strip(), check=True).sentence_type == "SRF103"
     assert commands.set_rate("ZDA", 1).startswith(b"$PSRF103,08,00,01,01*")
+
+
+def test_rmc_dates_are_moved_by_week_rollovers_to_near_the_reference() -> None:
+    # A TripNav TN-204 (gpsd corpus) sends 2002-10-26 in 2022: the 10-bit week bug.
+    rmc = b"$GPRMC,230148,A,3348.605,N,11821.126,W,000.0,209.4,261002,013.8,E*6B\r\n"
+
+    def first_time(options: dict[str, object] | None) -> str:
+        decoder = nmea.make_decoder(options)
+        records = [r for f in nmea.make_framer().feed(rmc) for r in decoder.decode(f)]
+        fix = next(r for r in records + decoder.flush() if isinstance(r, GpsFix))
+        return dt.datetime.fromtimestamp((fix.time_utc_ns or 0) / 1e9, dt.UTC).isoformat()
+
+    assert first_time(None) == "2022-06-11T23:01:48+00:00"  # as gpsd reports it
+    assert first_time({"reference_date": "2005-03-18"}) == "2002-10-26T23:01:48+00:00"
+
+
+def test_a_valid_cycle_without_dimension_keeps_the_last_mode() -> None:
+    fields = "000002.00,A,4808.9993,N,01135.0798,E,0.0,0.0,070419,,,A"
+    rmc_only = sentence("GPRMC", fields.split(","))
+    records = decode_all([*_cycle("000001.00", "070419"), GSA, rmc_only.strip()])
+    modes = [r.fix_mode for r in records if isinstance(r, GpsFix)]
+    assert modes == [FixMode.FIX_3D, FixMode.FIX_3D]
+    alone = [r.fix_mode for r in decode_all([rmc_only.strip()]) if isinstance(r, GpsFix)]
+    assert alone == [FixMode.FIX_2D]
