@@ -159,3 +159,29 @@ def test_dcd_on_a_pty_surfaces_the_error() -> None:
     finally:
         os.close(master)
         os.close(slave)
+
+
+def test_missed_and_duplicate_edges_over_the_socket(tmp_path: Path) -> None:
+    path = tmp_path / "pps.sock"
+
+    async def main() -> list[EdgeStatus]:
+        tracker = PpsTracker()
+        statuses: list[EdgeStatus] = []
+        async with SimPpsSource(path) as source:
+            with PpsSimSender(path) as sender:
+                for seq in (1, 2, 2, 4, 5):  # a repeat, then edge 3 never sent
+                    sender.send(seq, seq * SEC)
+                async for edge in source:
+                    statuses.append(tracker.observe(edge).status)
+                    if len(statuses) == 5:
+                        break
+        assert tracker.missed_total == 1
+        return statuses
+
+    assert asyncio.run(main()) == [
+        EdgeStatus.FIRST,
+        EdgeStatus.OK,
+        EdgeStatus.DUPLICATE,
+        EdgeStatus.MISSED,
+        EdgeStatus.OK,
+    ]
