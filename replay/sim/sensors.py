@@ -68,7 +68,7 @@ from drivers.records import (
     TruthState,
 )
 from fusion.models import load_default
-from fusion.sensor_model import AxisModel, SensorModel
+from fusion.sensor_model import KINDS, AxisModel, SensorModel, SensorModelError
 from replay.sim.clock import NS, HostClock, PpsModel, pps_edges
 from replay.sim.trajectory import Trajectory, TrajectorySample
 
@@ -189,8 +189,9 @@ def simulate_drive(
 
     ``sensor_model`` defaults to ``fusion.models.load_default("rga300ca-paper")``.
     ``gps_outages`` are (start_s, end_s) from the trajectory's start.
-    ``kind_override`` simulates every IMU axis with that kind instead of the
-    model's own (e.g. ``"gauss-markov"`` to drive a GM-truth experiment).
+    ``kind_override`` simulates every IMU axis that has the parameters of that
+    kind with it instead of the model's own kind (e.g. ``"gauss-markov"`` for a
+    GM-truth experiment); axes without them keep their own.
     ``imu_clock_ppm``/``compass_clock_ppm``: the devices' own oscillators.
     ``gravity_mps2``: local gravity (9.8080 is the paper's Calgary lab value).
     ``body_motion``: body pitch/roll and ground slope (None: a level, rigid vehicle).
@@ -229,7 +230,7 @@ def simulate_drive(
             errors[name] = np.zeros_like(imu_t)
             continue
         if kind_override is not None:
-            axis = replace(axis, kind=kind_override)
+            axis = _with_kind(axis, kind_override)
         turn_on[name] = float(rng.normal(0.0, axis.bias_sigma)) if axis.bias_sigma > 0 else 0.0
         err = (
             axis.scale_factor * true[name]
@@ -520,6 +521,17 @@ def autoregressive(
     out = lfilter([1.0], a, e)
     result: FloatArray = np.asarray(out[burn:], dtype=np.float64)
     return result
+
+
+def _with_kind(axis: AxisModel, kind: str) -> AxisModel:
+    if kind not in KINDS:
+        raise SensorModelError(f"kind_override: {kind!r} is not one of {KINDS}")
+    changed = replace(axis, kind=kind)
+    try:
+        changed.check("kind_override")
+    except SensorModelError:
+        return axis  # this axis has no parameters for that kind
+    return changed
 
 
 def _quantise(x: FloatArray, step: float) -> FloatArray:

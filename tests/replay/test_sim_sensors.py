@@ -224,3 +224,16 @@ def test_pps_stops_with_the_fix_unless_asked_to_go_on() -> None:
     seconds = [(gated.clock.utc_ns(e.host_ns) - traj.start_utc_ns) / NS for e in gated.pps]
     assert not any(20.0 <= round(s) < 30.0 for s in seconds)
     assert [e.sequence for e in gated.pps] == list(range(1, len(gated.pps) + 1))
+
+
+def test_kind_override_switches_the_axes_that_can() -> None:
+    model = load_default()
+    traj = static_trajectory(600.0, rate_hz=20.0)
+    gm = sensors.simulate_drive(traj, model, seed=3, kind_override="gauss-markov")
+    own = sensors.simulate_drive(traj, model, seed=3)
+    # accel_x has GM parameters: its correlated part changes; accel_z (random constant) keeps
+    assert not np.allclose(gm.imu_errors["accel_x"], own.imu_errors["accel_x"])
+    z = gm.imu_errors["accel_z"]
+    assert np.std(z) == pytest.approx(model.axis("accel_z").noise_density * math.sqrt(20), rel=0.05)
+    with pytest.raises(ValueError, match="kind_override"):
+        sensors.simulate_drive(traj, model, seed=3, kind_override="pink")
