@@ -1,7 +1,8 @@
 """Child of the kill test: records a steady stream until it is SIGKILLed.
 
-Prints ``ready`` once recording, then ``<i> <arrival_ns>`` after each write call
-(the arrival is host monotonic, the same clock the parent uses for the kill).
+Arguments: DIRECTORY ROTATE_S (0: one file).  Prints ``ready`` once recording,
+then ``<i> <arrival_ns>`` after each write call (the arrival is host monotonic,
+the same clock the parent uses for the kill).
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from tests.recorder.samples import kill_item
 RATE_HZ = 400  # above the design rate of all devices and poses together
 
 
-def main(directory: str) -> None:
-    config = RecorderConfig(directory=directory, min_free_mb=0, rotate_duration_s=1.0)
+def main(directory: str, rotate_s: float) -> None:
+    config = RecorderConfig(directory=directory, min_free_mb=0, rotate_duration_s=rotate_s)
     rec = Recorder(config)
     out = sys.stdout
     out.write("ready\n")
@@ -39,4 +40,4 @@ def main(directory: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1], float(sys.argv[2]))

@@ -24,9 +24,11 @@ REPO = Path(__file__).resolve().parents[2]
 LOSS_WINDOW_NS = 1_000_000_000
 
 
-def _run_child_and_kill(directory: Path, after_s: float) -> tuple[list[tuple[int, int]], int]:
+def _run_child_and_kill(
+    directory: Path, after_s: float, rotate_s: float
+) -> tuple[list[tuple[int, int]], int]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tests.recorder.kill_child", str(directory)],
+        [sys.executable, "-m", "tests.recorder.kill_child", str(directory), str(rotate_s)],
         cwd=REPO,
         stdout=subprocess.PIPE,
         text=True,
@@ -56,13 +58,14 @@ def _run_child_and_kill(directory: Path, after_s: float) -> tuple[list[tuple[int
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_sigkill_loses_at_most_one_second(tmp_path: Path, seed: int) -> None:
+@pytest.mark.parametrize(("seed", "rotate_s"), [(1, 1.0), (2, 1.0), (3, 0.0)])
+def test_sigkill_loses_at_most_one_second(tmp_path: Path, seed: int, rotate_s: float) -> None:
     after_s = random.Random(seed).uniform(1.3, 3.7)
-    logged, kill_ns = _run_child_and_kill(tmp_path, after_s)
+    logged, kill_ns = _run_child_and_kill(tmp_path, after_s, rotate_s)
     assert len(logged) > 300  # the child really was recording
     files = sorted(tmp_path.glob("*.mcap"))
-    assert len(files) >= 2  # rotated each second; the last one was cut by the kill
+    # rotated each second (the last file cut by the kill), or one file of many chunks
+    assert len(files) >= 2 if rotate_s else len(files) == 1
     unfinished = [f for f in files if not is_finished(f)]
     assert len(unfinished) == 1 and unfinished[0] == files[-1]
     assert memsnav(["recover", str(unfinished[0]), "--in-place"]) == 0
