@@ -6,6 +6,7 @@
   2.3.2 and later), and the :class:`GpsFix` when ``fix_from = "mid41"``;
 * MID 4 -> :class:`SatelliteView`; MID 7 -> :class:`ClockStatus`;
 * MID 52 -> :class:`GpsTimeMark` with ``pps_aligned=True``;
+* MID 98 (u-blox firmware on SiRF-I) -> :class:`GpsFix`, as gpsd uses it;
 * any other MID: counted in :attr:`SirfDecoder.stats`, no record.
 
 10-bit weeks are resolved against the configured reference date.
@@ -44,13 +45,15 @@ from drivers.sirf.spec import (
     MID41,
     MID52,
     MID52_ALL_VALID,
+    MID98,
+    MID98_UTC_VALID,
     POSMODE_3D,
     TRAILER_LEN,
     Layout,
 )
 
 _MID2, _MID4H, _MID4C = MID2.struct, MID4_HEADER.struct, MID4_CHANNEL.struct
-_MID7, _MID41, _MID52 = MID7.struct, MID41.struct, MID52.struct
+_MID7, _MID41, _MID52, _MID98 = MID7.struct, MID41.struct, MID52.struct, MID98.struct
 _DGPS_BIT = 0x80
 _DAY_NS = 86_400 * gpstime.NS_PER_S
 _UNIX_ORDINAL = dt.date(1970, 1, 1).toordinal()
@@ -59,6 +62,7 @@ _TWO_PI = 2 * math.pi
 _ONE_AND_HALF_DEG = math.radians(1.5)
 # MID 41 fields by name (a namedtuple built from the layout table; typed loosely)
 Mid41: Any = collections.namedtuple("Mid41", MID41.names)  # type: ignore[misc]
+Mid98: Any = collections.namedtuple("Mid98", MID98.names)  # type: ignore[misc]
 _MID52_TIME_VALID, _MID52_UTC, _MID52_OFFSET_VALID = 0x01, 0x02, 0x04
 
 
@@ -86,6 +90,7 @@ class SirfDecoder:
             "7": self._mid7,
             "41": self._mid41,
             "52": self._mid52,
+            "98": self._mid98,
         }
 
     def decode(self, frame: Frame) -> list[Record]:
@@ -165,7 +170,7 @@ class SirfDecoder:
         week = self.full_week(f.week)
         tow_s = f.tow_s / 1000
         out: list[Record] = []
-        utc = self._mid41_utc(f)
+        utc = self._utc_fields(f)
         if utc is not None:
             out.append(GpsTimeMark(stamp, "sirf:41", utc, week, tow_s))
         if self.options.fix_from != "mid41":
@@ -199,16 +204,38 @@ class SirfDecoder:
         )  # fmt: skip
         return out
 
-    def _mid41_utc(self, f: Any) -> int | None:
+    def _mid98(self, payload: bytes, stamp: Stamp) -> list[Record]:
+        if not self._size_ok(payload, MID98, _MID98.size):
+            return []
+        f: Any = Mid98._make(_MID98.unpack_from(payload))
+        mode = fix_mode(f.nav_type)
+        time = self._utc_fields(f) if f.nav_type & MID98_UTC_VALID else None
+        hdop, pdop = f.hdop / 5 or None, f.pdop / 5 or None
+        if mode == FixMode.NO_FIX:
+            return [GpsFix(stamp, "sirf:98", time, mode, hdop=hdop, pdop=pdop)]
+        speed, track = f.speed_mps * 1e-3, (f.track_rad * 1e-8) % _TWO_PI
+        return [
+            GpsFix(
+                stamp, "sirf:98", time, mode,
+                lat_rad=f.lat_rad * 1e-8, lon_rad=f.lon_rad * 1e-8,
+                alt_m=f.alt_m * 1e-3 if mode == FixMode.FIX_3D else None,
+                speed_mps=speed, track_rad=track,
+                vel_n=speed * math.cos(track), vel_e=speed * math.sin(track),
+                vel_d=-f.climb_mps * 1e-3 if mode == FixMode.FIX_3D else None,
+                hdop=hdop, pdop=pdop,
+            )
+        ]  # fmt: skip
+
+    def _utc_fields(self, f: Any) -> int | None:
         if f.utc_year == 0:
             return None  # firmware <= 2.3.1 leaves UTC zero
         if f.utc_hour > 23 or f.utc_minute > 59 or f.utc_second_ms > 60_999:
-            self.stats["invalid-field:41.utc"] += 1
+            self.stats["invalid-field:utc"] += 1
             return None
         try:
             days = dt.date(f.utc_year, f.utc_month, f.utc_day).toordinal() - _UNIX_ORDINAL
         except ValueError:
-            self.stats["invalid-field:41.utc"] += 1
+            self.stats["invalid-field:utc"] += 1
             return None
         minutes = (days * 24 + f.utc_hour) * 60 + f.utc_minute
         return int(minutes * 60 * gpstime.NS_PER_S + f.utc_second_ms * 1_000_000)

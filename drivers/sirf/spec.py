@@ -121,7 +121,23 @@ MID52 = Layout(52, "1pps time", (
 ))  # fmt: skip
 MID52_ALL_VALID = 0x07
 
-LAYOUTS = {layout.mid: layout for layout in (MID2, MID7, MID41, MID52)}
+# MID 98, u-blox "Extended Measured Navigation Data" (SiRF-I with u-blox firmware), 39 bytes
+MID98 = Layout(98, "u-blox extended navigation", (
+    ("mid", "B", None),
+    ("lat_rad", "i", 1e-8), ("lon_rad", "i", 1e-8),
+    ("alt_m", "i", 1e-3),  # WGS84 ellipsoid
+    ("speed_mps", "i", 1e-3), ("climb_mps", "i", 1e-3),
+    ("track_rad", "i", 1e-8),
+    ("nav_type", "B", None),  # bits 0-2 as MID 2 mode1; 0x40: the UTC fields are valid
+    ("utc_year", "H", None), ("utc_month", "B", None), ("utc_day", "B", None),
+    ("utc_hour", "B", None), ("utc_minute", "B", None),
+    ("utc_second_ms", "H", None),
+    ("gdop", "B", 1 / 5), ("pdop", "B", 1 / 5), ("hdop", "B", 1 / 5),
+    ("vdop", "B", 1 / 5), ("tdop", "B", 1 / 5),
+))  # fmt: skip
+MID98_UTC_VALID = 0x40
+
+LAYOUTS = {layout.mid: layout for layout in (MID2, MID7, MID41, MID52, MID98)}
 
 # Position mode (MID 2 mode1 / MID 41 nav_type, bits 0-2)
 POSMODE_NONE = 0

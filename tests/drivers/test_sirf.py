@@ -172,3 +172,22 @@ def test_binary_commands_are_exact() -> None:
     assert commands.enable_pps_time() == bytes.fromhex("a0a20008a60034010000000000dbb0b3")
     assert commands.set_message_rate(52, 0)[4:12] == bytes([0xA6, 0, 52, 0, 0, 0, 0, 0])
     assert commands.set_binary_baud(38400)[4:5] == b"\x86"
+
+
+def test_mid98_ublox_extended_navigation() -> None:
+    from drivers.sirf.spec import MID98
+
+    lat, lon = math.radians(52.5), math.radians(13.4)
+    payload = MID98.struct.pack(
+        98, round(lat * 1e8), round(lon * 1e8), 34_000, 12_340, -500, round(math.radians(90) * 1e8),
+        0x40 | 4, 2005, 6, 8, 12, 30, 15_250, 10, 8, 6, 5, 4,
+    )  # fmt: skip
+    (fix,) = _decode(frame(payload), {})
+    assert isinstance(fix, GpsFix) and fix.source == "sirf:98"
+    assert fix.fix_mode == FixMode.FIX_3D
+    assert fix.time_utc_ns == gpstime.utc_datetime_to_ns(
+        dt.datetime(2005, 6, 8, 12, 30, 15, 250000)
+    )
+    assert abs((fix.lat_rad or 0) - lat) < 1e-8 and fix.alt_m == 34.0
+    assert fix.speed_mps == 12.34 and abs((fix.vel_e or 0) - 12.34) < 1e-6 and fix.vel_d == 0.5
+    assert fix.hdop == 1.2 and fix.pdop == 1.6
