@@ -6,10 +6,12 @@ pattern inside a payload never costs more than that byte.
 
 Command replies have no checksum of their own (``H``, ``Z``, ``C``, the
 ``v`` text), so they are only believed at a frame boundary: at the start of
-the stream, right after a valid frame or reply, or after :meth:`resync`
-(call it when you flushed the port's input before sending commands, as the
-start-up sequence in ``commands.py`` does).  After garbage the framer is
-out of sync and looks for data-packet headers only.
+the stream, right after a valid frame or reply, when a chunk arrives after
+``idle_gap_ms`` of silence with nothing half-received (judged from the
+chunks' arrival times, so a replay decides as the live run did), or after
+:meth:`resync` (call it when you flushed the port's input before sending
+commands, as the start-up sequence in ``commands.py`` does).  After garbage
+the framer is out of sync and looks for data-packet headers only.
 
 Drops are counted in ``stats`` by reason: ``checksum`` (a header candidate
 whose checksum failed; 1 byte), ``garbage`` (bytes with no header),
@@ -68,6 +70,8 @@ class Rga300caFramer:
         self._replies_share_header = layout.header[0] == spec.VERSION_PREFIX
         self._buf = b""
         self._synced = True  # the start of a stream is a frame boundary
+        self._idle_gap_ns = round(options.idle_gap_ms * 1e6)
+        self._last_arrival_ns = 0
 
     def resync(self) -> None:
         """The port's input was flushed: drop what is buffered, next byte starts a frame."""
@@ -78,6 +82,14 @@ class Rga300caFramer:
 
     def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
         self.stats.bytes_in += len(data)
+        if (
+            not self._buf
+            and self._idle_gap_ns
+            and self._last_arrival_ns
+            and arrival_ns - self._last_arrival_ns >= self._idle_gap_ns
+        ):
+            self._synced = True  # the line was quiet: the device starts something new
+        self._last_arrival_ns = arrival_ns
         buf = self._buf + data if self._buf else bytes(data)
         frames: list[Frame] = []
         pos = self._scan(buf, arrival_ns, frames, final=False)

@@ -32,6 +32,9 @@ class Rga300caOptions:
     # add the whole timer wraps that host arrival times imply (lost packets, polling slower
     # than one wrap = 65536 ticks); needs the right tick, so off until it is confirmed
     timer_wraps_from_arrival: bool = False
+    # a chunk arriving after this much silence (nothing half-received) starts at a frame
+    # boundary, so command replies are believed even after garbage; 0 turns it off
+    idle_gap_ms: float = 20.0
     # longest version string accepted before a '$' (longer runs are not a version reply)
     version_max_length: int = 80
 
@@ -41,6 +44,8 @@ class Rga300caOptions:
         for name in ("rate_range_dps", "g_range", "gravity_mps2", "timer_tick_ns"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"{WHERE}.{name}: must be positive")
+        if self.idle_gap_ms < 0:
+            raise ConfigError(f"{WHERE}.idle_gap_ms: must be >= 0")
         if not 1 <= self.version_max_length <= 1024:
             raise ConfigError(f"{WHERE}.version_max_length: must be within 1..1024")
 

@@ -346,3 +346,14 @@ def test_dmu_packet_look_alike_made_of_replies_is_read_as_replies() -> None:
     records = decode_all(packet + replies, options)
     kinds = [r.kind if isinstance(r, DeviceReply) else "sample" for r in records]
     assert kinds == ["sample", "version", "ping", "version"]
+
+
+def test_replies_after_a_quiet_line_are_believed_even_after_garbage() -> None:
+    ms = 1_000_000
+    framer = rga300ca.make_framer()  # idle_gap_ms = 20 by default
+    assert framer.feed(b"\x01\x02", 100 * ms) == []  # garbage: out of sync
+    assert framer.feed(b"H", 105 * ms) == []  # 5 ms later: still not believed
+    assert [f.kind for f in framer.feed(b"H", 130 * ms)] == ["ping"]  # after 25 ms of quiet
+    off = rga300ca.make_framer({"idle_gap_ms": 0})
+    off.feed(b"\x01", 100 * ms)
+    assert off.feed(b"H", 900 * ms) == []
