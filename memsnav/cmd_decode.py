@@ -3,8 +3,8 @@
 Like gpsd's gpsdecode: records go to stdout as JSON lines, and a final JSON
 summary (frames, rejected frames and dropped bytes, by reason; decoder
 counts) to stderr.  ``#`` lines at the start of a gpsd capture are its
-header, not receiver output; its ``Date:`` is the reference for 10-bit GPS
-weeks unless ``-o reference_date=...`` is given.  FILE ``-`` is stdin.
+header, not receiver output; its ``Date:`` is the GPS protocols' reference date
+(10-bit weeks, RMC dates) unless ``-o reference_date=...`` is given.  FILE ``-`` is stdin.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from drivers.jsonout import record_to_json
 from drivers.records import Record
 
 CHUNK = 4096  # fed like a serial port would: the framers do not care where chunks end
-_WEEK_PROTOCOLS = ("sirf", "gps")
+_WEEK_PROTOCOLS = ("nmea", "sirf", "gps")  # their reference_date: 10-bit weeks, RMC dates
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
