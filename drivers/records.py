@@ -222,7 +222,7 @@ class ClockState:
     host_ns: int  # when this state was computed (host monotonic)
     epoch_host_ns: int
     epoch_utc_ns: int
-    rate_ppb: float  # host clock rate error, parts per billion (positive: host fast)
+    rate_ppb: float  # GPS seconds per host second, minus 1, in ppb (negative: host runs fast)
     quality: TimeQuality
     sigma_ns: int | None
     pps_edges: int  # edges accepted so far
