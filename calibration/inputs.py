@@ -156,18 +156,29 @@ def load_mcap(
     topic: str = DEFAULT_IMU_TOPIC,
     rate_hz: float | None = None,
 ) -> list[Series]:
-    times: list[int] = []
-    rows: list[tuple[float | None, ...]] = []
-    for message in read_messages(path, topics=[topic]):
-        rec = message.record
-        if isinstance(rec, ImuSample):
-            times.append(message.publish_time_ns)
-            rows.append(tuple(getattr(rec, a) for a in IMU_AXES))
-    if not rows:
+    samples = [
+        (m.publish_time_ns, m.record)
+        for m in read_messages(path, topics=[topic])
+        if isinstance(m.record, ImuSample)
+    ]
+    if not samples:
         raise ModelInputError(f"{path}: no ImuSample records on {topic!r} (use --topic)")
+    # A recording's first seconds carry coarser times (before PPS lock) that jump
+    # when the timebase locks: model only the samples stamped at the best quality.
+    best = max(rec.stamp.quality for _, rec in samples)
+    kept = [(t, rec) for t, rec in samples if rec.stamp.quality == best]
+    early: list[str] = []
+    if len(kept) < len(samples):
+        early.append(
+            f"{path}: {len(samples) - len(kept)} IMU samples stamped below {best.name} "
+            "(before the time lock) were left out"
+        )
+    times = [t for t, _ in kept]
+    rows = [tuple(getattr(rec, a) for a in IMU_AXES) for _, rec in kept]
     t_ns = np.asarray(times, dtype=np.int64)
     time_s = (t_ns - t_ns[0]) * 1e-9
     measured, warnings = rate_from_times(time_s, f"{path}:{topic}")
+    warnings = early + warnings
     rate = measured if rate_hz is None else rate_hz
     wanted = list(columns) if columns else list(IMU_AXES)
     out = []

@@ -10,6 +10,8 @@ import pytest
 
 from calibration import inputs
 from calibration.prepare import ModelInputError
+from drivers.records import ImuSample, ImuVariant, Stamp, TimeQuality
+from recorder.writer import write_file
 
 
 def _write(path: Path, header: str, rows: np.ndarray) -> Path:
@@ -65,3 +67,32 @@ def test_missing_file_and_unit_on_mcap(tmp_path: Path) -> None:
     (tmp_path / "x.mcap").write_bytes(b"")
     with pytest.raises(ModelInputError, match="SI units already"):
         inputs.load(tmp_path / "x.mcap", unit="deg/s")
+
+
+def test_mcap_samples_before_the_time_lock_are_left_out(tmp_path: Path) -> None:
+    """A daemon recording's times jump back when PPS locks; model only the locked part."""
+    t0 = 1_800_000_000 * 10**9
+    step = 50_000_000
+    early = [  # NMEA-only times, 200 ms ahead of the truth
+        ImuSample(
+            Stamp(i * step, t0 + i * step + 200_000_000, TimeQuality.NMEA_ONLY),
+            ImuVariant.SIMULATED,
+            gyro_z=0.001 * (i % 7),
+        )
+        for i in range(40)
+    ]
+    locked = [
+        ImuSample(
+            Stamp(i * step, t0 + i * step, TimeQuality.PPS_LOCKED),
+            ImuVariant.SIMULATED,
+            gyro_z=0.001 * (i % 5),
+        )
+        for i in range(40, 400)
+    ]
+    path = tmp_path / "daemon.mcap"
+    write_file(path, [("imu", s) for s in early + locked])
+    (series,) = inputs.load(path)
+    assert series.name == "gyro_z"
+    assert series.values.size == len(locked)
+    assert series.rate_hz == pytest.approx(20.0)
+    assert any("before the time lock" in w for w in series.warnings)
