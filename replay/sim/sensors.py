@@ -46,15 +46,16 @@ seeded with ``seed``, in a fixed order.
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
-from pygeomag import GeoMag
 from scipy.signal import lfilter
 
+from calibration.declination import from_model
 from drivers.gpstime import leap_seconds_at_utc, utc_to_gps
 from drivers.records import (
     CompassReading,
@@ -208,7 +209,8 @@ def simulate_drive(
     lat0 = math.radians(origin_lat_deg)
     lon0 = math.radians(origin_lon_deg)
     if declination_deg is None:
-        declination_deg = magnetic_declination_deg(origin_lat_deg, origin_lon_deg, start)
+        when = dt.datetime.fromtimestamp(start / NS, tz=dt.UTC)
+        declination_deg = from_model(origin_lat_deg, origin_lon_deg, origin_alt_m, when).degrees
     to_geo = _LocalToGeodetic(lat0, lon0, origin_alt_m)
 
     # --- IMU ------------------------------------------------------------------------------
@@ -569,10 +571,3 @@ def geodetic_to_local(
     """Inverse of the simulator's local -> geodetic mapping: (north_m, east_m)."""
     conv = _LocalToGeodetic(origin_lat_rad, origin_lon_rad, alt0)
     return (lat_rad - origin_lat_rad) * conv.r_n, (lon_rad - origin_lon_rad) * conv.r_e
-
-
-def magnetic_declination_deg(lat_deg: float, lon_deg: float, utc_ns: int) -> float:
-    """East-positive declination from the World Magnetic Model (pygeomag)."""
-    year = 1970.0 + utc_ns / NS / (365.2425 * 86400.0)
-    result = GeoMag().calculate(glat=lat_deg, glon=lon_deg, alt=0.0, time=year)
-    return float(result.d)
