@@ -9,6 +9,7 @@ read as north and Y as east.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -199,3 +200,34 @@ def parse_intervals(text: str) -> tuple[int, ...]:
     if not values or any(v <= 0 for v in values) or len(set(values)) != len(values):
         raise ValueError(f"intervals {text!r}: expected distinct whole seconds > 0")
     return values
+
+
+def _h(rows: Sequence[RmsRow], model: str, interval: int) -> float:
+    return next(r.rms_h_m for r in rows if r.model == model and r.interval_s == interval)
+
+
+def shape_checks(rows: Sequence[RmsRow]) -> list[tuple[str, bool, str]]:
+    """The paper's shape, as the replay issue states it: (claim, holds, the numbers).
+
+    Horizontal RMS grows with the update interval for every model set; the
+    AR model is no worse than GM on average over the intervals >= 5 s; and
+    ``full`` beats ``paper-ar`` at 60 s by at least 5x.
+    """
+    intervals = sorted({r.interval_s for r in rows})
+    models = sorted({r.model for r in rows}, key=_model_order)
+    out: list[tuple[str, bool, str]] = []
+    for model in models:
+        series = [_h(rows, model, i) for i in intervals]
+        grows = all(b >= a for a, b in itertools.pairwise(series))
+        numbers = " < ".join(f"{v:.1f}" for v in series)
+        out.append((f"{model}: horizontal RMS grows with the interval", grows, numbers))
+    long = [i for i in intervals if i >= 5]
+    if {"paper-ar", "paper-gm"} <= set(models) and long:
+        ar = sum(_h(rows, "paper-ar", i) for i in long) / len(long)
+        gm = sum(_h(rows, "paper-gm", i) for i in long) / len(long)
+        numbers = f"AR {ar:.3f} m, GM {gm:.3f} m ({100 * (ar - gm) / gm:+.2f} %)"
+        out.append(("AR <= GM on average for intervals >= 5 s", ar <= gm, numbers))
+    if {"paper-ar", "full"} <= set(models) and 60 in intervals:
+        ratio = _h(rows, "paper-ar", 60) / _h(rows, "full", 60)
+        out.append(("full beats paper-ar at 60 s by >= 5x", ratio >= 5.0, f"{ratio:.1f}x"))
+    return out
