@@ -12,7 +12,8 @@ the stream is scanned once, not once per frame.
 
 from __future__ import annotations
 
-from drivers.base import Frame, FramerStats
+from drivers.base import Frame
+from drivers.framing import StreamFramer
 from drivers.nmea.framer import NmeaFramer
 from drivers.sirf.framer import SirfFramer
 from drivers.sirf.spec import START
@@ -20,37 +21,18 @@ from drivers.sirf.spec import START
 _A0 = 0xA0
 
 
-class GpsFramer:
+class GpsFramer(StreamFramer):
     protocol = "gps"
 
     def __init__(self, max_sentence_bytes: int = 120, max_payload: int = 2047) -> None:
-        self.stats = FramerStats()
-        self._nmea = NmeaFramer(max_sentence_bytes)
-        self._nmea.stats = self.stats
+        super().__init__()
+        self._nmea = NmeaFramer(max_sentence_bytes, stats=self.stats)
         self._sirf = SirfFramer(max_payload, stats=self.stats)
-        self._buf = b""
-        self._last_arrival_ns = 0
 
-    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
-        self.stats.bytes_in += len(data)
-        self._last_arrival_ns = arrival_ns
-        buf = self._buf + data if self._buf else data
-        frames: list[Frame] = []
-        pos = self.scan(buf, 0, len(buf), arrival_ns, frames)
-        self._buf = buf[pos:]
-        return frames
-
-    def flush(self) -> list[Frame]:
-        """End of input: give up waiting candidates one byte at a time, keep what follows."""
-        buf, pos = self._buf, 0
-        frames: list[Frame] = []
-        self._buf = b""
-        while pos < len(buf):
-            pos = self.scan(buf, pos, len(buf), self._last_arrival_ns, frames)
-            if pos < len(buf):
-                self.stats.reject("truncated", 1)
-                pos += 1
-        return frames
+    def give_up(self, buf: bytes, pos: int) -> int:
+        """A waiting candidate at end of input: resync one byte on, keep what follows."""
+        self.stats.reject("truncated", 1)
+        return pos + 1
 
     def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
         dollar = sync = -2  # next '$' / A0 A2 at or after pos; -2: not searched yet

@@ -21,6 +21,7 @@ import re
 from collections.abc import Callable
 
 from drivers.base import Frame, FramerStats
+from drivers.framing import StreamFramer
 from drivers.nmea.spec import checksum
 
 # The first byte that cannot continue a sentence: anything outside printable
@@ -43,32 +44,22 @@ def sentence_kind(address: bytes) -> str:
     return text
 
 
-class NmeaFramer:
+class NmeaFramer(StreamFramer):
     """Splits a byte stream into NMEA sentences; see the module docstring for the rules."""
 
     protocol = "nmea"
 
-    def __init__(self, max_sentence_bytes: int = 120) -> None:
-        self.stats = FramerStats()
+    def __init__(self, max_sentence_bytes: int = 120, stats: FramerStats | None = None) -> None:
+        super().__init__(stats)
         self.max_sentence_bytes = max_sentence_bytes
         # called with (reason, bytes) for every rejected sentence, when set (tests, tools)
         self.on_reject: Callable[[str, bytes], None] | None = None
-        self._buf = b""
         self._kinds: dict[bytes, str] = {}  # address seen valid -> frame kind
 
-    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
-        self.stats.bytes_in += len(data)
-        buf = self._buf + data if self._buf else data
-        frames: list[Frame] = []
-        pos = self.scan(buf, 0, len(buf), arrival_ns, frames)
-        self._buf = buf[pos:]
-        return frames
-
-    def flush(self) -> list[Frame]:
-        if self._buf:
-            self.stats.reject("truncated", len(self._buf))
-            self._buf = b""
-        return []
+    def give_up(self, buf: bytes, pos: int) -> int:
+        """A partial sentence at end of input: nothing complete can follow it."""
+        self.stats.reject("truncated", len(buf) - pos)
+        return len(buf)
 
     def junk(self, buf: bytes, start: int, end: int) -> None:
         """Count bytes between sentences as dropped; line ends there are not junk."""

@@ -11,39 +11,22 @@ are given up the same way, so frames behind a false start are recovered.
 from __future__ import annotations
 
 from drivers.base import Frame, FramerStats
+from drivers.framing import StreamFramer
 from drivers.sirf.spec import END, HEADER_LEN, MAX_PAYLOAD, START, TRAILER_LEN, checksum
 
 _A0 = 0xA0
 
 
-class SirfFramer:
+class SirfFramer(StreamFramer):
     protocol = "sirf"
 
     def __init__(self, max_payload: int = MAX_PAYLOAD, stats: FramerStats | None = None) -> None:
-        self.stats = FramerStats() if stats is None else stats
+        super().__init__(stats)
         self.max_payload = max_payload
-        self._buf = b""
-        self._last_arrival_ns = 0
 
-    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
-        self.stats.bytes_in += len(data)
-        self._last_arrival_ns = arrival_ns
-        buf = self._buf + data if self._buf else data
-        frames: list[Frame] = []
-        pos = self.scan(buf, 0, len(buf), arrival_ns, frames)
-        self._buf = buf[pos:]
-        return frames
-
-    def flush(self) -> list[Frame]:
-        buf, pos = self._buf, 0
-        frames: list[Frame] = []
-        self._buf = b""
-        while pos < len(buf):
-            pos = self.scan(buf, pos, len(buf), self._last_arrival_ns, frames)
-            if pos < len(buf):  # a candidate that will never complete
-                self.stats.reject("truncated", 1)
-                pos += 1
-        return frames
+    def give_up(self, buf: bytes, pos: int) -> int:
+        self.stats.reject("truncated", 1)
+        return pos + 1  # resync one byte on, like any failed candidate
 
     def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
         while pos < end:
