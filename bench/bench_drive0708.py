@@ -25,6 +25,7 @@ from dataclasses import replace
 import numpy as np
 from statsmodels.regression.linear_model import burg
 
+from bench.filter_consistency import horizontal_rms
 from bench.report import write_section
 from drivers.records import GpsFix, ImuSample, TruthState
 from fusion import models, offline
@@ -35,6 +36,8 @@ from fusion.sensor_model import SensorModel
 from fusion.timing import estimate_imu_time_offset, estimate_velocity_latency
 from replay.importers import drive_csv
 from replay.metrics import RmsRow, Track, markdown_table4, position_errors, rms_row
+from replay.sim.sensors import simulate_drive
+from replay.sim.trajectory import paper_drive, static_trajectory
 from tests.support.shared import drive0708
 
 MOUNTING = (180.0, 0.0, 185.35)  # upstream: [180, 0, 180] + yaw 5.35 deg (pitch: levelled)
@@ -83,10 +86,10 @@ def naive_model(imu: list[ImuSample], base: SensorModel) -> tuple[SensorModel, d
         x = acc[:, i] - acc[:, i].mean()
         rho, sigma2 = burg(x, order=4, demean=True)
         r1 = float(np.corrcoef(x[1:], x[:-1])[0, 1])
-        beta = -math.log(max(r1, 1e-6)) * 100.0
+        sigma, beta = fit_gm_naive(x, 100.0)
         axes[name] = replace(
             axes[name],
-            gm_sigma=float(np.std(x)),
+            gm_sigma=sigma,
             gm_beta_per_s=beta,
             ar_coefficients=tuple(-float(v) for v in rho),
             ar_noise_variance=float(sigma2),
@@ -99,6 +102,62 @@ def naive_model(imu: list[ImuSample], base: SensorModel) -> tuple[SensorModel, d
             f"1 Hz averages: st.d. {np.std(avg):.4f} m/s^2"
         )
     return replace(base, axes=axes), notes
+
+
+def fit_gm_band(x: np.ndarray, rate_hz: float, average_s: float) -> tuple[float, float]:
+    """GM (sigma, beta) on the bias time scale: average to ``average_s``, then take
+    phi = C(2)/C(1) from the autocovariances at lags 1 and 2 (white noise and vibration
+    only touch lag 0) and sigma^2 = C(1)/phi."""
+    w = round(average_s * rate_hz)
+    a = x[: len(x) // w * w].reshape(-1, w).mean(axis=1)
+    a = a - a.mean()
+    c1, c2 = float(np.mean(a[1:] * a[:-1])), float(np.mean(a[2:] * a[:-2]))
+    phi = min(max(c2 / c1, 1e-6), 0.999999) if c1 > 0 else 1e-6
+    return math.sqrt(max(c1, 0.0) / phi), -math.log(phi) / average_s
+
+
+def fit_gm_naive(x: np.ndarray, rate_hz: float) -> tuple[float, float]:
+    """GM (sigma, beta) from the raw samples' st.d. and lag-1 autocorrelation."""
+    r1 = float(np.corrcoef(x[1:], x[:-1])[0, 1])
+    return float(np.std(x)), -math.log(min(max(r1, 1e-6), 0.999999)) * rate_hz
+
+
+def simulated_fit_effect(lines: list[str]) -> None:
+    """Known truth: a slow GM bias (0.01 m/s^2, 60 s) under strong 100 Hz vibration."""
+    sm = models.load_default("rga300ca-paper")
+    ax = replace(sm.axis("accel_x"), kind="gauss-markov", gm_sigma=0.01, gm_beta_per_s=1 / 60,
+                 noise_density=0.008, bias_sigma=0.0)  # fmt: skip
+    truth = replace(sm, axes={**sm.axes, "accel_x": ax, "accel_y": ax})
+    static = simulate_drive(static_trajectory(3600.0), truth, seed=3, imu_rate_hz=100.0)
+    x = static.imu_errors["accel_x"] - float(np.mean(static.imu_errors["accel_x"]))
+    fits = {
+        "naive (100 Hz samples)": fit_gm_naive(x, 100.0),
+        "bias band (5 s averages, lags 1-2)": fit_gm_band(x, 100.0, 5.0),
+        "truth": (0.01, 1 / 60),
+    }
+    lines += [
+        "Controlled check on simulated data (known truth): a 1 h static log of an "
+        "accelerometer with a GM bias (sigma 0.01 m/s^2, 60 s) under engine-like white "
+        "vibration (0.008 m/s^2/sqrt(Hz), 0.08 m/s^2 per 100 Hz sample); GM fitted two ways, "
+        "then paper-gm on three simulated 300 s drives with GPS every 30 s:",
+        "",
+        "| fit | sigma (m/s^2) | correlation time (s) | horiz. RMS seeds 1 / 2 / 3 (m) |",
+        "|---|---|---|---|",
+    ]
+    for name, (sigma, beta) in fits.items():
+        fitted = replace(ax, gm_sigma=sigma, gm_beta_per_s=beta)
+        model = replace(truth, axes={**truth.axes, "accel_x": fitted, "accel_y": fitted})
+        rms = []
+        for seed in (1, 2, 3):
+            d = simulate_drive(paper_drive(seed, duration_s=300, static_start_s=40), truth,
+                               seed=seed, imu_rate_hz=100.0)  # fmt: skip
+            cfg = FilterConfig(model_set="paper-gm", init_static_s=30,
+                               declination_deg=math.degrees(d.declination_rad))  # fmt: skip
+            poses = offline.run(offline.merge(d.imu, d.gps, d.compass), cfg, model, 30.0)
+            rms.append(horizontal_rms(poses, d.truth))
+        lines.append(f"| {name} | {sigma:.4f} | {1 / beta:.3g} | "
+                     + " / ".join(f"{r:.2f}" for r in rms) + " |")  # fmt: skip
+    lines.append("")
 
 
 def table(
@@ -183,8 +242,9 @@ def main(argv: list[str]) -> int:
             f"| {r.model} | {r.interval_s} s | {r.rms_h_m:.2f} | "
             f"{shipped[(r.model, r.interval_s)].rms_h_m:.2f} |"
         )
+    lines.append("")
+    simulated_fit_effect(lines)
     lines += [
-        "",
         "Only the first 300 s of the drive are in the repository; the rest is kept apart "
         "to check these settings on data they were not tuned on.  Measured on a shared "
         "2-core machine.",

@@ -23,7 +23,7 @@ import numpy as np
 from bench import filterpy_reference as reference
 from bench.filter_consistency import STATES, horizontal_rms, run_seeds, start_navigator
 from bench.report import write_section
-from drivers.records import ImuSample
+from drivers.records import GpsFix, ImuSample
 from fusion import models, offline
 from fusion.config import FilterConfig
 from fusion.navigator import Navigator
@@ -31,6 +31,18 @@ from replay.sim.sensors import simulate_drive
 from replay.sim.trajectory import paper_drive
 
 SM = models.load_default("rga300ca-paper")
+
+
+def _track(nav: Navigator, records: list[object]) -> list[tuple[int, float, float]]:
+    """(time, north, east) after every IMU sample, GPS fixes applied: as reference.run."""
+    out: list[tuple[int, float, float]] = []
+    for record in records:
+        if isinstance(record, ImuSample):
+            nav.predict(record)
+            out.append((nav.time_ns or 0, nav.n, nav.e))
+        elif isinstance(record, GpsFix):
+            nav.update(record)
+    return out
 
 
 def side_by_side(lines: list[str]) -> None:
@@ -75,16 +87,16 @@ def side_by_side(lines: list[str]) -> None:
                 rates[name] = max(rates[name], len(imu) / (time.perf_counter() - t0))
         e2e: dict[str, float] = {}
         t0 = time.perf_counter()
-        ours = offline.run(rest, config(1), SM, navigator=nav1)
+        ours = _track(nav1, rest)
         e2e["1"] = len(imu) / (time.perf_counter() - t0)
         nav5, j = started(5)
         t0 = time.perf_counter()
-        offline.run(records[j:], config(5), SM, navigator=nav5)
+        _track(nav5, records[j:])
         e2e["5"] = len(imu) / (time.perf_counter() - t0)
         t0 = time.perf_counter()
         theirs = reference.run(rest, SM, model_set, start)
         e2e["ref"] = len(imu) / (time.perf_counter() - t0)
-        a = np.array([(p.north_m, p.east_m) for p in ours])
+        a = np.array([(x, y) for _, x, y in ours])
         b = np.array([(x, y) for _, x, y in theirs])
         diff = float(np.max(np.abs(a - b)))
         ref_rate = rates["ref"]
@@ -100,8 +112,9 @@ def side_by_side(lines: list[str]) -> None:
         "IMU samples per second (higher is better); N = covariance propagated every N IMU "
         "samples (mechanization and bias models every sample; N = 1 is the FilterPy "
         "reference's discretisation, hence the identical estimates).  `predict` alone: best of "
-        "3 interleaved runs.  End to end (one run) includes GPS position updates at 1 Hz and "
-        "building a Pose per sample.",
+        "3 interleaved runs.  End to end (one run): `predict` for every "
+        "sample, GPS position updates at 1 Hz and the position read after each sample, the "
+        "same loop for both.",
         "",
     ]
 
