@@ -36,10 +36,13 @@ class Notifier:
             return False
         lines = "\n".join(f"{key}={_one_line(str(value))}" for key, value in fields.items())
         try:
-            with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC) as sock:
+            # Non-blocking: a full or stuck receiver must never stall the event loop.
+            with socket.socket(
+                socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC | socket.SOCK_NONBLOCK
+            ) as sock:
                 sock.sendto(lines.encode(), self.address)
         except OSError:
-            self.errors += 1  # systemd gone or socket unreachable: never fatal
+            self.errors += 1  # systemd gone, socket unreachable or full: never fatal
             return False
         self.sent += 1
         return True

@@ -24,7 +24,7 @@ from drivers.records import (
 )
 from fusion.pose import Pose
 from replay.sim.config import daemon_config_text
-from replay.sim.devices import DeviceStreams, device_streams
+from replay.sim.devices import DEFAULT_PORTS, SIRF_GPS_PORT, DeviceStreams, device_streams
 from replay.sim.sensors import GpsModel, simulate_drive
 from replay.sim.trajectory import paper_drive
 
@@ -157,3 +157,22 @@ def test_without_pps_time_is_nmea_only() -> None:
     imu = [r for _, r in out.records if isinstance(r, ImuSample)]
     assert {r.stamp.quality for r in imu[200:]} == {TimeQuality.NMEA_ONLY}
     assert pipe.filter.predicts > 1000
+
+
+def test_sirf_binary_receiver_locks_and_labels_seconds() -> None:
+    # MID 52 (PPS time) and MID 41 instead of NMEA: the same timebase, whole seconds right.
+    trajectory = paper_drive(4, duration_s=10.0, static_start_s=10.0, static_end_s=2.0)
+    drive = simulate_drive(trajectory, seed=4, gps_model=WHITE_GPS)
+    streams = device_streams(drive, {**DEFAULT_PORTS, "gps": SIRF_GPS_PORT})
+    pipe, out = run(streams)
+    assert pipe.timebase.stats.marks > 20
+    truth = [m.measured_utc_ns for m in streams.streams["imu"].messages]
+    stamped = [r for p, r in out.records if p == "imu" and isinstance(r, ImuSample)]
+    errors = [
+        abs(r.stamp.time_ns - t)
+        for r, t in zip(stamped, truth, strict=True)
+        if r.stamp.quality == TimeQuality.PPS_LOCKED and r.stamp.time_ns is not None
+    ]
+    assert len(errors) > 300
+    assert max(errors[50:]) < 1_000_000  # a wrong second would be 1e9
+    assert out.poses

@@ -1,0 +1,124 @@
+"""The daemon runtime in-process: watchdog only while healthy, signals, supervised tasks."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from daemon import runtime
+from daemon.config import parse_config
+from daemon.runtime import Daemon
+from daemon.sdnotify import Notifier
+from daemon.session import Supervisor
+
+
+def _config(tmp_path: Path, port: str) -> str:
+    return f"""
+[daemon]
+status_interval_s = 0.1
+healthy_imu_age_s = 0.5
+[devices.imu]
+protocol = "rga300ca"
+port = "{port}"
+baud = 38400
+[mqtt]
+enabled = false
+[recorder]
+directory = "{tmp_path / "rec"}"
+fsync = false
+"""
+
+
+class Listener:
+    """A notify socket read by a thread: (receive time, message)."""
+
+    def __init__(self, path: Path) -> None:
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.sock.bind(str(path))
+        self.sock.settimeout(0.05)
+        self.messages: list[tuple[float, str]] = []
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self.stop.is_set():
+            try:
+                self.messages.append((time.monotonic(), self.sock.recv(4096).decode()))
+            except TimeoutError:
+                continue
+
+    def between(self, start: float, end: float) -> list[str]:
+        return [m for t, m in self.messages if start <= t < end]
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(2)
+        self.sock.close()
+
+
+def test_watchdog_stops_when_a_device_is_missing_and_signals_work(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(runtime, "STARTUP_GRACE_S", 0.5)
+    listener = Listener(tmp_path / "notify.sock")
+    notifier = Notifier({"NOTIFY_SOCKET": str(tmp_path / "notify.sock"), "WATCHDOG_USEC": "200000"})
+    config = parse_config(_config(tmp_path, str(tmp_path / "no-such-port")))
+    daemon = Daemon(config, notifier=notifier)
+
+    async def main() -> dict[str, object]:
+        task = asyncio.create_task(daemon.run())
+        await asyncio.sleep(2.0)
+        os.kill(os.getpid(), signal.SIGHUP)
+        await asyncio.sleep(0.3)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return await asyncio.wait_for(task, 5.0)
+
+    start = time.monotonic()
+    summary = asyncio.run(main())
+    listener.close()
+    early = listener.between(0, start + 0.4)
+    assert early[0].startswith("READY=1")
+    assert "WATCHDOG=1" in early  # within the start-up grace
+    late = listener.between(start + 1.2, start + 2.0)
+    assert late and "WATCHDOG=1" not in late  # the IMU never delivered: not healthy
+    assert any(m.startswith("STATUS=degraded") for m in late)
+    assert any(m.startswith("STOPPING=1") for _, m in listener.messages)
+    assert daemon.event_counts["device-missing"] == 1
+    assert daemon.event_counts["sighup"] == 1
+    recording = summary["recording"]
+    assert isinstance(recording, dict) and recording["state"] == "closed"
+    assert len(list((tmp_path / "rec").glob("*.mcap"))) == 2  # rotated by SIGHUP
+
+
+def test_supervisor_restarts_a_failing_task() -> None:
+    events: list[tuple[str, str, str]] = []
+    runs = 0
+
+    async def flaky() -> None:
+        nonlocal runs
+        runs += 1
+        if runs < 3:
+            raise RuntimeError(f"bug number {runs}")
+        await asyncio.sleep(10)
+
+    async def main() -> None:
+        supervisor = Supervisor(lambda *e: events.append(e), restart_delay_s=0.01)
+        supervisor.start("flaky", flaky)
+        await asyncio.sleep(0.3)
+        assert supervisor.as_dict()["flaky"] == {
+            "restarts": 2,
+            "last_error": "RuntimeError: bug number 2",
+        }
+        await supervisor.stop()
+
+    asyncio.run(main())
+    assert runs == 3
+    assert [e[1] for e in events] == ["task-restart", "task-restart"]
