@@ -85,17 +85,19 @@ def side_by_side(lines: list[str]) -> None:
                 for sample in imu:
                     obj.predict(sample)
                 rates[name] = max(rates[name], len(imu) / (time.perf_counter() - t0))
-        e2e: dict[str, float] = {}
-        t0 = time.perf_counter()
-        ours = _track(nav1, rest)
-        e2e["1"] = len(imu) / (time.perf_counter() - t0)
-        nav5, j = started(5)
-        t0 = time.perf_counter()
-        _track(nav5, records[j:])
-        e2e["5"] = len(imu) / (time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        theirs = reference.run(rest, SM, model_set, start)
-        e2e["ref"] = len(imu) / (time.perf_counter() - t0)
+        e2e = {"1": 0.0, "5": 0.0, "ref": 0.0}
+        ours: list[tuple[int, float, float]] = []
+        theirs: list[tuple[int, float, float]] = []
+        for _ in range(3):  # interleaved, best of 3
+            for name in ("1", "5"):
+                nav, j = started(int(name))
+                t0 = time.perf_counter()
+                track = _track(nav, records[j:])
+                e2e[name] = max(e2e[name], len(imu) / (time.perf_counter() - t0))
+                ours = track if name == "1" else ours
+            t0 = time.perf_counter()
+            theirs = reference.run(rest, SM, model_set, start)
+            e2e["ref"] = max(e2e["ref"], len(imu) / (time.perf_counter() - t0))
         a = np.array([(x, y) for _, x, y in ours])
         b = np.array([(x, y) for _, x, y in theirs])
         diff = float(np.max(np.abs(a - b)))
@@ -112,7 +114,7 @@ def side_by_side(lines: list[str]) -> None:
         "IMU samples per second (higher is better); N = covariance propagated every N IMU "
         "samples (mechanization and bias models every sample; N = 1 is the FilterPy "
         "reference's discretisation, hence the identical estimates).  `predict` alone: best of "
-        "3 interleaved runs.  End to end (one run): `predict` for every "
+        "3 interleaved runs.  End to end (best of 3): `predict` for every "
         "sample, GPS position updates at 1 Hz and the position read after each sample, the "
         "same loop for both.",
         "",
