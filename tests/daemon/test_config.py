@@ -44,6 +44,7 @@ def test_example_config_is_valid() -> None:
 
 
 def test_example_documents_every_key() -> None:
+    """Every key of every table, [filter] and [recorder] included (keep it in step)."""
     text = EXAMPLE.read_text()
     tables = (
         DaemonConfig, DeviceConfig, PpsConfig, TimebaseConfig, MqttConfig,
