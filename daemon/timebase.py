@@ -35,6 +35,7 @@ from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, leap_seconds_at
 from drivers.records import ClockState, GpsTimeMark, PpsEdge, TimeQuality
 
 MAX_RATE_ERROR = 500e-6  # a host clock is never off by more than this (crystal + NTP slew)
+NMEA_STEP_SIGMAS = 5.0  # a time mark this many nmea_sigma off the NMEA line is held out
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +121,8 @@ class TimebaseStats:
     marks_disagreeing: int = 0  # mark-derived label != line label (counted, line wins)
     reacquisitions: int = 0
     leap_changes: int = 0
+    nmea_outliers: int = 0  # marks held out of the NMEA line (a late read)
+    nmea_restarts: int = 0  # two held out in a row: the host clock stepped, the line restarted
 
     def reject(self, reason: str) -> None:
         self.pps_rejected[reason] = self.pps_rejected.get(reason, 0) + 1
@@ -137,6 +140,7 @@ class Timebase:
         self._last_edge_host: int | None = None
         self._last_label_s: int | None = None
         self._off_line = 0
+        self._nmea_held: tuple[int, int] | None = None  # the last mark held out of the line
         # Recent marks as (host_ns of first arrival, gps second): the latch of gpsd.
         self._marks: deque[tuple[int, int, int]] = deque(maxlen=8)  # (host, gps_s, frac_ns)
         self._last_mark_s: int | None = None
@@ -159,7 +163,27 @@ class Timebase:
         if frac == 0 or mark.pps_aligned:
             # A whole-second epoch time: its message started nmea_delay after that second.
             delay = round(self.config.nmea_delay_ms * 1e6)
-            self._nmea.add(host_ns, sec * NS_PER_S + delay)
+            self._nmea_add(host_ns, sec * NS_PER_S + delay)
+
+    def _nmea_add(self, host_ns: int, gps_ns: int) -> None:
+        """A whole-second mark into the NMEA line, unless it is far off the line.
+
+        One far-off mark is a late read: held out.  Two in a row mean the host
+        clock stepped (a VM pause, a suspend): the line restarts from them, so
+        stamps are right again at once instead of after a whole window.
+        """
+        line = self._nmea
+        tolerance = NMEA_STEP_SIGMAS * self.config.nmea_sigma_ms * 1e6
+        if len(line.points) >= 2 and abs(line.gps(host_ns) - gps_ns) > tolerance:
+            held, self._nmea_held = self._nmea_held, (host_ns, gps_ns)
+            if held is None:
+                self.stats.nmea_outliers += 1
+                return
+            self.stats.nmea_restarts += 1
+            line.points.clear()
+            line.add(*held)
+        self._nmea_held = None
+        line.add(host_ns, gps_ns)
 
     def pps(self, edge: PpsEdge) -> bool:
         """One PPS assert edge; True when it was accepted into the line."""
@@ -271,6 +295,8 @@ class Timebase:
             "time_marks": self.stats.marks,
             "marks_disagreeing": self.stats.marks_disagreeing,
             "reacquisitions": self.stats.reacquisitions,
+            "nmea_outliers": self.stats.nmea_outliers,
+            "nmea_restarts": self.stats.nmea_restarts,
         }
 
     # -- internals -----------------------------------------------------------
