@@ -12,6 +12,7 @@ anonymous, no persistence, logging to the broker's own log file.
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import socket
 import subprocess
@@ -42,7 +43,16 @@ def free_port() -> int:
 
 
 class Broker:
-    def __init__(self, directory: str | Path | None = None, port: int | None = None) -> None:
+    def __init__(
+        self,
+        directory: str | Path | None = None,
+        port: int | None = None,
+        *,
+        tls: tuple[Path, Path, Path] | None = None,
+        users: dict[str, str] | None = None,
+    ) -> None:
+        """``tls``: (CA, server certificate, server key) PEM files; ``users``: name -> password
+        (then anonymous clients are refused)."""
         self.binary = mosquitto_path()
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         if directory is None:
@@ -54,9 +64,26 @@ class Broker:
         self.host = "127.0.0.1"
         self.config_path = self.directory / "mosquitto.conf"
         self.log_path = self.directory / "mosquitto.log"
+        lines = [f"listener {self.port} 127.0.0.1"]
+        if os.geteuid() == 0:
+            lines.append("user root")  # else it drops to 'mosquitto' and cannot read our files
+        if tls is not None:
+            ca, cert, key = tls
+            lines += [f"cafile {ca}", f"certfile {cert}", f"keyfile {key}"]
+        if users:
+            passwd = self.directory / "passwd"
+            passwd.write_text("")
+            for name, password in users.items():
+                subprocess.run(
+                    [shutil.which("mosquitto_passwd") or "mosquitto_passwd", "-b", str(passwd),
+                     name, password],
+                    check=True, capture_output=True,
+                )  # fmt: skip
+            lines += ["allow_anonymous false", f"password_file {passwd}"]
+        else:
+            lines.append("allow_anonymous true")
         self.config_path.write_text(
-            f"listener {self.port} 127.0.0.1\n"
-            "allow_anonymous true\n"
+            "\n".join(lines) + "\n"
             "persistence false\n"
             f"log_dest file {self.log_path}\n"
             "log_type error\nlog_type warning\nlog_type notice\n"

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import json
+import subprocess
+from dataclasses import replace
+from pathlib import Path
 
 import aiomqtt
 
@@ -81,3 +84,57 @@ def test_clean_offline_status_is_retained(broker: Broker) -> None:
         await asyncio.gather(sub, return_exceptions=True)
 
     asyncio.run(main())
+
+
+def _certificates(directory: Path) -> tuple[Path, Path, Path]:
+    """A throw-away CA and a server certificate for 127.0.0.1, made with openssl."""
+    ca_key, ca, key, csr, cert = (
+        directory / n for n in ("ca.key", "ca.pem", "server.key", "server.csr", "server.pem")
+    )
+    ext = directory / "ext.cnf"
+    ext.write_text("subjectAltName=IP:127.0.0.1\n")
+    for cmd in (
+        ["req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=test CA",
+         "-keyout", ca_key, "-out", ca],
+        ["req", "-newkey", "rsa:2048", "-nodes", "-subj", "/CN=127.0.0.1", "-keyout", key,
+         "-out", csr],
+        ["x509", "-req", "-in", csr, "-CA", ca, "-CAkey", ca_key, "-CAcreateserial", "-days",
+         "2", "-extfile", ext, "-out", cert],
+    ):  # fmt: skip
+        subprocess.run(["openssl", *map(str, cmd)], check=True, capture_output=True)
+    return ca, cert, key
+
+
+def test_tls_with_username_and_password_file(tmp_path: Path) -> None:
+    ca, cert, key = _certificates(tmp_path)
+    secret = tmp_path / "mqtt.password"
+    secret.write_text("s3cret\n")
+    with Broker(tmp_path / "tls-broker", tls=(ca, cert, key), users={"car": "s3cret"}) as broker:
+
+        async def main() -> None:
+            config = MqttConfig(
+                host=broker.host, port=broker.port, tls=True, ca_file=str(ca),
+                username="car", password_file=str(secret), qos=1, reconnect_s=0.2,
+            )  # fmt: skip
+            pub = MqttPublisher(config, "tls")
+            task = asyncio.create_task(pub.run())
+            await _until(lambda: pub.stats.connected)
+            tls = aiomqtt.TLSParameters(ca_certs=str(ca))
+            async with aiomqtt.Client(
+                broker.host, broker.port, username="car", password="s3cret", tls_params=tls
+            ) as client:
+                await client.subscribe("memsnav/tls/pose", qos=1)
+                pub.publish("pose", b'{"i": 1}')
+                async with asyncio.timeout(5):
+                    message = await anext(aiter(client.messages))
+            assert message.payload == b'{"i": 1}'
+            # A wrong password is refused: the publisher keeps retrying, never connects.
+            bad = MqttPublisher(replace(config, password_file=None, password="wrong"), "tls")
+            bad_task = asyncio.create_task(bad.run())
+            await asyncio.sleep(1.0)
+            assert not bad.stats.connected and bad.stats.last_error
+            for t in (task, bad_task):
+                t.cancel()
+            await asyncio.gather(task, bad_task, return_exceptions=True)
+
+        asyncio.run(main())

@@ -14,6 +14,7 @@ import pytest
 
 from daemon import runtime
 from daemon.config import parse_config
+from daemon.logs import LogSetup
 from daemon.runtime import Daemon
 from daemon.sdnotify import Notifier
 from daemon.session import Supervisor
@@ -71,7 +72,8 @@ def test_watchdog_stops_when_a_device_is_missing_and_signals_work(
     listener = Listener(tmp_path / "notify.sock")
     notifier = Notifier({"NOTIFY_SOCKET": str(tmp_path / "notify.sock"), "WATCHDOG_USEC": "200000"})
     config = parse_config(_config(tmp_path, str(tmp_path / "no-such-port")))
-    daemon = Daemon(config, notifier=notifier)
+    logs = LogSetup("info", str(tmp_path / "memsnav.log"))
+    daemon = Daemon(config, notifier=notifier, logs=logs)
 
     async def main() -> dict[str, object]:
         task = asyncio.create_task(daemon.run())
@@ -96,6 +98,9 @@ def test_watchdog_stops_when_a_device_is_missing_and_signals_work(
     recording = summary["recording"]
     assert isinstance(recording, dict) and recording["state"] == "closed"
     assert len(list((tmp_path / "rec").glob("*.mcap"))) == 2  # rotated by SIGHUP
+    assert logs.reopens == 1  # ... and the log file reopened
+    logs.close()
+    assert "device-missing" in (tmp_path / "memsnav.log").read_text()
 
 
 def test_supervisor_restarts_a_failing_task() -> None:
