@@ -136,6 +136,13 @@ def paper_experiment(runs: int, workers: int | None, work: Path) -> tuple[int, s
         "the run (the machine is shared with other engineers' tests: wall times are "
         "inflated when the load exceeds the core count; CPU time is the fair number).",
         "",
+        "Horizontal RMS per drive at 60 s: "
+        + "; ".join(
+            f"{model}: " + ", ".join(f"{v:.0f}" for v in result.per_run.get((model, 60), []))
+            for model in ("paper-ar", "paper-gm", "full")
+        )
+        + " m.",
+        "",
         f"Figures (first drive): {_figure_links('paper')}.",
     ]
     markdown = "\n".join(lines)
