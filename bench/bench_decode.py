@@ -264,7 +264,7 @@ def main(argv: list[str]) -> int:
         "| target | measured | wanted | met |",
         "|---|---:|---:|---|",
         *(
-            f"| {name} | {got} | {want} | {'yes' if ok else 'NO'} |"
+            f"| {name} | {got} | {want} | {'-' if ok is None else 'yes' if ok else 'NO'} |"
             for name, got, want, ok in targets
         ),
     ]
