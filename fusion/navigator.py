@@ -316,7 +316,12 @@ class Navigator:
         self.e += (self.ve + 0.5 * ae * dt) * dt
         self.vn += an * dt
         self.ve += ae * dt
-        self.psi = wrap(self.psi + yaw_rate * dt)
+        psi = self.psi + yaw_rate * dt
+        if psi > math.pi:
+            psi -= 2.0 * math.pi
+        elif psi <= -math.pi:
+            psi += 2.0 * math.pi
+        self.psi = psi
         self._yaw_rate, self._an, self._ae = yaw_rate, an, ae
         win[0] += dt
         win[1] += an * dt
