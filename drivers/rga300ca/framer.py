@@ -218,45 +218,46 @@ class Rga300caFramer:
     def _packet_or_reply(self, buf: bytes, pos: int, n: int, final: bool) -> int:
         """At a boundary, FF-led bytes that check out as a DMU packet may also read as a
         serial or version reply.  Rare (1 in 256), so only then look one frame further:
-        the reading after which a valid frame starts wins, the packet when both do.
+        a reading not followed by a valid frame loses; a packet followed by a packet
+        wins; otherwise replies win when a reply follows them (commands are answered
+        together, e.g. ``RSv``), the packet in any other case.
         1: the packet, 0: the reply, -1: wait for more bytes."""
         _, reply_length = self._match_reply(buf, pos, n, final)
         if reply_length == 0:
             return 1
         if reply_length < 0:
             return 1 if final else -1  # a reply may still be arriving
-        after_reply = self._frame_starts(buf, pos + reply_length, n, final)
-        after_packet = self._frame_starts(buf, pos + self._length, n, final)
-        if after_reply is False or after_packet is True:
+        after_reply = self._next_frame(buf, pos + reply_length, n, final)
+        after_packet = self._next_frame(buf, pos + self._length, n, final)
+        if after_reply == "" or after_packet == "packet":
             return 1
-        if after_reply is True and after_packet is False:
+        if after_reply is None or after_packet is None:
+            return -1
+        if after_packet == "":
             return 0
-        if final:  # at the end of the stream an unknown continuation is none
-            return 0 if after_reply else 1
-        return -1
+        return 0 if after_reply == "reply" else 1
 
-    def _frame_starts(self, buf: bytes, at: int, n: int, final: bool) -> bool | None:
-        """Whether a valid frame starts at ``at``; None when the bytes are not there yet
-        (at the end of the stream: True, nothing has to follow the last frame)."""
+    def _next_frame(self, buf: bytes, at: int, n: int, final: bool) -> str | None:
+        """What starts at ``at``: "packet", "reply", "end" (of the stream, at flush),
+        "" (nothing valid), or None (the bytes are not there yet)."""
         if at >= n:
-            return True if final else None
+            return "end" if final else None
         b = buf[at]
         if b in spec.SINGLE_BYTE_REPLIES:
-            return True
-        if b == self._h0:
-            end = at + self._length
-            if end <= n:
-                sent = buf[end - 1]
-                if sum(buf[at + self._sum_from : at + self._sum_to]) & self._mask == sent:
-                    return True
-        else:  # a version text without its FF is too weak a sign to decide on
-            return False
+            return "reply"
+        if b != self._h0:  # a version text without its FF is too weak a sign to decide on
+            return ""
+        end = at + self._length
+        if end <= n:
+            sent = buf[end - 1]
+            if sum(buf[at + self._sum_from : at + self._sum_to]) & self._mask == sent:
+                return "packet"
         _, length = self._match_reply(buf, at, n, final)
-        if length != 0:
-            return None if length < 0 else True
-        if b == self._h0 and at + self._length > n and not final:
+        if length > 0:
+            return "reply"
+        if length < 0 or (end > n and not final):
             return None
-        return False
+        return ""
 
     def _emit(self, frames: list[Frame], kind: str, data: bytes, arrival_ns: int) -> None:
         frames.append(Frame(PROTOCOL, kind, data, arrival_ns))

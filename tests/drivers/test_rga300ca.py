@@ -357,3 +357,14 @@ def test_replies_after_a_quiet_line_are_believed_even_after_garbage() -> None:
     off = rga300ca.make_framer({"idle_gap_ms": 0})
     off.feed(b"\x01", 100 * ms)
     assert off.feed(b"H", 900 * ms) == []
+
+
+def test_back_to_back_serial_replies_are_not_read_as_a_packet() -> None:
+    # found by hypothesis: serial(0), serial(1), serial(0) also pass the 18-byte checksum
+    options = {"variant": "dmu-scaled"}
+    packet = dmu_packet((0, 0, 0, 0, 0, 0, 1126, 0))
+    serials = b"".join(b"\xff" + struct.pack(">I", v) + bytes([v]) for v in (0, 1, 0))
+    assert sum(serials[1:17]) & 0xFF == serials[17]  # the look-alike
+    records = decode_all(packet + serials, options)
+    kinds = [r.kind if isinstance(r, DeviceReply) else "sample" for r in records]
+    assert kinds == ["sample", "serial", "serial", "serial"]
