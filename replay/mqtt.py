@@ -18,7 +18,7 @@ import urllib.parse
 from daemon import payloads
 from daemon.config import Config
 from daemon.mqtt import MqttPublisher
-from drivers.records import ClockState, PpsEdge, RawChunk, Record
+from daemon.pipeline import NullOutput
 from fusion.pose import Pose
 
 
@@ -35,7 +35,7 @@ def broker_from_url(url: str) -> tuple[str, int, bool]:
     return parts.hostname, port, tls
 
 
-class PosePublisher:
+class PosePublisher(NullOutput):
     """A pipeline output publishing poses to MQTT from a background event loop."""
 
     def __init__(self, url: str, config: Config) -> None:
@@ -60,21 +60,6 @@ class PosePublisher:
     def on_pose(self, pose: Pose) -> None:
         data = payloads.dumps(payloads.pose_payload(pose))
         self._loop.call_soon_threadsafe(self.publisher.publish, payloads.POSE, data)
-
-    def on_raw(self, chunk: RawChunk) -> None:
-        pass
-
-    def on_record(self, port: str, record: Record) -> None:
-        pass
-
-    def on_pps(self, edge: PpsEdge) -> None:
-        pass
-
-    def on_clock(self, state: ClockState) -> None:
-        pass
-
-    def on_status(self, status: dict[str, object]) -> None:
-        pass
 
     # -- end --------------------------------------------------------------------------
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from daemon.config import Config, load_config, parse_config
-from daemon.pipeline import Pipeline, PipelineOutput
+from daemon.pipeline import NullOutput, Pipeline, PipelineOutput
 from drivers.records import (
     ClockState,
     CompassReading,
@@ -83,7 +83,7 @@ class RecordingOutput:
         self.writer.write_status(status, log_time_ns=self.status_log_time_ns)
 
 
-class PoseCollector:
+class PoseCollector(NullOutput):
     """A :class:`PipelineOutput` keeping the poses (and, on request, the stamped records)."""
 
     def __init__(self, keep_records: bool = False) -> None:
@@ -91,24 +91,12 @@ class PoseCollector:
         self.records: list[tuple[str, Record]] = []
         self.keep_records = keep_records
 
-    def on_raw(self, chunk: RawChunk) -> None:
-        pass
-
     def on_record(self, port: str, record: Record) -> None:
         if self.keep_records:
             self.records.append((port, record))
 
-    def on_pps(self, edge: PpsEdge) -> None:
-        pass
-
-    def on_clock(self, state: ClockState) -> None:
-        pass
-
     def on_pose(self, pose: Pose) -> None:
         self.poses.append(pose)
-
-    def on_status(self, status: dict[str, object]) -> None:
-        pass
 
 
 def recording_config(path: Path, config_path: Path | None = None) -> Config:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from memsnav.cli import main
-from tests.support.shared import drive0708
+from tests.replay.test_import_drive0708 import import_drive0708
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -16,22 +16,8 @@ PNG = b"\x89PNG\r\n\x1a\n"
 def test_import_then_evaluate_gives_the_table(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    data = drive0708()
     drive = tmp_path / "drive0708.mcap"
-    assert (
-        main(
-            [
-                "import",
-                "--imu-csv",
-                str(data / "imu.csv"),
-                "--gnss-csv",
-                str(data / "gnss_rtk.csv"),
-                "-o",
-                str(drive),
-            ]
-        )
-        == 0
-    )
+    assert import_drive0708(drive) == 0
     capsys.readouterr()
     report = tmp_path / "report"
     rc = main(

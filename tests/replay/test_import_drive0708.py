@@ -19,6 +19,16 @@ from replay.importer import ImportConfig, compose_rpy, load_import_config, recor
 from tests.support.shared import drive0708
 
 
+def import_drive0708(out: Path, *extra: str, gnss: str = "csv") -> int:
+    """``memsnav import`` of drive0708-part1 (GNSS from the CSV or from the .pos file)."""
+    data = drive0708()
+    if gnss == "csv":
+        solution = ["--gnss-csv", str(data / "gnss_rtk.csv")]
+    else:
+        solution = ["--rtklib-pos", str(data / "raw" / "gnss_1934_sf.pos")]
+    return main(["import", "--imu-csv", str(data / "imu.csv"), *solution, *extra, "-o", str(out)])
+
+
 def _messages(path: Path) -> dict[str, list[object]]:
     out: dict[str, list[object]] = {}
     for m in read_messages(path):
@@ -29,20 +39,8 @@ def _messages(path: Path) -> dict[str, list[object]]:
 def test_import_csv_gives_imu_gps_and_truth(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    data = drive0708()
     out = tmp_path / "drive.mcap"
-    rc = main(
-        [
-            "import",
-            "--imu-csv",
-            str(data / "imu.csv"),
-            "--gnss-csv",
-            str(data / "gnss_rtk.csv"),
-            "-o",
-            str(out),
-        ]
-    )
-    assert rc == 0
+    assert import_drive0708(out) == 0
     summary = json.loads(capsys.readouterr().out)
     # 29,657 rows, of which about 2 % repeat the previous row exactly (README)
     assert 29_657 - summary["imu_duplicates_skipped"] == summary["imu_samples"]
@@ -70,36 +68,9 @@ def test_import_csv_gives_imu_gps_and_truth(
 
 
 def test_import_rtklib_pos_matches_the_csv(tmp_path: Path) -> None:
-    data = drive0708()
     a, b = tmp_path / "csv.mcap", tmp_path / "pos.mcap"
-    assert (
-        main(
-            [
-                "import",
-                "--imu-csv",
-                str(data / "imu.csv"),
-                "--gnss-csv",
-                str(data / "gnss_rtk.csv"),
-                "-o",
-                str(a),
-            ]
-        )
-        == 0
-    )
-    assert (
-        main(
-            [
-                "import",
-                "--imu-csv",
-                str(data / "imu.csv"),
-                "--rtklib-pos",
-                str(data / "raw" / "gnss_1934_sf.pos"),
-                "-o",
-                str(b),
-            ]
-        )
-        == 0
-    )
+    assert import_drive0708(a) == 0
+    assert import_drive0708(b, gnss="pos") == 0
     ta = [r for r in _messages(a)["/truth"] if isinstance(r, TruthState)]
     tb = [r for r in _messages(b)["/truth"] if isinstance(r, TruthState)]
     assert len(ta) == len(tb) == 1200
@@ -130,20 +101,7 @@ def test_import_config_is_strict_and_applies(
     with pytest.raises(ConfigError, match=r"filter\.model: unknown key"):
         recorded_config_text(ImportConfig(), load_import_config(cfg)[1])
     cfg.write_text("[import]\nmountin = []\n")
-    data = drive0708()
-    rc = main(
-        [
-            "import",
-            "--imu-csv",
-            str(data / "imu.csv"),
-            "--gnss-csv",
-            str(data / "gnss_rtk.csv"),
-            "--config",
-            str(cfg),
-            "-o",
-            str(tmp_path / "x.mcap"),
-        ]
-    )
+    rc = import_drive0708(tmp_path / "x.mcap", "--config", str(cfg))
     assert rc == 2
     assert "import.mountin: unknown key" in capsys.readouterr().err
 
