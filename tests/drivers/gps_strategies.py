@@ -117,15 +117,19 @@ def same_fix(
 
 
 @st.composite
-def satellite_views(draw: Any) -> SatelliteView:
+def satellite_views(draw: Any, binary: bool = False) -> SatelliteView:
+    """NMEA: whole degrees, SNR may be empty, no "used".  SiRF MID 4: elevation in 0.5 deg,
+    azimuth in 1.5 deg (never 0: gpsd drops such channels), SNR always, "used" flags."""
     prns = draw(st.lists(st.integers(1, 32), unique=True, max_size=12))
     sats = tuple(
         SatelliteInfo(
             prn,
-            math.radians(draw(st.integers(0, 90))),
-            math.radians(draw(st.integers(0, 359))),
-            draw(st.none() | st.integers(0, 99).map(float)),
-            None,
+            math.radians(draw(st.integers(1, 180)) * 0.5 if binary else draw(st.integers(0, 90))),
+            math.radians(draw(st.integers(1, 239)) * 1.5 if binary else draw(st.integers(0, 359))),
+            float(draw(st.integers(0, 99)))
+            if binary
+            else draw(st.none() | st.integers(0, 99).map(float)),
+            draw(st.booleans()) if binary else None,
         )
         for prn in prns
     )
@@ -167,20 +171,8 @@ def same_record(comparators: dict[type, Callable[[Any, Any], bool]]) -> Callable
 # --- SiRF wire grids --------------------------------------------------------------------
 
 
-@st.composite
-def sirf_views(draw: Any) -> SatelliteView:
-    prns = draw(st.lists(st.integers(1, 32), unique=True, max_size=12))
-    sats = tuple(
-        SatelliteInfo(
-            prn,
-            math.radians(draw(st.integers(1, 180)) * 0.5),
-            math.radians(draw(st.integers(1, 239)) * 1.5),
-            float(draw(st.integers(0, 99))),
-            draw(st.booleans()),
-        )
-        for prn in prns
-    )
-    return SatelliteView(STAMP, "test", sats)
+def sirf_views() -> st.SearchStrategy[SatelliteView]:
+    return satellite_views(binary=True)
 
 
 def same_sirf_view(got: SatelliteView, want: SatelliteView) -> bool:
