@@ -67,17 +67,21 @@ def run(args: argparse.Namespace) -> int:
     if missing:
         print(f"memsnav evaluate: no such file: {', '.join(missing)}", file=sys.stderr)
         return 2
-    result = evaluate(
-        args.files,
-        config_path=args.config,
-        sensor_model=args.sensor_model,
-        models=models,
-        intervals=intervals,
-        report_dir=args.report,
-        workers=args.workers,
-        progress=None if args.quiet else sys.stderr,
-        from_raw=args.raw,
-    )
+    try:
+        result = evaluate(
+            args.files,
+            config_path=args.config,
+            sensor_model=args.sensor_model,
+            models=models,
+            intervals=intervals,
+            report_dir=args.report,
+            workers=args.workers,
+            progress=None if args.quiet else sys.stderr,
+            from_raw=args.raw,
+        )
+    except (ValueError, OSError) as exc:  # ConfigError and SensorModelError are ValueErrors
+        print(f"memsnav evaluate: {exc}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(result.as_json(), indent=2))
     else:
