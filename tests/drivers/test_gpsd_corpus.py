@@ -23,6 +23,7 @@ capture's ``# Date:``, NMEA RMC dates against our default reference date.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -71,6 +72,7 @@ class Decoded:
     payload: bytes
 
 
+@functools.cache  # each capture is decoded once per test process
 def decode(path: Path) -> Decoded:
     header, payload = split_capture(path.read_bytes())
     framer = registry.make_framer("gps")
