@@ -54,9 +54,10 @@ DAY_NS = 86_400 * NS_PER_S
 _FIELDS_AT = len("$GPGGA,")  # decoded sentences have a 2-letter talker + 3-letter type
 _COMMA = ord(",")
 _HALF_DAY_NS = DAY_NS // 2
-_EPOCH_DATE = dt.date(1970, 1, 1)
+_EPOCH_ORDINAL = dt.date(1970, 1, 1).toordinal()
 _ENDER_CONFIRMATIONS = 2
 _ROLLOVER_DAYS = 1024 * 7
+_RAD = math.pi / 180
 _FIX_SENTENCES = frozenset(
     {"GGA", "RMC", "GLL", "GSA"}
 )  # cycles that must end with the same sentence before we trust it
@@ -146,7 +147,7 @@ def _radians(deg: float | None) -> float | None:
 
 
 def _date_ns(date: dt.date) -> int:
-    return (date - _EPOCH_DATE).days * DAY_NS
+    return (date.toordinal() - _EPOCH_ORDINAL) * DAY_NS
 
 
 # --- the cycle being assembled ---------------------------------------------------------
@@ -476,18 +477,20 @@ class NmeaDecoder:
         groups = len(f) - 3
         if groups % 4 == 1:  # NMEA 4.10 adds a signal ID after the groups
             groups -= 1
+        used_prns = self._used_prns
         for at in range(3, 3 + min(groups, 4 * GSV_SATS_PER_SENTENCE), 4):
             prn = to_int(f[at])
             if not prn:
                 continue
-            group = [*f[at + 1 : at + 4], "", "", ""]
-            elev, az, snr = to_float(group[0]), to_float(group[1]), to_float(group[2])
-            if elev is not None and not -90.0 <= elev <= 90.0:
-                elev = None
-            if az is not None and not 0.0 <= az <= 360.0:
-                az = None
-            used = None if self._used_prns is None else prn in self._used_prns
-            parts.append(SatelliteInfo(prn, _radians(elev), _radians(az), snr, used))
+            elev = to_float(f[at + 1]) if at + 1 < len(f) else None
+            az = to_float(f[at + 2]) if at + 2 < len(f) else None
+            snr = to_float(f[at + 3]) if at + 3 < len(f) else None
+            if elev is not None:
+                elev = elev * _RAD if -90.0 <= elev <= 90.0 else None
+            if az is not None:
+                az = az * _RAD if 0.0 <= az <= 360.0 else None
+            used = None if used_prns is None else prn in used_prns
+            parts.append(SatelliteInfo(prn, elev, az, snr, used))
         self._gsv_next[talker] = number + 1
         if number == total:
             del self._gsv_parts[talker]
