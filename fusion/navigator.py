@@ -337,12 +337,22 @@ class Navigator:
     # ------------------------------------------------------------------ covariance
     def transition(self) -> tuple[Matrix, Matrix, list[int]]:
         """Phi and Q of the current window (eq. 14 with the window's averaged F)."""
+        phi, q_values, ar_noise, ticks = self._window()
+        Q = np.zeros((self.dim, self.dim))
+        assert self._q_index is not None
+        Q.flat[self._q_index] = q_values
+        for s, qb in ar_noise:
+            Q[s, s] = qb
+        return phi, Q, ticks
+
+    def _window(self) -> tuple[Matrix, list[float], list[tuple[slice, Matrix]], list[int]]:
+        """Phi of the window, the values of Q's sparse entries (at ``_q_index``), the AR
+        blocks' noise, and the AR ticks; Q is kept sparse for speed."""
         T, san, sae, sc, ss = self._win[:5]
         if self._phi_index is None:
             self._index_layout()
-        assert self._phi_index is not None and self._q_index is not None
+        assert self._phi_index is not None
         phi = self._eye.copy()
-        Q = np.zeros((self.dim, self.dim))
         values = [T, T, -sae, san, -sc, ss, -ss, -sc, -T]
         q_values = [self._vrw2 * T, self._vrw2 * T, 0.0 if self._yaw_white else self._arw2 * T]
         if self.tilt:
@@ -363,17 +373,18 @@ class Navigator:
                 values.append(1.0)
                 q_values.append(block.random_walk**2 * T)
         phi.flat[self._phi_index] = values
-        Q.flat[self._q_index] = q_values
         ticks: list[int] = []
+        ar_noise: list[tuple[slice, Matrix]] = []
         assert self.time_ns is not None
         for i, at, ar in self._ar_blocks:  # AR: identity unless the AR clock ticked
             steps = ar.ticks(self._ar_t0_ns, self.time_ns) - self._ar_ticks[i]
             if steps:
                 pb, qb = ar.transition(T, steps)
-                phi[at : at + ar.size, at : at + ar.size] = pb
-                Q[at : at + ar.size, at : at + ar.size] = qb
+                s = slice(at, at + ar.size)
+                phi[s, s] = pb
+                ar_noise.append((s, qb))
             ticks.append(steps)
-        return phi, Q, ticks
+        return phi, q_values, ar_noise, ticks
 
     def _index_layout(self) -> None:
         """Flat indices of the entries of Phi and Q that change from window to window."""
@@ -402,8 +413,13 @@ class Navigator:
         """Propagate P over the accumulated window and the bias estimates with it."""
         if self._win_count == 0:
             return
-        phi, Q, ticks = self.transition()
-        self.P = kalman.propagate(self.P, phi, Q)
+        phi, q_values, ar_noise, ticks = self._window()
+        P = phi @ self.P @ phi.T  # symmetrised at every update (kalman.update)
+        assert self._q_index is not None
+        P.flat[self._q_index] += q_values
+        for s, qb in ar_noise:
+            P[s, s] += qb
+        self.P = P
         base = self._block_at[0]
         xb = self._xb
         for (i, at, ar), steps in zip(self._ar_blocks, ticks, strict=True):
