@@ -172,11 +172,17 @@ def replay(
     # raw replay reads only the configured ports' bytes (decoded: every port's records)
     ports = None if decoded else list(config.devices)
     stream = source.events(input_path, decoded=decoded, ports=ports)
-    first = next(stream, None)
-    if first is None:
+    leading: list[source.Event] = []  # truth before the first device event
+    for event in stream:
+        leading.append(event)
+        if not isinstance(event.item, TruthState):
+            break
+    if not leading:
         summary.wall_s = time.perf_counter() - started
         return summary
-    to_log = ArrivalToLog(first.log_time_ns - host_time(first))
+    first = leading[0]
+    # arrival -> log time of the first device event (truth carries no host time)
+    to_log = ArrivalToLog(leading[-1].log_time_ns - host_time(leading[-1]))
     writer_file = None if output_path is None else open(output_path, "wb")  # noqa: SIM115
     try:
         writer = None
@@ -192,8 +198,14 @@ def replay(
                 file_info={"created_utc_ns": str(first.log_time_ns)},
             )
             recording = RecordingOutput(writer)
-        pipeline = Pipeline(config, [*([recording] if recording else []), *outputs])
-        events = itertools.chain([first], stream)
+        # the daemon's timebase starts free-running on the host's realtime offset; the
+        # recording's first log time gives it back, so even unlocked stamps replay the same
+        pipeline = Pipeline(
+            config,
+            [*([recording] if recording else []), *outputs],
+            free_running_offset_ns=to_log.offset_ns,
+        )
+        events = itertools.chain(leading, stream)
         _run(
             pipeline,
             events,

@@ -59,7 +59,7 @@ def make_daemon_recording(path: Path, seed: int = 3, duration_s: float = 40.0) -
             to_utc=lambda ns: ns + offset,
             metadata={CONFIG_METADATA: {"text": config.text, "source": config.source}},
         )
-        pipeline = Pipeline(config, [RecordingOutput(writer)])
+        pipeline = Pipeline(config, [RecordingOutput(writer)], free_running_offset_ns=offset)
         items: list[tuple[int, int, RawChunk | PpsEdge]] = [
             (c.arrival_ns, 1, c) for c in streams.chunks()
         ] + [(e.host_ns, 0, e) for e in drive.pps]
@@ -95,6 +95,11 @@ def test_replay_reproduces_the_daemons_poses_exactly(recording: Path, tmp_path: 
     assert main(["replay", str(recording), "-o", str(out)]) == 0
     replayed = poses_of(out)
     assert replayed == original  # every field of every pose, bit for bit
+    # and every decoded record with its stamp (free-running ones before the lock included)
+    for kind in ("/imu/imu", "/gps/fix"):
+        a = [m.record for m in read_messages(recording, topics=[kind])]
+        b = [m.record for m in read_messages(out, topics=[kind])]
+        assert a == b and len(a) > 10
     # the truth comes along, and the raw bytes are the same bytes
     truth = [m.record for m in read_messages(out, topics=["/truth"])]
     assert truth and all(isinstance(t, TruthState) for t in truth)
