@@ -125,15 +125,13 @@ class Rga300caFramer:
                     sent = (buf[end - 2] << 8 | buf[end - 1]) if self._wide_sum else buf[end - 1]
                     if sum(buf[pos + sum_from : pos + sum_to]) & mask == sent:
                         choice = 1
+                        if not (packets or self._synced):
+                            choice = self._confirm_after_garbage(buf, pos, n, final)
                         # DMU variant at a boundary: could these bytes read as a reply too?
                         # (the cheap test first; the full one is rare)
-                        if (
-                            self._replies_share_header
-                            and (packets or self._synced)
-                            and (
-                                buf[pos + 1] in _PRINTABLE
-                                or sum(buf[pos + 1 : pos + 5]) & 0xFF == buf[pos + 5]
-                            )
+                        elif self._replies_share_header and (
+                            buf[pos + 1] in _PRINTABLE
+                            or sum(buf[pos + 1 : pos + 5]) & 0xFF == buf[pos + 5]
                         ):
                             choice = self._packet_or_reply(buf, pos, n, final)
                         if choice > 0:
@@ -215,6 +213,31 @@ class Rga300caFramer:
                 return serial.kind, serial.length
         return "", 0
 
+    def _checks_out(self, buf: bytes, at: int) -> bool:
+        """The checksum of the whole packet starting at ``at`` (bytes present) is right."""
+        end = at + self._length
+        sent = (buf[end - 2] << 8 | buf[end - 1]) if self._wide_sum else buf[end - 1]
+        return sum(buf[at + self._sum_from : at + self._sum_to]) & self._mask == sent
+
+    def _confirm_after_garbage(self, buf: bytes, pos: int, n: int, final: bool) -> int:
+        """The first packet after garbage may be a chance checksum match (1 in 256 with
+        the DMU's 8-bit sum) that overlaps the real next packet.  It loses only when no
+        valid frame follows it and a packet starting inside it checks out.
+        1: accept, 0: reject (advance one byte), -1: wait for more bytes."""
+        after = self._next_frame(buf, pos + self._length, n, final)
+        if after in ("packet", "reply", "end"):
+            return 1
+        header, length = self._header, self._length
+        inner = buf.find(header, pos + 1, pos + length)
+        while inner >= 0:
+            end = inner + length
+            if end > n:
+                return 1 if final else -1  # the overlapping candidate cannot be checked yet
+            if self._checks_out(buf, inner):
+                return 0
+            inner = buf.find(header, inner + 1, pos + length)
+        return 1
+
     def _packet_or_reply(self, buf: bytes, pos: int, n: int, final: bool) -> int:
         """At a boundary, FF-led bytes that check out as a DMU packet may also read as a
         serial or version reply.  Rare (1 in 256), so only then look one frame further:
@@ -239,25 +262,27 @@ class Rga300caFramer:
 
     def _next_frame(self, buf: bytes, at: int, n: int, final: bool) -> str | None:
         """What starts at ``at``: "packet", "reply", "end" (of the stream, at flush),
-        "" (nothing valid), or None (the bytes are not there yet)."""
+        "" (nothing valid), or None (the bytes are not there yet).  A version text
+        without its FF is too weak a sign to decide on and counts as nothing."""
         if at >= n:
             return "end" if final else None
         b = buf[at]
         if b in spec.SINGLE_BYTE_REPLIES:
             return "reply"
-        if b != self._h0:  # a version text without its FF is too weak a sign to decide on
-            return ""
-        end = at + self._length
-        if end <= n:
-            sent = buf[end - 1]
-            if sum(buf[at + self._sum_from : at + self._sum_to]) & self._mask == sent:
-                return "packet"
-        _, length = self._match_reply(buf, at, n, final)
-        if length > 0:
-            return "reply"
-        if length < 0 or (end > n and not final):
-            return None
-        return ""
+        pending = False
+        if b == self._h0:
+            if at + self._length <= n:
+                if buf.startswith(self._header, at) and self._checks_out(buf, at):
+                    return "packet"
+            elif not final and self._header.startswith(buf[at : at + len(self._header)]):
+                pending = True
+        if b == spec.VERSION_PREFIX:
+            _, length = self._match_reply(buf, at, n, final)
+            if length > 0:
+                return "reply"
+            if length < 0:
+                return None
+        return None if pending else ""
 
     def _emit(self, frames: list[Frame], kind: str, data: bytes, arrival_ns: int) -> None:
         frames.append(Frame(PROTOCOL, kind, data, arrival_ns))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Mapping
 
 import pytest
 from hypothesis import given, settings
@@ -26,7 +27,7 @@ def dmu_packet(words: tuple[int, ...]) -> bytes:
     return b"\xff" + body + bytes([sum(body) & 0xFF])
 
 
-def decode_all(data: bytes, options: dict[str, object] | None = None) -> list[object]:
+def decode_all(data: bytes, options: Mapping[str, object] | None = None) -> list[object]:
     framer = rga300ca.make_framer(options)
     decoder = rga300ca.make_decoder(options)
     frames = framer.feed(data, 77) + framer.flush()
@@ -368,3 +369,14 @@ def test_back_to_back_serial_replies_are_not_read_as_a_packet() -> None:
     records = decode_all(packet + serials, options)
     kinds = [r.kind if isinstance(r, DeviceReply) else "sample" for r in records]
     assert kinds == ["sample", "serial", "serial", "serial"]
+
+
+def test_chance_match_after_garbage_does_not_eat_the_next_packet() -> None:
+    # found by hypothesis: after a byte of garbage inside the first packet, an FF in it
+    # starts a false 18-byte match (8-bit sum) overlapping the second, intact packet
+    options = {"variant": "dmu-scaled"}
+    first = bytes.fromhex("ff000080218f8eeb290000ac1205d700ff6b")
+    second = bytes.fromhex("ff000080218f8eeb290000ac120303000096")
+    framer = rga300ca.make_framer(options)
+    frames = framer.feed(first[:1] + b"\x00" + first[1:] + second) + framer.flush()
+    assert [f.data for f in frames] == [second]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import pytest
@@ -115,13 +116,25 @@ replies = st.one_of(
 )
 
 
+def _ff_replies_back_to_back(records: list[object]) -> bool:
+    """In the DMU variant packets and the serial/version replies all start with FF, so a
+    run of such replies can be a valid packet too (an ambiguity of the wire format,
+    docs/devices/rga300ca.md); a unit answers one S or v at a time."""
+    ff = [isinstance(r, DeviceReply) and r.kind in ("serial", "version") for r in records]
+    return any(a and b for a, b in itertools.pairwise(ff))
+
+
 @pytest.mark.parametrize("variant", ["aa55", "dmu-scaled"])
 @settings(max_examples=60, deadline=None)
 @given(data=st.data())
 def test_packets_and_replies_mixed_any_chunking(variant: str, data: st.DataObject) -> None:
     options = {"variant": variant}
     samples = aa55_samples() if variant == "aa55" else dmu_samples()
-    records = data.draw(st.lists(st.one_of(samples, replies), min_size=1, max_size=8))
+    records = data.draw(
+        st.lists(st.one_of(samples, replies), min_size=1, max_size=8).filter(
+            lambda rs: variant == "aa55" or not _ff_replies_back_to_back(rs)  # type: ignore[arg-type]
+        )
+    )
     stream = b"".join(registry.encode("rga300ca", r, options) for r in records)
     cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=8)))
     framer = registry.make_framer("rga300ca", options)
