@@ -81,23 +81,23 @@ def side_by_side(lines: list[str]) -> None:
         for _ in range(3):  # interleaved, best of 3: the machine is shared
             for name, make in makers.items():
                 obj = make()
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 for sample in imu:
                     obj.predict(sample)
-                rates[name] = max(rates[name], len(imu) / (time.perf_counter() - t0))
+                rates[name] = max(rates[name], len(imu) / (time.process_time() - t0))
         e2e = {"1": 0.0, "5": 0.0, "ref": 0.0}
         ours: list[tuple[int, float, float]] = []
         theirs: list[tuple[int, float, float]] = []
         for _ in range(3):  # interleaved, best of 3
             for name in ("1", "5"):
                 nav, j = started(int(name))
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 track = _track(nav, records[j:])
-                e2e[name] = max(e2e[name], len(imu) / (time.perf_counter() - t0))
+                e2e[name] = max(e2e[name], len(imu) / (time.process_time() - t0))
                 ours = track if name == "1" else ours
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             theirs = reference.run(rest, SM, model_set, start)
-            e2e["ref"] = max(e2e["ref"], len(imu) / (time.perf_counter() - t0))
+            e2e["ref"] = max(e2e["ref"], len(imu) / (time.process_time() - t0))
         a = np.array([(x, y) for _, x, y in ours])
         b = np.array([(x, y) for _, x, y in theirs])
         diff = float(np.max(np.abs(a - b)))
@@ -113,10 +113,10 @@ def side_by_side(lines: list[str]) -> None:
         "",
         "IMU samples per second (higher is better); N = covariance propagated every N IMU "
         "samples (mechanization and bias models every sample; N = 1 is the FilterPy "
-        "reference's discretisation, hence the identical estimates).  `predict` alone: best of "
-        "3 interleaved runs.  End to end (best of 3): `predict` for every "
-        "sample, GPS position updates at 1 Hz and the position read after each sample, the "
-        "same loop for both.",
+        "reference's discretisation, hence the identical estimates).  Process CPU time (the "
+        "machine is shared), best of 3 interleaved runs.  `predict` alone: every sample.  "
+        "End to end: `predict` for every sample, GPS position updates at 1 Hz and the "
+        "position read after each sample, the same loop for both.",
         "",
     ]
 
@@ -125,38 +125,42 @@ def decimation(lines: list[str], seeds: range) -> None:
     lines += [
         "### Covariance propagation every N samples: effect on accuracy",
         "",
-        "Simulated 100 Hz drives (240 s), GPS every 10 s, mean over seeds "
-        f"{seeds.start}-{seeds.stop - 1}.",
+        "Simulated drives (240 s) with the IMU at 100 Hz and at 20 Hz, GPS every 10 s, mean "
+        f"over seeds {seeds.start}-{seeds.stop - 1}.",
         "",
-        "| model set | N | horizontal RMS vs truth (m) | max position diff to N=1 (m) |",
-        "|---|---|---|---|",
+        "| IMU rate | model set | N | horizontal RMS vs truth (m) | max position diff to N=1 (m) |",
+        "|---|---|---|---|---|",
     ]
-    drives = [
-        simulate_drive(
-            paper_drive(s, duration_s=240, static_start_s=30), SM, seed=s, imu_rate_hz=100.0
-        )
-        for s in seeds
-    ]
-    for model_set in ("paper-ar", "full"):
-        base: list[np.ndarray] = []
-        for n in (1, 5, 10, 20):
-            rms, diffs = [], []
-            for k, drive in enumerate(drives):
-                cfg = FilterConfig(
-                    model_set=model_set,
-                    init_static_s=20,
-                    covariance_every_n=n,
-                    declination_deg=math.degrees(drive.declination_rad),
+    for rate in (100.0, 20.0):
+        drives = [
+            simulate_drive(
+                paper_drive(s, duration_s=240, static_start_s=30), SM, seed=s, imu_rate_hz=rate
+            )
+            for s in seeds
+        ]
+        for model_set in ("paper-ar", "full"):
+            base: list[np.ndarray] = []
+            for n in (1, 5, 10, 20):
+                rms, diffs = [], []
+                for k, drive in enumerate(drives):
+                    cfg = FilterConfig(
+                        model_set=model_set,
+                        init_static_s=20,
+                        covariance_every_n=n,
+                        declination_deg=math.degrees(drive.declination_rad),
+                    )
+                    records = offline.merge(drive.imu, drive.gps, drive.compass)
+                    poses = offline.run(records, cfg, SM, gps_interval_s=10)
+                    xy = np.array([(p.north_m, p.east_m) for p in poses])
+                    if n == 1:
+                        base.append(xy)
+                    m = min(len(xy), len(base[k]))
+                    diffs.append(float(np.max(np.abs(xy[:m] - base[k][:m]))))
+                    rms.append(horizontal_rms(poses, drive.truth))
+                lines.append(
+                    f"| {rate:.0f} Hz | {model_set} | {n} | {np.mean(rms):.3f} | "
+                    f"{np.max(diffs):.3f} |"
                 )
-                records = offline.merge(drive.imu, drive.gps, drive.compass)
-                poses = offline.run(records, cfg, SM, gps_interval_s=10)
-                xy = np.array([(p.north_m, p.east_m) for p in poses])
-                if n == 1:
-                    base.append(xy)
-                m = min(len(xy), len(base[k]))
-                diffs.append(float(np.max(np.abs(xy[:m] - base[k][:m]))))
-                rms.append(horizontal_rms(poses, drive.truth))
-            lines.append(f"| {model_set} | {n} | {np.mean(rms):.3f} | {np.max(diffs):.3f} |")
     lines.append("")
 
 
@@ -193,7 +197,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     lines = ["## Navigation filter (fusion.navigator)", ""]
     side_by_side(lines)
-    decimation(lines, range(1, 4))
+    decimation(lines, range(1, 3))
     consistency(lines, args.seeds)
     lines.append("Measured on a shared 2-core machine while other engineers were working.")
     text = "\n".join(lines)

@@ -71,7 +71,7 @@ class FilterConfig:
     velocity_noise_floor: float = 0.0  # m/s/sqrt(s), added to the accelerometer VRW
     tilt_gyro_bias_walk: float = 1e-4  # rad/s/sqrt(s), random walk of the x/y gyro biases
     # covariance propagation every N IMU samples (mechanization runs every sample)
-    covariance_every_n: int = 5  # 1 = every sample (the paper's / FilterPy's discretisation)
+    covariance_every_n: int = 10  # 1 = every sample (the paper's / FilterPy's discretisation)
     # initialisation
     init_static_s: float = 5.0
     heading_init: Literal["auto", "compass", "gps-course"] = "auto"
