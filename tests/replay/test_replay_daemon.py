@@ -8,6 +8,7 @@ and PPS edges fed into ``daemon.pipeline.Pipeline`` with a recorder output.
 from __future__ import annotations
 
 import heapq
+import json
 from pathlib import Path
 
 import pytest
@@ -153,3 +154,28 @@ def test_replay_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert main(["replay", str(bare), "-o", str(tmp_path / "o.mcap")]) == 2
     assert "no recorded config" in capsys.readouterr().err
     assert main(["replay", str(bare), "-o", str(tmp_path / "o.mcap"), "--speed", "fast"]) == 2
+
+
+def test_evaluate_from_raw_bytes_equals_from_decoded_channels(
+    recording: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The recorded decoded channels are what the pipeline makes of the raw bytes."""
+    args = [
+        "evaluate",
+        str(recording),
+        "--intervals",
+        "1,10",
+        "--models",
+        "paper-ar",
+        "--json",
+        "--quiet",
+        "--workers",
+        "1",
+    ]
+    assert main(args) == 0
+    decoded = capsys.readouterr().out
+    assert main([*args, "--raw"]) == 0
+    raw = capsys.readouterr().out
+    assert raw == decoded
+    rows = json.loads(raw)["results"]
+    assert [r["interval_s"] for r in rows] == [1, 10] and all(r["runs"] == 1 for r in rows)
