@@ -246,7 +246,12 @@ class Pipeline:
             for state in self.ports.values():
                 for frame in state.framer.flush():
                     arrival = state.last_arrival_ns or 0
-                    for record in state.decoder.decode(frame):
+                    try:
+                        records = list(state.decoder.decode(frame))
+                    except Exception:
+                        state.decode_errors += 1
+                        continue
+                    for record in records:
                         self._record(state, record, arrival)
         host = max((s.last_arrival_ns or 0 for s in self.ports.values()), default=0)
         summary = self.status_dict(host)
