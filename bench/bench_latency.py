@@ -32,7 +32,9 @@ import aiomqtt
 import psutil
 
 from bench.report import write_section
+from drivers.records import ImuSample
 from memsnav.mosquitto import Broker
+from recorder.reader import read_messages
 from replay.sim.config import daemon_config_text
 from replay.sim.devices import DEFAULT_PORTS, device_streams
 from replay.sim.live import LiveSimulator
@@ -86,6 +88,8 @@ class Result:
     max_ms: float
     cpu_percent: float
     sim_late_ms: float
+    read_p50_ms: float  # from the daemon's own read of the packet's last chunk
+    read_p99_ms: float
 
 
 def measure_daemon(
@@ -141,7 +145,16 @@ def measure_daemon(
         daemon.wait(15)
         got.stop.set()
         thread.join(5)
+        # The daemon's read time of each IMU packet (its record's arrival stamp), by the
+        # measurement time a pose carries.
+        read_at: dict[int, int] = {}
+        for path in sorted((run_dir / "rec").glob("*.mcap")):
+            for message in read_messages(path, topics=["/imu/imu"]):
+                record = message.record
+                if isinstance(record, ImuSample) and record.stamp.time_ns is not None:
+                    read_at[record.stamp.time_ns] = record.stamp.arrival_ns
         latencies: list[float] = []
+        from_read: list[float] = []
         start_real = wall0 * 1e9
         for received_ns, _, payload in got.messages:
             pose_time = json.loads(payload)["time_ns"]
@@ -154,11 +167,14 @@ def measure_daemon(
             if written < start_real:
                 continue
             latencies.append((received_ns - written) / 1e6)
+            if pose_time in read_at:
+                from_read.append((received_ns - read_at[pose_time]) / 1e6)
         used = (cpu1.user - cpu0.user) + (cpu1.system - cpu0.system)
         p50, p99, worst = _percentiles(latencies)
+        r50, r99, _ = _percentiles(from_read)
         return Result(
             name, imu_hz, len(latencies), p50, p99, worst,
-            100.0 * used / (wall1 - wall0), sim.late_ns_max / 1e6,
+            100.0 * used / (wall1 - wall0), sim.late_ns_max / 1e6, r50, r99,
         )  # fmt: skip
 
 
@@ -233,6 +249,7 @@ def main(argv: list[str]) -> int:
             print(
                 f"{name}: {result.poses} poses, p50 {result.p50_ms:.2f} ms, "
                 f"p99 {result.p99_ms:.2f} ms, max {result.max_ms:.2f} ms, "
+                f"from read p50 {result.read_p50_ms:.2f} / p99 {result.read_p99_ms:.2f} ms, "
                 f"daemon CPU {result.cpu_percent:.1f} %; peer p50 {peer[0]:.2f} ms, "
                 f"p99 {peer[1]:.2f} ms"
             )
@@ -249,14 +266,19 @@ def main(argv: list[str]) -> int:
         "payload, on a broker of its own. Targets: p99 <= 5 ms; CPU <= 5 % at the paper's "
         "rates.",
         "",
-        "| scenario | poses | p50 (ms) | p99 (ms) | max (ms) | daemon CPU (% core) "
-        "| peer p50 (ms) | peer p99 (ms) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "Columns p50/p99/max count from the moment the simulator was due to write the "
+        "packet's last chunk (a late simulator inflates them); *read* columns count from "
+        "the daemon's own arrival stamp of that chunk (the reader's wake-up excluded).",
+        "",
+        "| scenario | poses | p50 (ms) | p99 (ms) | max (ms) | read p50 (ms) | read p99 (ms) "
+        "| daemon CPU (% core) | peer p50 (ms) | peer p99 (ms) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, r, peer in rows:
         lines.append(
-            f"| {name} (IMU {r.imu_hz:g} Hz) | {r.poses} | {r.p50_ms:.2f} | {r.p99_ms:.2f} "
-            f"| {r.max_ms:.2f} | {r.cpu_percent:.1f} | {peer[0]:.2f} | {peer[1]:.2f} |"
+            f"| {name} | {r.poses} | {r.p50_ms:.2f} | {r.p99_ms:.2f} | {r.max_ms:.2f} "
+            f"| {r.read_p50_ms:.2f} | {r.read_p99_ms:.2f} | {r.cpu_percent:.1f} "
+            f"| {peer[0]:.2f} | {peer[1]:.2f} |"
         )
     lines += [
         "",
