@@ -50,9 +50,13 @@ class ClockSim:
     mark_style: str = "week"  # "week": week/tow + leap; "utc": UTC only (NMEA)
     leap_change_gps_s: int | None = None  # GPS second from which leap_seconds+1 holds
     seed: int = 1
+    host_step: tuple[float, int] | None = None  # (seconds after start, ns the host jumps)
 
     def host(self, gps_ns: float) -> int:
-        return H0 + round((gps_ns - self.start_gps_ns) * (1 + self.host_ppm * 1e-6))
+        host = H0 + round((gps_ns - self.start_gps_ns) * (1 + self.host_ppm * 1e-6))
+        if self.host_step is not None and gps_ns - self.start_gps_ns >= self.host_step[0] * 1e9:
+            host += self.host_step[1]
+        return host
 
     def leap_at(self, gps_s: int) -> int:
         if self.leap_change_gps_s is not None and gps_s >= self.leap_change_gps_s:

@@ -96,6 +96,33 @@ def test_pps_restored_relocks() -> None:
     assert _rms([e for e, _ in after]) <= 100_000
 
 
+def test_host_clock_step_is_reacquired() -> None:
+    # A VM pause or suspend: host time jumps 0.3 s against GPS time at 30 s.
+    sim = ClockSim(start_gps_ns=START, duration_s=60, host_step=(30.0, 300_000_000))
+    out = run_sim(sim)
+    tb = out["tb"][0][0]
+    assert tb.stats.reacquisitions == 1
+    assert tb.stats.pps_rejected["off-line"] == TimebaseConfig().reacquire_after
+    after = [err for t, err, q, _ in out["imu"] if t > 45 and q == TimeQuality.PPS_LOCKED]
+    assert len(after) > 200
+    assert _rms(after) <= 100_000
+    _edge_labels_ok_after(sim, out, 40.0)
+
+
+def _edge_labels_ok_after(sim: ClockSim, out: dict[str, list[tuple]], since_s: float) -> None:
+    checked = 0
+    for host_ns, utc in out["edges"]:
+        if host_ns < sim.host(sim.start_gps_ns + since_s * 1e9):
+            continue
+        true_gps = sim.start_gps_ns + since_s * NS_PER_S
+        while sim.host(true_gps + NS_PER_S // 2) < host_ns:
+            true_gps += NS_PER_S
+        sec = (true_gps + NS_PER_S // 2) // NS_PER_S * NS_PER_S
+        assert abs(utc - sim.utc_of(sec)) < 100_000
+        checked += 1
+    assert checked >= 15
+
+
 def test_nmea_only_states_its_larger_uncertainty() -> None:
     sim = ClockSim(start_gps_ns=START, duration_s=40, pps_gap=(0.0, 1e9))
     cfg = TimebaseConfig(nmea_delay_ms=175.0, nmea_sigma_ms=50.0)
