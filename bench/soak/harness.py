@@ -45,6 +45,7 @@ STATIC_START_S = 60.0
 STATIC_END_S = 10.0
 STATUS_INTERVAL_S = 0.5
 PPS_TIMEOUT_S = 1.0  # at x10 an edge comes every 0.1 s wall: 1 s without one is a loss
+HOST_DRIFT_PPM = 50.0  # the simulated host oscillator (HostClock's default)
 NMEA_SIGMA_MS_X1 = 100.0  # the timebase's default NMEA-only sigma, scaled by the pace below
 WRONG_BAUD_EVERY_S = 0.25  # wrong-baud bursts this often while the fault lasts
 
@@ -99,15 +100,24 @@ class SoakRun:
 def build_streams(
     duration_s: float, seed: int, clock_steps: list[tuple[float, float]]
 ) -> DeviceStreams:
-    """A parking-lot drive of ``duration_s`` simulated seconds; steps: (at sim s, step s)."""
+    """A parking-lot drive of ``duration_s`` simulated seconds.
+
+    ``clock_steps``: (host seconds after the start, step seconds): where the host clock
+    jumps, on the host's own scale (so on the simulator's wall-clock schedule too: the
+    player maps host time to real time), whatever the steps before it did.
+    """
     driving = max(30.0, duration_s - STATIC_START_S - STATIC_END_S)
     static_start = min(STATIC_START_S, duration_s / 4)
     trajectory = paper_drive(
         seed, duration_s=driving, static_start_s=static_start, static_end_s=STATIC_END_S
     )
     t0 = trajectory.start_utc_ns
-    steps = tuple(ClockStep(t0 + round(at * NS), round(step * NS)) for at, step in clock_steps)
-    clock = HostClock(utc0_ns=t0, steps=steps)
+    rate = 1.0 + HOST_DRIFT_PPM * 1e-6
+    steps, jumped = [], 0.0
+    for at, step in clock_steps:  # host = utc * rate + the steps so far
+        steps.append(ClockStep(t0 + round((at - jumped) / rate * NS), round(step * NS)))
+        jumped += step
+    clock = HostClock(utc0_ns=t0, drift_ppm=HOST_DRIFT_PPM, steps=tuple(steps))
     return device_streams(simulate_drive(trajectory, seed=seed, clock=clock))
 
 
@@ -200,6 +210,7 @@ class Injector:
     ) -> None:
         self.sim, self.broker, self.daemon, self.t0_ns = sim, broker, daemon, t0_ns
         self.reconnect_allowance_s = 1.5  # replug -> the daemon reads again (backoff <= 0.5 s)
+        self.steps = list(sim.streams.clock.steps)
 
     def sleep_until(self, wall_s: float) -> None:
         while True:
@@ -246,8 +257,12 @@ class Injector:
             self.sleep_until(fault.end_s)
             self.broker.start()
             done.end_ns = time.monotonic_ns()
-        elif fault.kind == "clock-step":  # already in the simulator's clock model
+        elif fault.kind == "clock-step":  # in the simulator's clock model: when it happens
+            step = self.steps.pop(0)
+            done.start_ns = sim.real_ns(sim.streams.clock.host_ns(step.at_utc_ns - 1))
             done.end_ns = done.start_ns + round(fault.duration_s * NS)
+            done.detail = f"host clock +{step.step_ns / NS:.1f} s"
+            self.sleep_until((done.end_ns - self.t0_ns) / NS)
         elif fault.kind == "sighup":
             self.daemon.send_signal(signal.SIGHUP)
             done.end_ns = done.start_ns
