@@ -92,14 +92,17 @@ def face_reference(up: str, gravity: float = PAPER_GRAVITY) -> FloatArray:
     return ref
 
 
-def _axis_fit(axis: str, measured: FloatArray, reference: FloatArray) -> AxisCalibration:
+def fit_scale_and_bias(
+    axis: str, unit: str, measured: FloatArray, reference: FloatArray
+) -> AxisCalibration:
+    """``measured = (1 + S) * reference + B`` by least squares (eq. 2, and eq. 4 for gyros)."""
     design = np.column_stack([reference, np.ones_like(reference)])
     fit = fit_linear(design, measured)
     gain, bias = fit.params
     gain_sigma, bias_sigma = fit.sigmas
     return AxisCalibration(
         axis=axis,
-        unit="m/s^2",
+        unit=unit,
         bias=float(bias),
         bias_sigma=float(bias_sigma),
         scale_factor=float(gain) - 1.0,
@@ -125,7 +128,10 @@ def calibrate_static(
         raise ModelInputError(
             f"measured {meas.shape} and reference {ref.shape} must both be (positions, {len(axes)})"
         )
-    return {axis: _axis_fit(axis, meas[:, i], ref[:, i]) for i, axis in enumerate(axes)}
+    return {
+        axis: fit_scale_and_bias(axis, "m/s^2", meas[:, i], ref[:, i])
+        for i, axis in enumerate(axes)
+    }
 
 
 def position_means(

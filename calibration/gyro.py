@@ -22,8 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from calibration.accel import AxisCalibration
-from calibration.lsq import fit_linear
+from calibration.accel import AxisCalibration, fit_scale_and_bias
 from calibration.prepare import ModelInputError
 
 FloatArray = NDArray[np.float64]
@@ -93,18 +92,7 @@ def step_means(
 
 def _fit(steps: StepMeans, earth_rate_rad_s: float, axis: str) -> AxisCalibration:
     reference = steps.rates_rad_s + earth_rate_rad_s
-    fit = fit_linear(np.column_stack([reference, np.ones_like(reference)]), steps.means)
-    gain, bias = fit.params
-    return AxisCalibration(
-        axis=axis,
-        unit="rad/s",
-        bias=float(bias),
-        bias_sigma=float(fit.sigmas[1]),
-        scale_factor=float(gain) - 1.0,
-        scale_factor_sigma=float(fit.sigmas[0]),
-        residual_rms=fit.residual_rms,
-        observations=int(steps.means.size),
-    )
+    return fit_scale_and_bias(axis, "rad/s", steps.means, reference)
 
 
 @dataclass(frozen=True, slots=True)
