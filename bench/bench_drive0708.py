@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import replace
+from typing import Literal
 
 import numpy as np
 from statsmodels.regression.linear_model import burg
@@ -242,7 +243,32 @@ def main(argv: list[str]) -> int:
             f"| {r.model} | {r.interval_s} s | {r.rms_h_m:.2f} | "
             f"{shipped[(r.model, r.interval_s)].rms_h_m:.2f} |"
         )
-    lines.append("")
+    lines += [
+        "",
+        "### Which aid does it (paper-ar plus single switches, same data)",
+        "",
+        "| configuration | 10 s horiz. RMS (m) | 60 s horiz. RMS (m) |",
+        "|---|---|---|",
+    ]
+    variants: tuple[tuple[str, Literal["paper-ar", "full"], bool | None, bool | None], ...] = (
+        ("paper-ar", "paper-ar", None, None),
+        ("paper-ar + NHC", "paper-ar", True, None),
+        ("paper-ar + roll/pitch tracking", "paper-ar", None, True),
+        ("paper-ar + roll/pitch tracking + NHC", "paper-ar", True, True),
+        ("full", "full", None, None),
+    )
+    for label, model_set, nhc, tilt in variants:
+        cfg = replace(config, model_set=model_set, nhc=nhc, tilt=tilt)
+        rms = [table(records, truth, config=cfg, sm=sm, model_sets=(model_set,),
+                     intervals=(i,))[0].rms_h_m for i in (10, 60)]  # fmt: skip
+        lines.append(f"| {label} | {rms[0]:.2f} | {rms[1]:.2f} |")
+    lines += [
+        "",
+        "Roll/pitch tracking alone does not help (its errors are unobservable from GPS "
+        "position alone); without it the NHC is refused (the unlevelled lateral force "
+        "contradicts it); together they make the slope and the tilt observable.",
+        "",
+    ]
     simulated_fit_effect(lines)
     lines += [
         "Only the first 300 s of the drive are in the repository; the rest is kept apart "
