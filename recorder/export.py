@@ -62,13 +62,16 @@ def _deg(rad: float | None) -> float | None:
     return None if rad is None else math.degrees(rad)
 
 
+def _speed(vel_n: float | None, vel_e: float | None) -> float | None:
+    return None if vel_n is None or vel_e is None else math.hypot(vel_n, vel_e)
+
+
 def track_points(path: str | Path, topics: Iterable[str] | None = None) -> list[TrackPoint]:
     wanted = None if topics is None else set(topics)
     points = []
     for m in read_messages(path, topics=wanted):
         r = m.record
         if isinstance(r, GpsFix) and r.lat_rad is not None and r.lon_rad is not None:
-            speed = r.speed_mps
             points.append(
                 TrackPoint(
                     m.topic,
@@ -77,7 +80,7 @@ def track_points(path: str | Path, topics: Iterable[str] | None = None) -> list[
                     math.degrees(r.lon_rad),
                     alt_m=r.alt_m,
                     heading_deg=_deg(r.track_rad),
-                    speed_mps=speed,
+                    speed_mps=r.speed_mps,
                     sigma_north_m=r.sigma_n_m,
                     sigma_east_m=r.sigma_e_m,
                     fix_mode=int(r.fix_mode),
@@ -91,7 +94,7 @@ def track_points(path: str | Path, topics: Iterable[str] | None = None) -> list[
                     math.degrees(r.lat_rad),
                     math.degrees(r.lon_rad),
                     heading_deg=math.degrees(r.heading_rad),
-                    speed_mps=math.hypot(r.vel_n, r.vel_e),
+                    speed_mps=_speed(r.vel_n, r.vel_e),
                     north_m=r.north_m,
                     east_m=r.east_m,
                     sigma_north_m=r.sigma_north_m,
@@ -99,11 +102,6 @@ def track_points(path: str | Path, topics: Iterable[str] | None = None) -> list[
                 )
             )
         elif isinstance(r, TruthState):
-            speed = (
-                math.hypot(r.vel_n, r.vel_e)
-                if r.vel_n is not None and r.vel_e is not None
-                else None
-            )
             points.append(
                 TrackPoint(
                     m.topic,
@@ -112,7 +110,7 @@ def track_points(path: str | Path, topics: Iterable[str] | None = None) -> list[
                     math.degrees(r.lon_rad),
                     alt_m=r.alt_m,
                     heading_deg=_deg(r.heading_rad),
-                    speed_mps=speed,
+                    speed_mps=_speed(r.vel_n, r.vel_e),
                 )
             )
     return points
