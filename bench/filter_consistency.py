@@ -39,7 +39,6 @@ TRUTH_KIND: dict[str, str | None] = {
     "paper-ar": None,
     "full": None,
 }
-DEBUG = False
 GPS_SIGMA_M = 3.0  # per axis, white
 WHITE_GPS = GpsModel(horizontal_sigma_m=0.0, white_sigma_m=GPS_SIGMA_M)
 WHITE_COMPASS = CompassModel(
@@ -133,10 +132,7 @@ def run_seed(
             est = (nav.n, nav.e, nav.vn, nav.ve, nav.psi)
             err = [e - tr for e, tr in zip(est, truth, strict=True)]
             err[4] = wrap(err[4])
-            if DEBUG:
-                print(round((t - truth_t[0]) / 1e9), [round(x, 3) for x in err],
-                      np.sqrt(np.diag(nav.P)[:5]).round(3), nav.standstill)  # fmt: skip
-            sums += np.array(err) ** 2 / np.diag(nav.P)[:5]
+            sums += np.array(err) ** 2 / np.diag(nav.covariance)[:5]
             sq += err[0] ** 2 + err[1] ** 2
             count += 1
         elif isinstance(record, GpsFix):

@@ -142,6 +142,8 @@ class Navigator:
         self._init_count = 0
         self._init_gyro = RunningSpread(1e9)
         self._init_accel = RunningSpread(1e9)
+        self._gyro_spreads: list[float] = []
+        self._accel_spreads: list[float] = []
         self._compass_sum = [0.0, 0.0]
         # covariance window
         self._win = [0.0] * 9  # T, an, ae, c, s, dvn/dth, dve/dth, dvn/dph, dve/dph (x dt)
@@ -194,7 +196,12 @@ class Navigator:
 
     @property
     def covariance(self) -> Matrix:
-        return self.P.copy()
+        """Error covariance at the latest IMU sample (the open window propagated on the fly;
+        ``P`` itself is updated once per window)."""
+        if self._win_count == 0 or self.phase is not Phase.RUNNING:
+            return self.P.copy()
+        phi, Q, _ = self.transition()
+        return kalman.propagate(self.P, phi, Q)
 
     def state_names(self) -> list[str]:
         names = ["north", "east", "v_n", "v_e", "heading"]
@@ -605,8 +612,6 @@ class Navigator:
             self._init_start_ns = t
             self._init_gyro = RunningSpread(self.config.standstill.window_s)
             self._init_accel = RunningSpread(self.config.standstill.window_s)
-            self._gyro_spreads: list[float] = []
-            self._accel_spreads: list[float] = []
         for i, v in enumerate((*fb, *wb)):
             self._init_sum[i] += v
         self._init_count += 1

@@ -102,3 +102,14 @@ def test_records_need_measurement_time() -> None:
     with pytest.raises(ValueError, match="time_ns"):
         nav.predict(ImuSample(stamp=Stamp(arrival_ns=1), variant=ImuVariant.SIMULATED))
     assert nav.pose() is None
+
+
+def test_covariance_at_any_time_matches_a_flush(drive: SimulatedDrive) -> None:
+    cfg = config(drive, "paper-ar", covariance_every_n=10)
+    nav = Navigator(cfg, SM)
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    offline.run(records[:2500], cfg, SM, navigator=nav)
+    assert nav.phase is Phase.RUNNING and nav._win_count > 0
+    on_the_fly = nav.covariance
+    nav._flush()  # what the next window boundary would commit
+    np.testing.assert_allclose(on_the_fly, nav.P, rtol=1e-12, atol=1e-15)
