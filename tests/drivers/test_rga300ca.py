@@ -15,6 +15,7 @@ from drivers.records import DeviceReply, ImuSample, ImuVariant, Stamp
 from drivers.rga300ca import commands, spec
 from drivers.rga300ca.framer import not_version_like
 from drivers.tables import ConfigError
+from tests.drivers.rga300ca_strategies import reply_records
 
 
 def aa55_packet(words: tuple[int, ...]) -> bytes:
@@ -187,19 +188,6 @@ def test_overlong_text_is_not_a_version() -> None:
     framer = rga300ca.make_framer({"version_max_length": 8})
     frames = framer.feed(b"ABCDEFGHIJKL$") + framer.flush()
     assert frames == []
-
-
-reply_records = st.one_of(
-    st.sampled_from([("ping", "H"), ("bias-zeroed", "Z"), ("scaled-mode", "C")]).map(
-        lambda kt: DeviceReply(Stamp(0), "rga300ca", kt[0], kt[1])
-    ),
-    st.integers(0, 2**32 - 1)
-    .filter(not_version_like)
-    .map(lambda v: DeviceReply(Stamp(0), "rga300ca", "serial", str(v), v)),
-    st.text(st.characters(min_codepoint=0x20, max_codepoint=0x7E, exclude_characters="$"))
-    .filter(bool)
-    .map(lambda t: DeviceReply(Stamp(0), "rga300ca", "version", t[:80])),
-)
 
 
 @settings(max_examples=80, deadline=None)

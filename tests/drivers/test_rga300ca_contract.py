@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 from drivers import registry
 from drivers.records import DeviceReply, ImuSample, ImuVariant, Stamp
-from drivers.rga300ca.framer import not_version_like
 from tests.drivers.contract import FramerContract, ProtocolCase
+from tests.drivers.rga300ca_strategies import reply_records
 
 G = 9.80665
 RATE_FS = math.radians(1.5 * 100.0)  # rad/s at the default AR = 100 deg/s
@@ -103,19 +103,6 @@ class TestRga300caDmuScaledContract(FramerContract):
     )
 
 
-replies = st.one_of(
-    st.sampled_from([("ping", "H"), ("bias-zeroed", "Z"), ("scaled-mode", "C")]).map(
-        lambda kt: DeviceReply(Stamp(0), "rga300ca", kt[0], kt[1])
-    ),
-    st.integers(0, 2**32 - 1)
-    .filter(not_version_like)
-    .map(lambda v: DeviceReply(Stamp(0), "rga300ca", "serial", str(v), v)),
-    st.text(st.characters(min_codepoint=0x20, max_codepoint=0x7E, exclude_characters="$"))
-    .filter(bool)
-    .map(lambda t: DeviceReply(Stamp(0), "rga300ca", "version", t[:80])),
-)
-
-
 def _ff_replies_back_to_back(records: list[object]) -> bool:
     """In the DMU variant packets and the serial/version replies all start with FF, so a
     run of such replies can be a valid packet too (an ambiguity of the wire format,
@@ -131,7 +118,7 @@ def test_packets_and_replies_mixed_any_chunking(variant: str, data: st.DataObjec
     options = {"variant": variant}
     samples = aa55_samples() if variant == "aa55" else dmu_samples()
     records = data.draw(
-        st.lists(st.one_of(samples, replies), min_size=1, max_size=8).filter(
+        st.lists(st.one_of(samples, reply_records), min_size=1, max_size=8).filter(
             lambda rs: variant == "aa55" or not _ff_replies_back_to_back(rs)  # type: ignore[arg-type]
         )
     )
