@@ -35,7 +35,7 @@ class DaemonConfig:
     sensor_model: str = "rga300ca-paper"  # a shipped model name, or a path to a model TOML
     pose_rate_hz: float = 10.0  # poses published per second (0 = one per IMU sample)
     status_interval_s: float = 1.0
-    healthy_imu_age_s: float = 2.0  # watchdog petted only while an IMU sample is this fresh
+    healthy_imu_age_s: float = 2.0  # watchdog petted while IMU samples are this fresh
     log_level: Literal["debug", "info", "warning", "error"] = "info"
     log_file: str | None = None  # besides stderr (the journal); reopened on SIGHUP
     stop_timeout_s: float = 5.0  # SIGTERM -> recording closed with its summary within this

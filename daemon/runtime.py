@@ -160,20 +160,37 @@ class Daemon:
         self.pipeline.feed(name, arrival_ns, data)
 
     def healthy(self, now_ns: int) -> bool:
-        """Pet the watchdog?  Every device delivering records, recorder not failed."""
+        """Pet the watchdog?  While the pipeline processes IMU samples.
+
+        A hung loop or a dead IMU session is what a restart can cure; a broken compass,
+        a GPS without sky, a full disk or a broker outage is not, so those only make the
+        status ``degraded`` (restarting would only interrupt the recording).  Without an
+        IMU configured, any device's records count.
+        """
         if (now_ns - self.started_ns) / 1e9 < STARTUP_GRACE_S:
             return True
-        if (
-            self.recorder.stats.state not in ("recording", "starting")
-            and self.config.recorder.enabled
-        ):
-            return False
         limit = self.config.daemon.healthy_imu_age_s * 1e9
-        ages = [
-            None if st.last_record_ns is None else now_ns - st.last_record_ns
+        if any(st.device.protocol == "rga300ca" for st in self.pipeline.ports.values()):
+            last = self.pipeline.last_imu_host_ns
+            return last is not None and now_ns - last <= limit
+        return any(
+            st.last_record_ns is not None and now_ns - st.last_record_ns <= limit
             for st in self.pipeline.ports.values()
-        ]
-        return bool(ages) and all(age is not None and age <= limit for age in ages)
+        )
+
+    def degraded(self, now_ns: int) -> bool:
+        """Something needs attention: a device silent, the recorder not recording."""
+        if not self.healthy(now_ns):
+            return True
+        if (now_ns - self.started_ns) / 1e9 < STARTUP_GRACE_S:
+            return False
+        if self.config.recorder.enabled and self.recorder.stats.state != "recording":
+            return True
+        limit = self.config.daemon.healthy_imu_age_s * 1e9
+        return any(
+            st.last_record_ns is None or now_ns - st.last_record_ns > limit
+            for st in self.pipeline.ports.values()
+        )
 
     def status(self, now_ns: int) -> dict[str, object]:
         status = self.pipeline.status_dict(now_ns)
@@ -182,8 +199,7 @@ class Daemon:
         assert isinstance(ports, dict)
         for name, port in ports.items():
             port["session"] = sessions.get(name)
-        healthy = self.healthy(now_ns)
-        state = "degraded" if self.state == "running" and not healthy else self.state
+        state = "degraded" if self.state == "running" and self.degraded(now_ns) else self.state
         status.update(
             state=state,
             vehicle=self.config.daemon.vehicle,
