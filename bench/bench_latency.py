@@ -33,7 +33,7 @@ import psutil
 
 from bench.report import write_section
 from drivers.records import ImuSample
-from memsnav.mosquitto import Broker
+from memsnav.mosquitto import Broker, subscribe
 from recorder.reader import read_messages
 from replay.sim.config import daemon_config_text
 from replay.sim.devices import DEFAULT_PORTS, device_streams
@@ -50,24 +50,16 @@ class Received:
     ready: threading.Event = field(default_factory=threading.Event)
     stop: threading.Event = field(default_factory=threading.Event)
 
+    def add(self, message: aiomqtt.Message) -> None:
+        now = time.monotonic_ns()
+        assert isinstance(message.payload, bytes)
+        self.messages.append((now, str(message.topic), message.payload))
 
-async def _subscribe(broker: Broker, topic: str, into: Received) -> None:
-    while not into.stop.is_set():
-        try:
-            async with aiomqtt.Client(broker.host, broker.port) as client:
-                await client.subscribe(topic)
-                into.ready.set()
-                while not into.stop.is_set():
-                    try:
-                        async with asyncio.timeout(0.2):
-                            message = await anext(aiter(client.messages))
-                    except TimeoutError:
-                        continue
-                    now = time.monotonic_ns()
-                    assert isinstance(message.payload, bytes)
-                    into.messages.append((now, str(message.topic), message.payload))
-        except aiomqtt.MqttError:
-            await asyncio.sleep(0.1)
+    def listen(self, broker: Broker, topic: str) -> None:
+        """Subscribe until ``stop`` (run it in a thread of its own)."""
+        asyncio.run(
+            subscribe(broker.host, broker.port, topic, self.add, stop=self.stop, ready=self.ready)
+        )
 
 
 def _percentiles(values_ms: list[float]) -> tuple[float, float, float]:
@@ -127,7 +119,7 @@ def measure_daemon(
         config.write_text(text)
         got = Received()
         thread = threading.Thread(
-            target=lambda: asyncio.run(_subscribe(broker, "memsnav/bench/pose", got)), daemon=True
+            target=got.listen, args=(broker, "memsnav/bench/pose"), daemon=True
         )
         thread.start()
         got.ready.wait(10)

@@ -32,7 +32,7 @@ from daemon.pipeline import NullOutput
 from daemon.runtime import Daemon
 from drivers.records import GpsFix, Record
 from fusion.pose import Pose
-from memsnav.mosquitto import Broker, BrokerMissingError
+from memsnav.mosquitto import Broker, BrokerMissingError, subscribe
 from replay.evaluate import pose_track
 from replay.metrics import Track, position_errors
 from replay.plots import plot_trajectory
@@ -93,15 +93,11 @@ class Collector(NullOutput):
 
 
 async def _count_received(broker: Broker, counts: dict[str, int]) -> None:
-    while True:
-        try:
-            async with aiomqtt.Client(broker.host, broker.port) as client:
-                await client.subscribe("memsnav/demo/#")
-                async for message in client.messages:
-                    name = str(message.topic).removeprefix("memsnav/demo/")
-                    counts[name] = counts.get(name, 0) + 1
-        except aiomqtt.MqttError:
-            await asyncio.sleep(0.5)
+    def count(message: aiomqtt.Message) -> None:
+        name = str(message.topic).removeprefix("memsnav/demo/")
+        counts[name] = counts.get(name, 0) + 1
+
+    await subscribe(broker.host, broker.port, "memsnav/demo/#", count, retry_s=0.5)
 
 
 async def _run_demo(

@@ -7,19 +7,27 @@
 Raises :class:`BrokerMissingError` with a clear message when mosquitto is not
 installed (``./dev setup`` installs it).  The generated configuration listens on 127.0.0.1 only,
 anonymous, no persistence, logging to the broker's own log file.
+
+:func:`subscribe` is the listening side for the same users: every message on a topic
+to a callback, reconnecting through broker outages, until a stop event is set.
 """
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import os
 import shutil
 import socket
 import subprocess
 import tempfile
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
+
+import aiomqtt
 
 
 class BrokerMissingError(RuntimeError):
@@ -142,3 +150,34 @@ class Broker:
         self.stop()
         if self._tmp is not None:
             self._tmp.cleanup()
+
+
+async def subscribe(
+    host: str,
+    port: int,
+    topic: str,
+    on_message: Callable[[aiomqtt.Message], None],
+    *,
+    qos: int = 0,
+    stop: threading.Event | None = None,
+    ready: threading.Event | None = None,
+    retry_s: float = 0.1,
+) -> None:
+    """Hand every message on ``topic`` to ``on_message`` until ``stop`` is set (or the task
+    is cancelled), connecting again ``retry_s`` after the broker goes away.  ``ready`` is set
+    once the first subscription stands."""
+    while stop is None or not stop.is_set():
+        try:
+            async with aiomqtt.Client(host, port) as client:
+                await client.subscribe(topic, qos=qos)
+                if ready is not None:
+                    ready.set()
+                while stop is None or not stop.is_set():
+                    try:
+                        async with asyncio.timeout(0.2):  # look at ``stop`` now and then
+                            message = await anext(aiter(client.messages))
+                    except TimeoutError:
+                        continue
+                    on_message(message)
+        except aiomqtt.MqttError:
+            await asyncio.sleep(retry_s)
