@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -83,7 +84,16 @@ class _Correction:
 class Navigator:
     """Step-wise filter: ``predict(imu)``, ``update(gps fix | compass)``, ``pose()``."""
 
-    def __init__(self, config: FilterConfig, sensor_model: SensorModel, record: bool = False):
+    def __init__(
+        self,
+        config: FilterConfig,
+        sensor_model: SensorModel,
+        record: bool = False,
+        magnetic_model: Callable[[float, float, float, int], float] | None = None,
+    ):
+        """``magnetic_model(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg`` (east
+        positive) is asked once, at the first GPS fix, when ``declination_deg`` is unset
+        (e.g. calibration.declination.from_model, given by the daemon)."""
         self.config = config
         self.sensor_model = sensor_model
         self.aids = modelsets.aids(config)
@@ -93,6 +103,12 @@ class Navigator:
         self._corr = {name: _Correction(axes.get(name)) for name in
                       ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")}  # fmt: skip
         self._mount = rotation_rpy_deg(config.mounting_rpy_deg)
+        self._magnetic_model = magnetic_model
+        self._declination: float | None = (
+            None if config.declination_deg is None else math.radians(config.declination_deg)
+        )
+        if self._declination is None and magnetic_model is None:
+            raise ValueError("declination_deg is unset and no magnetic model was given")
         self._offset_ns = round(config.imu_time_offset_s * 1e9)
         self._calibration()
         ax, ay = sensor_model.axis("accel_x"), sensor_model.axis("accel_y")
@@ -495,6 +511,11 @@ class Navigator:
         assert fix.stamp.time_ns is not None
         if self.origin is None:
             self.origin = (fix.lat_rad, fix.lon_rad)
+        if self._declination is None and self._magnetic_model is not None:
+            self._declination = math.radians(
+                self._magnetic_model(math.degrees(fix.lat_rad), math.degrees(fix.lon_rad),
+                                     fix.alt_m or 0.0, fix.stamp.time_ns)
+            )  # fmt: skip
         north, east = to_ne(fix.lat_rad, fix.lon_rad, *self.origin)
         self._detector.gps(fix.stamp.time_ns, fix.speed_mps)
         if self.phase is Phase.STATIC_INIT:
@@ -537,11 +558,13 @@ class Navigator:
     def _compass(self, reading: CompassReading) -> bool:
         if reading.heading_rad is None:
             return False
-        heading = wrap(reading.heading_rad + math.radians(self.config.declination_deg))
-        if self.phase is Phase.STATIC_INIT:
-            self._compass_sum[0] += math.cos(heading)
-            self._compass_sum[1] += math.sin(heading)
+        if self.phase is Phase.STATIC_INIT:  # magnetic: the declination may come later
+            self._compass_sum[0] += math.cos(reading.heading_rad)
+            self._compass_sum[1] += math.sin(reading.heading_rad)
             return True
+        if self._declination is None:
+            return False  # waiting for the first GPS fix (magnetic model)
+        heading = wrap(reading.heading_rad + self._declination)
         if self.phase is Phase.WAIT_HEADING:
             if self.config.heading_init == "gps-course":
                 return False
@@ -643,8 +666,9 @@ class Navigator:
         self.time_ns = t
         self.phase = Phase.WAIT_HEADING
         heading = self.config.heading_init
-        if heading != "gps-course" and any(self._compass_sum):
-            self.psi = math.atan2(self._compass_sum[1], self._compass_sum[0])
+        if heading != "gps-course" and any(self._compass_sum) and self._declination is not None:
+            magnetic = math.atan2(self._compass_sum[1], self._compass_sum[0])
+            self.psi = wrap(magnetic + self._declination)
             self._start(t)
 
     def _try_gps_heading(self, fix: GpsFix, north: float, east: float) -> bool:

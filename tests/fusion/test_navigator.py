@@ -113,3 +113,21 @@ def test_covariance_at_any_time_matches_a_flush(drive: SimulatedDrive) -> None:
     on_the_fly = nav.covariance
     nav._flush()  # what the next window boundary would commit
     np.testing.assert_allclose(on_the_fly, nav.P, rtol=1e-12, atol=1e-15)
+
+
+def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDrive) -> None:
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    configured = offline.run(records, config(drive, "paper-gm"), SM)
+    asked: list[tuple[float, float]] = []
+
+    def model(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
+        asked.append((lat_deg, lon_deg))
+        return math.degrees(drive.declination_rad)
+
+    cfg = config(drive, "paper-gm", declination_deg=None)
+    nav = Navigator(cfg, SM, magnetic_model=model)
+    from_model = offline.run(records, cfg, SM, navigator=nav)
+    assert len(asked) == 1 and abs(asked[0][0] - math.degrees(drive.origin_lat_rad)) < 0.01
+    assert from_model[-1].north_m == pytest.approx(configured[-1].north_m, abs=1e-6)
+    with pytest.raises(ValueError, match="magnetic model"):
+        Navigator(cfg, SM)
