@@ -75,6 +75,14 @@ def frames_of(case: ProtocolCase, chunks: Iterable[bytes], arrival_ns: int = 0) 
     return frames
 
 
+def feed_chunked(framer: Any, data: bytes, chunk: int | None = None) -> list[Frame]:
+    """Every frame of ``data`` fed ``chunk`` bytes at a time (all at once for None), flushed."""
+    chunks = [data] if chunk is None else [data[i : i + chunk] for i in range(0, len(data), chunk)]
+    frames: list[Frame] = [f for c in chunks for f in framer.feed(c)]
+    frames += framer.flush()
+    return frames
+
+
 def records_of(case: ProtocolCase, frames: Iterable[Frame]) -> list[Record]:
     decoder = case.decoder()
     out: list[Record] = []

@@ -10,6 +10,7 @@ from drivers.nmea import commands as nmea_commands
 from drivers.records import FixMode, GpsFix, Stamp
 from drivers.sirf import commands as sirf_commands
 from drivers.sirf.spec import frame
+from tests.drivers.contract import feed_chunked
 
 GGA = b"$GPGGA,000345.03,4808.9993,N,01135.0798,E,1,04,01.4,00459.9,M,0046.2,M,,*53"
 RMC = b"$GPRMC,000345.03,A,4808.9993,N,01135.0798,E,000.1,000.0,070419,003.0,E,A*33"
@@ -33,8 +34,7 @@ def test_switch_from_nmea_to_binary_mid_stream() -> None:
     )  # fmt: skip
     for chunk in (len(data), 1, 5):
         framer = gps.make_framer()
-        got = [f for i in range(0, len(data), chunk) for f in framer.feed(data[i : i + chunk])]
-        got += framer.flush()
+        got = feed_chunked(framer, data, chunk)
         assert [(f.protocol, f.kind) for f in got] == [
             ("nmea", "GGA"), ("nmea", "RMC"), ("nmea", "PSRF100"),
             ("sirf", "2"), ("sirf", "132"), ("sirf", "2"),

@@ -12,6 +12,7 @@ from drivers.gpstime import utc_datetime_to_ns
 from drivers.nmea import commands
 from drivers.nmea.spec import LAYOUTS, checksum, sentence
 from drivers.records import FixMode, GpsFix, GpsTimeMark, SatelliteView
+from tests.drivers.contract import feed_chunked
 
 GGA = b"$GPGGA,000345.03,4808.9993,N,01135.0798,E,1,04,01.4,00459.9,M,0046.2,M,,*53"
 RMC = b"$GPRMC,000345.03,A,4808.9993,N,01135.0798,E,000.1,000.0,070419,003.0,E,A*33"
@@ -20,10 +21,7 @@ GSA = b"$GPGSA,A,3,20,,,,13,31,,04,,,,,02.7,01.4,02.3*05"
 
 def frames(data: bytes, chunk: int | None = None) -> tuple[list[bytes], nmea.NmeaFramer]:
     framer = nmea.make_framer()
-    chunks = [data] if chunk is None else [data[i : i + chunk] for i in range(0, len(data), chunk)]
-    out = [f.data for c in chunks for f in framer.feed(c)]
-    out += [f.data for f in framer.flush()]
-    return out, framer
+    return [f.data for f in feed_chunked(framer, data, chunk)], framer
 
 
 def decode_all(lines: list[bytes]) -> list[object]:

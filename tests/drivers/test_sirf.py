@@ -12,6 +12,7 @@ from drivers.records import ClockStatus, FixMode, GpsFix, GpsTimeMark, Satellite
 from drivers.sirf import commands, ecef
 from drivers.sirf.spec import MID52, checksum, frame
 from drivers.tables import ConfigError
+from tests.drivers.contract import feed_chunked
 from tests.support.shared import gpsd_corpus
 
 POLL = bytes.fromhex("a0a2000284000084b0b3")
@@ -19,9 +20,7 @@ POLL = bytes.fromhex("a0a2000284000084b0b3")
 
 def frames(data: bytes, chunk: int | None = None) -> tuple[list[bytes], sirf.SirfFramer]:
     framer = sirf.make_framer()
-    chunks = [data] if chunk is None else [data[i : i + chunk] for i in range(0, len(data), chunk)]
-    out = [f.data for c in chunks for f in framer.feed(c)]
-    return out + [f.data for f in framer.flush()], framer
+    return [f.data for f in feed_chunked(framer, data, chunk)], framer
 
 
 def test_frame_layout_matches_the_reference_example() -> None:
