@@ -520,6 +520,8 @@ class Navigator:
         self._detector.gps(fix.stamp.time_ns, fix.speed_mps)
         if self.phase is Phase.STATIC_INIT:
             self.n, self.e = north, east
+            if (fix.speed_mps or 0.0) > 2.0 * self.config.standstill.max_gps_speed_mps:
+                self._restart_static()  # moving: the average would not be a levelling
             return True
         if self.phase is Phase.WAIT_HEADING:
             return self._try_gps_heading(fix, north, east)
@@ -646,6 +648,13 @@ class Navigator:
         self.time_ns = t
         if t - self._init_start_ns >= self.config.init_static_s * 1e9:
             self._finish_static(t)
+
+    def _restart_static(self) -> None:
+        self._init_start_ns = None
+        self._init_sum = [0.0] * 6
+        self._init_count = 0
+        self._compass_sum = [0.0, 0.0]
+        self._gyro_spreads, self._accel_spreads = [], []
 
     def _finish_static(self, t: int) -> None:
         k = 1.0 / self._init_count

@@ -131,3 +131,15 @@ def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDriv
     assert from_model[-1].north_m == pytest.approx(configured[-1].north_m, abs=1e-6)
     with pytest.raises(ValueError, match="magnetic model"):
         Navigator(cfg, SM)
+
+
+def test_static_initialisation_waits_while_gps_shows_motion() -> None:
+    moving = simulate_drive(
+        paper_drive(6, duration_s=60, static_start_s=2, static_end_s=2), SM, seed=6
+    )
+    cfg = FilterConfig(model_set="paper-ar", init_static_s=10.0,
+                       declination_deg=math.degrees(moving.declination_rad))  # fmt: skip
+    nav = Navigator(cfg, SM)
+    poses = offline.run(offline.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
+                        navigator=nav)  # fmt: skip
+    assert nav.phase is Phase.STATIC_INIT and poses == []
