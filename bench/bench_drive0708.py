@@ -36,7 +36,15 @@ from fusion.mounting import rotation_rpy_deg
 from fusion.sensor_model import SensorModel
 from fusion.timing import estimate_imu_time_offset, estimate_velocity_latency
 from replay.importers import drive_csv
-from replay.metrics import RmsRow, Track, markdown_table4, position_errors, rms_row
+from replay.metrics import (
+    RmsRow,
+    Track,
+    markdown_table4,
+    pose_track,
+    position_errors,
+    rms_row,
+    truth_track,
+)
 from replay.sim.sensors import simulate_drive
 from replay.sim.trajectory import paper_drive, static_trajectory
 from tests.support.shared import drive0708
@@ -175,9 +183,7 @@ def table(
         cfg = replace(config, model_set=model_set)  # type: ignore[arg-type]
         for interval in intervals:
             poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
-            est = Track.of([p.time_ns for p in poses], [p.lat_rad for p in poses],
-                           [p.lon_rad for p in poses])  # fmt: skip
-            rows.append(rms_row(model_set, interval, [position_errors(est, truth)]))
+            rows.append(rms_row(model_set, interval, [position_errors(pose_track(poses), truth)]))
     return rows
 
 
@@ -188,8 +194,7 @@ def main(argv: list[str]) -> int:
     intervals = (10, 60) if args.quick else INTERVALS
     imu, fixes, truth_records = load()
     offset, latency = calibrate_timing(imu, fixes)
-    truth = Track.of([t.time_ns for t in truth_records], [t.lat_rad for t in truth_records],
-                     [t.lon_rad for t in truth_records])  # fmt: skip
+    truth = truth_track(truth_records)
     sm = models.load_default("icm45686-drive0708")
     config = FilterConfig(
         mounting_rpy_deg=MOUNTING,

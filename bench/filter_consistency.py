@@ -26,7 +26,7 @@ from fusion.navigator import Navigator, Phase
 from fusion.offline import merge
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
-from replay.metrics import Track, position_errors, rms_row
+from replay.metrics import pose_track, position_errors, rms_row, truth_track
 from replay.sim.sensors import CompassModel, GpsModel, simulate_drive
 from replay.sim.trajectory import paper_drive
 
@@ -155,11 +155,7 @@ def run_seed(
 
 def horizontal_rms(poses: list[Pose], truth: list[TruthState]) -> float:
     """Horizontal RMS of a pose track against truth (replay.metrics, pooled over epochs)."""
-    est = Track.of([p.time_ns for p in poses], [p.lat_rad for p in poses],
-                   [p.lon_rad for p in poses])  # fmt: skip
-    ref = Track.of([t.time_ns for t in truth], [t.lat_rad for t in truth],
-                   [t.lon_rad for t in truth])  # fmt: skip
-    return rms_row("-", 0, [position_errors(est, ref)]).rms_h_m
+    return rms_row("-", 0, [position_errors(pose_track(poses), truth_track(truth))]).rms_h_m
 
 
 def start_navigator(nav: Navigator, records: list[object]) -> int:

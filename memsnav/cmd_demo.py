@@ -33,8 +33,7 @@ from daemon.runtime import Daemon
 from drivers.records import GpsFix, Record
 from fusion.pose import Pose
 from memsnav.mosquitto import Broker, BrokerMissingError, subscribe
-from replay.evaluate import pose_track
-from replay.metrics import Track, position_errors
+from replay.metrics import fix_track, pose_track, position_errors, truth_track
 from replay.plots import plot_trajectory
 from replay.sim.config import daemon_config_text
 from replay.sim.devices import DeviceStreams, device_streams
@@ -217,11 +216,8 @@ def _report(
         f"dropped: recorder {recording.get('dropped', 0)}, "
         f"lost in closed ports {sum(lost.values())}"
     )
-    truth = streams.drive.truth
-    truth_track = Track.of(
-        [t.time_ns for t in truth], [t.lat_rad for t in truth], [t.lon_rad for t in truth]
-    )
-    errors = position_errors(pose_track(collector.poses), truth_track)
+    truth = truth_track(streams.drive.truth)
+    errors = position_errors(pose_track(collector.poses), truth)
     horizontal = np.hypot(errors.north_m, errors.east_m)
     rms = float(np.sqrt(np.mean(horizontal**2))) if len(horizontal) else math.nan
     worst = float(np.max(horizontal)) if len(horizontal) else math.nan
@@ -229,15 +225,10 @@ def _report(
     if mqtt:
         print(f"MQTT messages received by a subscriber: {received}")
     plot = out / "trajectory.png"
-    gps_track = Track.of(
-        [f.stamp.time_ns or 0 for f in collector.fixes],
-        [f.lat_rad or 0.0 for f in collector.fixes],
-        [f.lon_rad or 0.0 for f in collector.fixes],
-    )
     plot_trajectory(
         plot,
-        truth_track,
-        gps_track,
+        truth,
+        fix_track(collector.fixes),
         {model_set: pose_track(collector.poses)},
         interval_s=1,
         title="memsnav demo",

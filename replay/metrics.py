@@ -17,7 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from drivers.records import GpsFix, TruthState
 from fusion import geodesy
+from fusion.pose import Pose
 
 # (model set, update interval s) -> (north RMS, east RMS, horizontal RMS), metres.
 PAPER_TABLE4: dict[tuple[str, int], tuple[float, float, float]] = {
@@ -72,6 +74,29 @@ class Track:
 
     def __len__(self) -> int:
         return len(self.time_ns)
+
+
+def pose_track(poses: Sequence[Pose]) -> Track:
+    """The filter's estimate as a track."""
+    return Track.of(
+        [p.time_ns for p in poses], [p.lat_rad for p in poses], [p.lon_rad for p in poses]
+    )
+
+
+def truth_track(states: Sequence[TruthState]) -> Track:
+    """The reference trajectory as a track."""
+    return Track.of(
+        [t.time_ns for t in states], [t.lat_rad for t in states], [t.lon_rad for t in states]
+    )
+
+
+def fix_track(fixes: Sequence[GpsFix]) -> Track:
+    """GPS positions as a track; give only fixes with a position and a measurement time."""
+    return Track.of(
+        [f.stamp.time_ns or 0 for f in fixes],
+        [f.lat_rad or 0.0 for f in fixes],
+        [f.lon_rad or 0.0 for f in fixes],
+    )
 
 
 def position_errors(estimate: Track, truth: Track, max_gap_s: float = 1.0) -> ErrorSeries:
