@@ -12,7 +12,7 @@ from fusion import models, offline
 from fusion.config import FilterConfig
 from fusion.navigator import Navigator
 from fusion.timing import estimate_imu_time_offset
-from replay.metrics import Track, position_errors, rms_row
+from replay.metrics import pose_track, position_errors, rms_row, truth_track
 
 
 @pytest.mark.slow
@@ -20,8 +20,7 @@ def test_full_meets_targets_on_drive0708() -> None:
     imu, fixes, truth_records = drive.load()
     offset, latency = drive.calibrate_timing(imu, fixes)
     assert -0.25 < offset < 0.0 and 0.0 < latency < 0.3
-    truth = Track.of([t.time_ns for t in truth_records], [t.lat_rad for t in truth_records],
-                     [t.lon_rad for t in truth_records])  # fmt: skip
+    truth = truth_track(truth_records)
     sm = models.load_default("icm45686-drive0708")
     config = FilterConfig(
         model_set="full",
@@ -36,9 +35,7 @@ def test_full_meets_targets_on_drive0708() -> None:
     for interval, limit in limits.items():
         nav = Navigator(config, sm)
         poses = offline.run(records, config, sm, gps_interval_s=interval, navigator=nav)
-        est = Track.of([p.time_ns for p in poses], [p.lat_rad for p in poses],
-                       [p.lon_rad for p in poses])  # fmt: skip
-        row = rms_row("full", interval, [position_errors(est, truth)])
+        row = rms_row("full", interval, [position_errors(pose_track(poses), truth)])
         assert row.rms_h_m <= limit, f"{interval} s: {row.rms_h_m:.1f} m"
         kinds = {r.kind for r in nav.nis_log}
         assert {"zupt", "nhc", "gps-velocity"} <= kinds  # the detector found the stops
