@@ -15,14 +15,18 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from drivers.records import Record
 
 
-@dataclass(frozen=True, slots=True)
-class Frame:
-    """One complete, checksum-valid unit of a device's wire protocol."""
+class Frame(NamedTuple):
+    """One complete, checksum-valid unit of a device's wire protocol.
+
+    Immutable and typed like the records, but a named tuple: every framer
+    builds one per frame on its hot path, and a frozen dataclass costs about
+    four times as much to construct.
+    """
 
     protocol: str  # "nmea", "sirf", "rga300ca", "hmr3300"
     kind: str  # sentence type or message id, e.g. "GGA", "41", "aa55", "heading"

@@ -29,6 +29,7 @@ Time and date follow gpsd, so that fixes agree with gpsd's on its captures:
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import math
 from collections import Counter
 from collections.abc import Callable
@@ -58,6 +59,7 @@ _EPOCH_ORDINAL = dt.date(1970, 1, 1).toordinal()
 _ENDER_CONFIRMATIONS = 2
 _ROLLOVER_DAYS = 1024 * 7
 _RAD = math.pi / 180
+_TIME_SOURCES = {kind: f"nmea:{kind}" for kind in ("GGA", "RMC", "GLL", "ZDA")}
 _FIX_SENTENCES = frozenset(
     {"GGA", "RMC", "GLL", "GSA"}
 )  # cycles that must end with the same sentence before we trust it
@@ -142,8 +144,10 @@ def angle_deg(value: str, hemisphere: str, negative: str, max_deg: float) -> flo
     return -deg if hemisphere == negative else deg
 
 
-def _radians(deg: float | None) -> float | None:
-    return None if deg is None else math.radians(deg)
+@functools.lru_cache(maxsize=64)
+def _fix_source(kinds: tuple[str, ...]) -> str:
+    """``("GGA", "GSA", "RMC", "GSA")`` -> ``"nmea:GGA+GSA+RMC"`` (a cycle's kinds recur)."""
+    return "nmea:" + "+".join(sorted(set(kinds)))
 
 
 def _date_ns(date: dt.date) -> int:
@@ -172,35 +176,36 @@ class _Epoch:
     pdop: float | None = None
     last_arrival_ns: int = 0
 
-    def fix(self, previous_mode: FixMode) -> GpsFix:
+    def fix(self, previous_mode: FixMode, stamp: Stamp) -> GpsFix:
         if self.no_fix:
             mode = FixMode.NO_FIX
         elif self.gsa_mode in (2, 3):
-            mode = FixMode(self.gsa_mode)
+            mode = FixMode.FIX_3D if self.gsa_mode == 3 else FixMode.FIX_2D
         elif self.gga_quality:
             mode = FixMode.FIX_3D if self.alt_m is not None else FixMode.FIX_2D
         elif self.valid_2d:  # valid, dimension not stated (RMC/GLL only): as before, at least 2-D
             mode = max(previous_mode, FixMode.FIX_2D)
         else:
             mode = FixMode.NO_FIX
-        kinds = "+".join(sorted(set(self.kinds)))
-        stamp = Stamp(arrival_ns=self.last_arrival_ns)
+        source = _fix_source(tuple(self.kinds))
         if mode == FixMode.NO_FIX:
             return GpsFix(
-                stamp, f"nmea:{kinds}", self.time_ns, mode,
+                stamp, source, self.time_ns, mode,
                 num_sats=self.num_sats, hdop=self.hdop, pdop=self.pdop,
             )  # fmt: skip
-        speed, track = self.speed_mps, _radians(self.track_deg)
+        speed, track, lat, lon = self.speed_mps, self.track_deg, self.lat_deg, self.lon_deg
         vel_n = vel_e = None
-        if speed is not None and track is not None:
-            vel_n, vel_e = speed * math.cos(track), speed * math.sin(track)
+        if track is not None:
+            track *= _RAD
+            if speed is not None:
+                vel_n, vel_e = speed * math.cos(track), speed * math.sin(track)
         return GpsFix(
             stamp,
-            f"nmea:{kinds}",
+            source,
             self.time_ns,
             mode,
-            lat_rad=_radians(self.lat_deg),
-            lon_rad=_radians(self.lon_deg),
+            lat_rad=None if lat is None else lat * _RAD,
+            lon_rad=None if lon is None else lon * _RAD,
             alt_m=self.alt_m if mode == FixMode.FIX_3D else None,
             speed_mps=speed,
             track_rad=track,
@@ -226,7 +231,12 @@ class NmeaDecoder:
         self._ender_votes: tuple[str | None, int] = (None, 0)
         self._gsv_parts: dict[str, list[SatelliteInfo]] = {}  # talker -> satellites so far
         self._gsv_next: dict[str, int] = {}  # talker -> the GSV number expected next
-        self._used_prns: frozenset[int] | None = None
+        self._gsa_prns: list[str] | None = None  # the last GSA's PRN fields, as sent
+        self._used_prns: frozenset[int] | None = None  # ... converted, when a GSV needs them
+        self._used_prns_of: list[str] | None = None
+        self._position_text: list[str] = []  # lat, N/S, lon, E/W of the last position
+        self._position_value: tuple[float, float] | None = None
+        self._last_stamp = Stamp(arrival_ns=0)
         self._tod_text, self._tod_value = "", time_of_day_ns("")
         self._handlers: dict[str, Callable[[list[str], Frame, list[Record]], None]] = {
             "GGA": self._gga,
@@ -270,7 +280,7 @@ class NmeaDecoder:
         if epoch is not None:
             # a cycle of only ZDA (or VTG, GSV) says nothing about the fix: no GpsFix
             if not _FIX_SENTENCES.isdisjoint(epoch.kinds):
-                fix = epoch.fix(self._last_mode)
+                fix = epoch.fix(self._last_mode, self._stamp(epoch.last_arrival_ns))
                 self._last_mode = fix.fix_mode
                 out.append(fix)
             self._epoch = None
@@ -311,9 +321,8 @@ class NmeaDecoder:
         date = own_date if own_date is not None else self._date
         if epoch.time_ns is None and date is not None:
             epoch.time_ns = _date_ns(date) + tod_ns
-            out.append(
-                GpsTimeMark(Stamp(arrival_ns=frame.arrival_ns), f"nmea:{frame.kind}", epoch.time_ns)
-            )
+            stamp = self._stamp(frame.arrival_ns)
+            out.append(GpsTimeMark(stamp, _TIME_SOURCES[frame.kind], epoch.time_ns))
         if own_date is not None:
             self._date = own_date
 
@@ -325,16 +334,29 @@ class NmeaDecoder:
         self._tod_text, self._tod_value = text, value
         return value
 
+    def _stamp(self, arrival_ns: int) -> Stamp:
+        """Records of the same chunk share one Stamp (immutable, so the same value)."""
+        stamp = self._last_stamp
+        if stamp.arrival_ns != arrival_ns:
+            stamp = self._last_stamp = Stamp(arrival_ns=arrival_ns)
+        return stamp
+
     def _bad(self, kind: str, what: str) -> None:
         self.stats[f"invalid-field:{kind}.{what}"] += 1
 
     def _position(self, epoch: _Epoch, f: list[str], i_lat: int, kind: str) -> None:
-        lat = angle_deg(f[i_lat], f[i_lat + 1], "S", 90.0)
-        lon = angle_deg(f[i_lat + 2], f[i_lat + 3], "W", 180.0)
-        if lat is None or lon is None:
+        text = f[i_lat : i_lat + 4]
+        if text == self._position_text:  # GGA and RMC of a cycle repeat the same position
+            value = self._position_value
+        else:
+            lat = angle_deg(text[0], text[1], "S", 90.0)
+            lon = angle_deg(text[2], text[3], "W", 180.0)
+            value = None if lat is None or lon is None else (lat, lon)
+            self._position_text, self._position_value = text, value
+        if value is None:
             self._bad(kind, "position")
             return
-        epoch.lat_deg, epoch.lon_deg = lat, lon
+        epoch.lat_deg, epoch.lon_deg = value
 
     # -- sentences
 
@@ -423,8 +445,7 @@ class NmeaDecoder:
         if len(f) < _GSA_PDOP + 2:
             self._bad("GSA", "count")
             return
-        prns = {int(x) for x in f[_GSA_PRN0 : _GSA_PRN0 + 12] if x.isdigit() and x.strip("0")}
-        self._used_prns = frozenset(prns)
+        self._gsa_prns = f[_GSA_PRN0 : _GSA_PRN0 + 12]  # converted when a GSV needs them
         epoch = self._open(None, frame, out, timed=False)
         if epoch is None:
             return
@@ -477,14 +498,13 @@ class NmeaDecoder:
         groups = len(f) - 3
         if groups % 4 == 1:  # NMEA 4.10 adds a signal ID after the groups
             groups -= 1
-        used_prns = self._used_prns
+        used_prns = self._used()
+        f = [*f, "", "", ""]  # a short last group: its missing fields read as empty
         for at in range(3, 3 + min(groups, 4 * GSV_SATS_PER_SENTENCE), 4):
             prn = to_int(f[at])
             if not prn:
                 continue
-            elev = to_float(f[at + 1]) if at + 1 < len(f) else None
-            az = to_float(f[at + 2]) if at + 2 < len(f) else None
-            snr = to_float(f[at + 3]) if at + 3 < len(f) else None
+            elev, az, snr = to_float(f[at + 1]), to_float(f[at + 2]), to_float(f[at + 3])
             if elev is not None:
                 elev = elev * _RAD if -90.0 <= elev <= 90.0 else None
             if az is not None:
@@ -494,8 +514,17 @@ class NmeaDecoder:
         self._gsv_next[talker] = number + 1
         if number == total:
             del self._gsv_parts[talker]
-            stamp = Stamp(arrival_ns=frame.arrival_ns)
+            stamp = self._stamp(frame.arrival_ns)
             out.append(SatelliteView(stamp, f"nmea:{talker}GSV", tuple(parts)))
+
+    def _used(self) -> frozenset[int] | None:
+        """PRNs the last GSA says are used in the fix (None before any GSA)."""
+        fields = self._gsa_prns
+        if fields is not self._used_prns_of:
+            self._used_prns_of = fields
+            if fields is not None:
+                self._used_prns = frozenset(int(x) for x in fields if x.isdigit() and x.strip("0"))
+        return self._used_prns
 
 
 _GGA_TIME = index("GGA", "timestamp")

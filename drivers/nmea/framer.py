@@ -11,14 +11,23 @@ counted and skipped, never raised:
 * an address that is not 2+ upper-case letters/digits: ``bad-address``.
 
 These rules reproduce the set of sentences gpsd accepts on its regression
-captures (``tests/drivers/test_gpsd_corpus.py``).  The hot path uses
-``bytes.find`` and one compiled regex per sentence, no per-byte loop.
+captures (``tests/drivers/test_gpsd_corpus.py``).
+
+The hot path has no per-byte Python loop and no regex: ``bytes.find`` for the
+``$`` and the line end, ``bytes.translate`` to see that nothing but sentence
+bytes lies between, and the checksum of every sentence from one running XOR
+of the whole chunk (numpy), since XOR-ing ~70 bytes in Python costs more
+than everything else a sentence needs.  Anything unusual takes the exact,
+slower path (:meth:`NmeaFramer.step`), which also learns new addresses.
 """
 
 from __future__ import annotations
 
 import re
+import string
 from collections.abc import Callable
+
+import numpy as np
 
 from drivers.base import Frame, FramerStats
 from drivers.framing import StreamFramer
@@ -27,11 +36,13 @@ from drivers.nmea.spec import checksum
 # The first byte that cannot continue a sentence: anything outside printable
 # ASCII, and '$' (the start of the next sentence).
 _STOP = re.compile(rb"[^\x20-\x23\x25-\x7e]")
+_SENTENCE_BYTES = bytes(b for b in range(0x20, 0x7F) if b != ord("$"))  # the complement
+# "4A", "4a", ... -> 0x4A: looks up and validates a checksum's two hex digits at once
+_HEX_PAIRS = {(a + b).encode(): int(a + b, 16) for a in string.hexdigits for b in string.hexdigits}
 _HEX = frozenset(b"0123456789ABCDEFabcdef")
 _ADDRESS = re.compile(rb"[A-Z][A-Z0-9]+")
 CR, LF, DOLLAR = 0x0D, 0x0A, 0x24
 _TALKER_LEN = 5  # GPGGA: 2-letter talker + 3-letter sentence type
-_LINE_END = (CR, LF)
 _STAR = 0x2A
 _MAX_KINDS = 256  # cache of address -> kind; bounded, since garbage can invent addresses
 
@@ -70,7 +81,9 @@ class NmeaFramer(StreamFramer):
 
     def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
         """Frame ``buf[pos:end]``; return where unconsumed input starts."""
-        find, search, kinds, frames = buf.find, _STOP.search, self._kinds, self.stats.frames
+        find, kinds, frames = buf.find, self._kinds, self.stats.frames
+        longest = self.max_sentence_bytes
+        running_xor: bytes | None = None  # running_xor[i]: XOR of buf[0..i], made on first use
         while pos < end:
             start = find(b"$", pos, end)
             if start < 0:
@@ -78,28 +91,27 @@ class NmeaFramer(StreamFramer):
                 return end
             if start > pos:
                 self.junk(buf, pos, start)
-            # Fast path: a well-formed sentence that ends in a line end.
-            stop = search(buf, start + 1, end)
-            if stop is not None:
-                at = stop.start()
-                star = at - 3
-                if (
-                    buf[at] in _LINE_END
-                    and star > start
-                    and buf[star] == _STAR
-                    and buf[star + 1] in _HEX
-                    and buf[star + 2] in _HEX
-                    and at - start <= self.max_sentence_bytes
-                ):
-                    body = buf[start + 1 : star]
+            # Fast path: a well-formed sentence of a known address, ending in CR (or LF).
+            window = min(end, start + longest + 1)
+            at = find(b"\r", start + 1, window)
+            if at < 0:
+                at = find(b"\n", start + 1, window)
+            star = at - 3
+            if star > start and buf[star] == _STAR:
+                declared = _HEX_PAIRS.get(buf[star + 1 : at])
+                body = buf[start + 1 : star]
+                if declared is not None and not body.translate(None, _SENTENCE_BYTES):
                     comma = body.find(b",")
                     kind = kinds.get(body if comma < 0 else body[:comma])
-                    if kind is not None and checksum(body) == int(buf[star + 1 : at], 16):
-                        frames[kind] += 1
-                        out.append(Frame("nmea", kind, buf[start:at], arrival_ns))
-                        # step over CR LF here, so the next gap is empty, not "junk"
-                        pos = at + 2 if buf[at : at + 2] == b"\r\n" else at + 1
-                        continue
+                    if kind is not None:
+                        if running_xor is None:
+                            running_xor = _running_xor(buf)
+                        if running_xor[star - 1] ^ running_xor[start] == declared:
+                            frames[kind] += 1
+                            out.append(Frame("nmea", kind, buf[start:at], arrival_ns))
+                            # step over CR LF here, so the next gap is empty, not "junk"
+                            pos = at + 2 if buf[at : at + 2] == b"\r\n" else at + 1
+                            continue
             after = self.step(buf, start, end, arrival_ns, out)  # the slow, exact path
             if after is None:
                 return start  # wait for the rest of the line
@@ -171,3 +183,8 @@ class NmeaFramer(StreamFramer):
             self._kinds[address] = kind
         self.stats.frames[kind] += 1
         out.append(Frame("nmea", kind, buf[start:stop], arrival_ns))
+
+
+def _running_xor(buf: bytes) -> bytes:
+    """XOR of ``buf[0..i]`` at ``i``: the checksum of ``buf[a+1:b]`` is ``r[b-1] ^ r[a]``."""
+    return np.bitwise_xor.accumulate(np.frombuffer(buf, np.uint8)).tobytes()
