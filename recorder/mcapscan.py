@@ -24,19 +24,47 @@ from mcap.records import (
     Attachment,
     Channel,
     Chunk,
-    DataEnd,
-    Footer,
     Header,
     Message,
     Metadata,
     Schema,
 )
-from mcap.stream_reader import StreamReader
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
 _MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+_CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, CRC
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
+_OP_CHUNK, _OP_ATTACHMENT, _OP_METADATA, _OP_DATA_END = 0x06, 0x09, 0x0C, 0x0F
+_NOTED: dict[int, type[Header | Schema | Channel | Attachment | Metadata]] = {
+    _OP_HEADER: Header,
+    _OP_SCHEMA: Schema,
+    _OP_CHANNEL: Channel,
+    _OP_ATTACHMENT: Attachment,
+    _OP_METADATA: Metadata,
+}
+_RECORD_SIZE_LIMIT = 4 * 2**30  # as mcap's StreamReader: a damaged length must not allocate
+
+
+def _chunk(body: bytes) -> Chunk:
+    start, end, size, crc = _CHUNK_HEAD.unpack_from(body)
+    pos = _CHUNK_HEAD.size
+    (name_length,) = struct.unpack_from("<I", body, pos)
+    pos += 4
+    compression = body[pos : pos + name_length].decode()
+    pos += name_length
+    (data_length,) = struct.unpack_from("<Q", body, pos)
+    pos += 8
+    if pos + data_length > len(body):
+        raise ValueError("chunk data runs past its record")
+    return Chunk(
+        compression=compression,
+        data=body[pos : pos + data_length],
+        message_start_time=start,
+        message_end_time=end,
+        uncompressed_crc=crc,
+        uncompressed_size=size,
+    )
 
 
 def chunk_records(chunk: Chunk) -> list[Schema | Channel | Message]:
@@ -105,13 +133,40 @@ class McapScan:
         return self.error is not None or not self.footer
 
     def messages(self) -> Iterator[Message]:
-        """Messages in file order, each with its channel registered before it."""
-        reader = StreamReader(self.stream, emit_chunks=True, validate_crcs=True)
+        """Messages in file order, each with its channel registered before it.
+
+        Records are walked here rather than by mcap's StreamReader, which parses
+        every message index (a Python call per indexed message): index and summary
+        records are skipped, chunk and message headers are unpacked in one call.
+        """
+        f = self.stream
+        crc = 0  # of the data section so far, for DataEnd's CRC (when the writer set one)
         try:
-            for record in reader.records:
-                if isinstance(record, Chunk):
+            magic = f.read(len(MAGIC))
+            if magic != MAGIC:
+                raise ValueError(f"not an MCAP file (magic {magic!r})")
+            crc = zlib.crc32(magic)
+            while True:
+                head = f.read(_RECORD_HEAD.size)
+                if len(head) < _RECORD_HEAD.size:
+                    raise EOFError("file ends inside a record header")
+                opcode, length = _RECORD_HEAD.unpack(head)
+                if length > _RECORD_SIZE_LIMIT:
+                    raise ValueError(f"record {opcode:#x} claims {length} bytes")
+                body = f.read(length)
+                if len(body) < length:
+                    raise EOFError(f"file ends inside record {opcode:#x}")
+                if opcode == _OP_DATA_END:
+                    self.data_end = True
+                    (expected,) = struct.unpack_from("<I", body)
+                    if expected and expected != crc:
+                        raise ValueError("data section CRC mismatch")
+                    continue
+                if not self.data_end:
+                    crc = zlib.crc32(body, zlib.crc32(head, crc))
+                if opcode == _OP_CHUNK:
                     try:
-                        inner = chunk_records(record)
+                        inner = chunk_records(_chunk(body))
                     except Exception:
                         self.skipped_chunks += 1
                         continue
@@ -121,15 +176,19 @@ class McapScan:
                             yield r
                         else:
                             self._note(r)
-                elif isinstance(record, Message):
-                    yield record
-                elif isinstance(record, DataEnd):
-                    self.data_end = True
-                elif isinstance(record, Footer):
+                elif opcode == _OP_MESSAGE:
+                    channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(body)
+                    yield Message(
+                        channel_id, log_time, body[_MESSAGE_HEAD.size :], publish_time, sequence
+                    )
+                elif opcode == _OP_FOOTER:
                     self.footer = True
-                elif not self.data_end:  # the summary repeats schemas and channels
-                    self._note(record)
-        except Exception as exc:  # truncation shows up as EndOfFile, struct.error, ...
+                    if f.read(len(MAGIC)) != MAGIC:
+                        raise EOFError("no closing magic after the footer")
+                    return
+                elif opcode in _NOTED and not self.data_end:  # the summary repeats them
+                    self._note(_NOTED[opcode].read(ReadDataStream(io.BytesIO(body))))
+        except Exception as exc:  # truncation: EOFError, struct.error, ...
             self.error = f"{type(exc).__name__}: {exc}"
 
     def _note(self, record: object) -> None:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import types
 import typing
 from collections.abc import Callable
@@ -223,36 +224,58 @@ _own_classes: dict[type[Any], type[Message]] = {}
 
 def encode_record(obj: Any) -> bytes:
     """A record dataclass as its ``memsnav.<Type>`` protobuf payload."""
-    msg = _own_class(type(obj))()
-    _fill(msg, obj)
-    return msg.SerializeToString()
+    message_class, plan = _encode_plan(type(obj))
+    return message_class(**_message_fields(obj, plan)).SerializeToString()
 
 
-def _fill(msg: Any, obj: Any) -> None:
-    for spec in _field_specs_cached(type(obj)):
-        value = getattr(obj, spec.name)
-        if value is None:
-            continue
-        if spec.repeated:
-            target = getattr(msg, spec.name)
-            for item in value:
-                if spec.kind == "message":
-                    _fill(target.add(), item)
-                else:
-                    target.append(_wire_scalar(spec, item))
-        elif spec.kind == "message":
-            _fill(getattr(msg, spec.name), value)
-            getattr(msg, spec.name).SetInParent()  # an all-default nested record is still present
-        else:
-            setattr(msg, spec.name, _wire_scalar(spec, value))
+# (field name, None for a value protobuf takes as it is, else the conversion)
+_EncodePlan = tuple[tuple[str, Callable[[Any], Any] | None], ...]
 
 
-def _wire_scalar(spec: _FieldSpec, value: Any) -> Any:
-    if spec.kind == "int_enum":
-        return int(value)
-    if spec.kind == "str_enum":
-        return str(value.value)
-    return value
+def _message_fields(obj: Any, plan: _EncodePlan) -> dict[str, Any]:
+    """The fields of ``obj`` that are set, as keyword arguments of its message class
+    (one constructor call builds the message: much cheaper than a setattr per field)."""
+    fields = {}
+    for name, convert in plan:
+        value = getattr(obj, name)
+        if value is not None:
+            fields[name] = value if convert is None else convert(value)
+    return fields
+
+
+def _encode_plan(cls: type[Any]) -> tuple[type[Message], _EncodePlan]:
+    found = _encode_plans.get(cls)
+    if found is None:
+        plan = tuple((spec.name, _converter(spec)) for spec in _field_specs_cached(cls))
+        found = _encode_plans[cls] = (_own_class(cls), plan)
+    return found
+
+
+_encode_plans: dict[type[Any], tuple[type[Message], _EncodePlan]] = {}
+
+
+def _converter(spec: _FieldSpec) -> Callable[[Any], Any] | None:
+    one: Callable[[Any], Any] | None
+    if spec.kind == "message":
+        nested = tuple((s.name, _converter(s)) for s in _field_specs_cached(spec.py_type))
+        # a nested record as a dict of its fields; an all-default one is still present
+        one = functools.partial(_message_fields, plan=nested)
+    elif spec.kind == "int_enum":
+        one = int
+    elif spec.kind == "str_enum":
+        one = _enum_value
+    else:
+        one = None
+    if not spec.repeated:
+        return one
+    if one is None:
+        return list
+    convert = one
+    return lambda values: [convert(v) for v in values]
+
+
+def _enum_value(value: Any) -> str:
+    return str(value.value)
 
 
 def _field_specs_cached(cls: type[Any]) -> tuple[_FieldSpec, ...]:

@@ -36,23 +36,19 @@ from pathlib import Path
 from typing import IO, Any
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, IndexType, Writer
 
 from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, TruthState
 from fusion.pose import Pose
 from recorder import recovery, schemas, topics, views
 from recorder.config import RecorderConfig
+from recorder.mcapwrite import McapWriter
 
 log = logging.getLogger("memsnav.recorder")
 
 StatusCallback = Callable[[dict[str, Any]], None]
 ToUtc = Callable[[int], int]
 
-_COMPRESSION = {
-    "zstd": CompressionType.ZSTD,
-    "lz4": CompressionType.LZ4,
-    "none": CompressionType.NONE,
-}
+_COMPRESSION = {"zstd": "zstd", "lz4": "lz4", "none": ""}  # config name -> MCAP chunk name
 _STATUS_SCHEMA = schemas.Schema(
     "memsnav.Status",
     SchemaEncoding.JSONSchema,
@@ -115,12 +111,8 @@ class FileWriter:
         self.counts: Counter[str] = Counter()
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
-        self._writer = Writer(
-            stream,
-            chunk_size=chunk_size,
-            compression=_COMPRESSION[compression],
-            index_types=IndexType.ALL,  # the TS indexed reader needs message indexes
-        )
+        # chunked, with message indexes (the TS indexed reader needs them): mcap's layout
+        self._writer = McapWriter(stream, chunk_size, _COMPRESSION[compression])
         self._writer.start(profile="", library=f"memsnav {software_version()}")
         now_utc = time.time_ns()
         info = {
@@ -170,14 +162,19 @@ class FileWriter:
         publish_time_ns: int,
         channel_metadata: Mapping[str, str] | None = None,
     ) -> None:
-        channel_id = self._channel(topic, schema, channel_metadata or {})
-        self.counts[topic] += 1
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
+            channel_id = self._channel(topic, schema, channel_metadata or {})
+        self._put(channel_id, topic, data, log_time_ns, publish_time_ns)
+
+    def _put(
+        self, channel_id: int, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int
+    ) -> None:
+        counts = self.counts
+        sequence = counts[topic] + 1
+        counts[topic] = sequence
         self._writer.add_message(
-            channel_id,
-            log_time=log_time_ns,
-            data=data,
-            publish_time=publish_time_ns,
-            sequence=self.counts[topic] & 0xFFFFFFFF,
+            channel_id, log_time_ns, data, publish_time_ns, sequence & 0xFFFFFFFF
         )
 
     def _own(
@@ -188,21 +185,17 @@ class FileWriter:
         publish_time_ns: int,
         channel_metadata: Mapping[str, str] | None = None,
     ) -> None:
-        schema = schemas.own_schema(type(obj))
-        data = schemas.encode_record(obj)
-        self._add(
-            topic,
-            schema,
-            data,
-            log_time_ns=log_time_ns,
-            publish_time_ns=publish_time_ns,
-            channel_metadata=channel_metadata,
-        )
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:  # the schema is looked up only for a new channel
+            schema = schemas.own_schema(type(obj))
+            channel_id = self._channel(topic, schema, channel_metadata or {})
+        self._put(channel_id, topic, schemas.encode_record(obj), log_time_ns, publish_time_ns)
 
     def _fox(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> None:
-        schema = schemas.foxglove_schema(type(msg))
-        data = msg.SerializeToString()
-        self._add(topic, schema, data, log_time_ns=log_time_ns, publish_time_ns=publish_time_ns)
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
+            channel_id = self._channel(topic, schemas.foxglove_schema(type(msg)), {})
+        self._put(channel_id, topic, msg.SerializeToString(), log_time_ns, publish_time_ns)
 
     # -- the write_* API (same names as Recorder) ------------------------------------
 
@@ -260,13 +253,13 @@ class FileWriter:
 
     def flush(self, fsync: bool = False) -> None:
         """Close the open chunk and hand it to the OS (and to the disk, with fsync)."""
-        self._writer.flush()  # type: ignore[no-untyped-call]
+        self._writer.flush()
         if fsync:
             os.fsync(self.stream.fileno())
 
     def finish(self) -> None:
         """Write the summary, indexes and footer. Does not close the stream."""
-        self._writer.finish()  # type: ignore[no-untyped-call]
+        self._writer.finish()
         self.stream.flush()
 
     @property
