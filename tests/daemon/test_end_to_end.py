@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import fcntl
+import gc
 import json
 import math
 import os
@@ -117,6 +118,7 @@ class Subscriber:
                         )
             except aiomqtt.MqttError:
                 await asyncio.sleep(0.05)
+        gc.collect()  # clients of refused connections go while this loop still runs
 
     def of(self, suffix: str) -> list[dict[str, Any]]:
         return [m[2] for m in self.messages if m[1] == f"memsnav/e2e/{suffix}"]

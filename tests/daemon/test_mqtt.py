@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import subprocess
 from dataclasses import replace
@@ -67,6 +68,7 @@ def test_publish_outage_and_resume(broker: Broker) -> None:
         task.cancel()
         sub.cancel()
         await asyncio.gather(task, sub, return_exceptions=True)
+        gc.collect()  # clients of refused connections go while their loop still runs
 
     asyncio.run(main())
 
@@ -82,6 +84,7 @@ def test_clean_offline_status_is_retained(broker: Broker) -> None:
         assert got[0]["reason"] == "stopped"
         sub.cancel()
         await asyncio.gather(sub, return_exceptions=True)
+        gc.collect()
 
     asyncio.run(main())
 
@@ -136,5 +139,6 @@ def test_tls_with_username_and_password_file(tmp_path: Path) -> None:
             for t in (task, bad_task):
                 t.cancel()
             await asyncio.gather(task, bad_task, return_exceptions=True)
+            gc.collect()  # clients of refused connections go while their loop still runs
 
         asyncio.run(main())
