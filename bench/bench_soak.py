@@ -14,6 +14,7 @@ import argparse
 import dataclasses
 import datetime as dt
 import json
+import pickle
 import tempfile
 from pathlib import Path
 
@@ -37,6 +38,8 @@ def main(argv: list[str]) -> int:
     out = args.out or Path(tempfile.gettempdir()) / f"memsnav-soak-{stamp}"
     environment = environment_note()
     run = run_soak(args.duration_s, args.speed, args.seed, out)
+    with (out / "run.pickle").open("wb") as f:  # to judge the same run again
+        pickle.dump(run, f)
     verdict = judge(run)
     md = markdown(run, verdict, environment)
     print(md)

@@ -87,6 +87,7 @@ class Verdict:
     lost_outside: dict[str, int]
     lost_inside: dict[str, int]
     lost_at_kill: dict[str, int]
+    gaps_outside: dict[str, int]  # holes in the IMU's / GPS's own numbering outside windows
     kill_gap_s: dict[str, float]  # SIGKILL - newest recorded sample
     kill_lost_s: dict[str, float]  # samples lost at the kill / the device's sample rate
     rss_mb: dict[str, float]
@@ -106,17 +107,64 @@ class Verdict:
 # ---- samples ----------------------------------------------------------------------------
 
 
-def recorded_arrivals(mcaps: list[Path]) -> dict[str, list[int]]:
-    out: dict[str, list[int]] = {name: [] for name in SAMPLE_TYPES}
+def recorded_samples(mcaps: list[Path]) -> dict[str, list[Sample]]:
+    """Every device's decoded samples, in recording order, across the files."""
+    out: dict[str, list[Sample]] = {name: [] for name in SAMPLE_TYPES}
     for path in mcaps:
         for message in read_messages(path):
             port = message.topic.split("/")[1] if message.topic.count("/") == 2 else ""
             kind = SAMPLE_TYPES.get(port)
             if kind is not None and isinstance(message.record, kind):
-                out[port].append(message.record.stamp.arrival_ns)
-    for arrivals in out.values():
-        arrivals.sort()
+                out[port].append(message.record)
     return out
+
+
+def _identity(sample: Sample) -> int | None:
+    """What numbers a device's samples in sequence: the IMU's timer, the fix's GPS time."""
+    if isinstance(sample, ImuSample):
+        return sample.timer_raw
+    if isinstance(sample, GpsFix):
+        return sample.time_utc_ns
+    return None  # the HMR3300's heading lines carry no counter
+
+
+def sequence_gaps(samples: list[Sample]) -> list[int]:
+    """Arrival times of the samples that follow a hole in the device's own numbering.
+
+    IMU: consecutive packets' timers differ by one sample period (mod 2^16, the most
+    common step); GPS: consecutive fixes are one second apart.  Exact, whatever the
+    read latency: a check of the counts that needs no time boundaries.
+    """
+    ids = [_identity(x) for x in samples]
+    if not ids or any(i is None for i in ids):
+        return []
+    steps = [
+        (b - a) % 65536 if isinstance(samples[0], ImuSample) else b - a
+        for a, b in itertools.pairwise(i for i in ids if i is not None)
+    ]
+    if not steps:
+        return []
+    usual = max(set(steps), key=steps.count)
+    slack = usual // 50  # the IMU's timer step rounds to whole ticks: +-1 of ~2245
+    return [
+        samples[k + 1].stamp.arrival_ns for k, step in enumerate(steps) if abs(step - usual) > slack
+    ]
+
+
+READ_LAG_NS = 250_000_000  # a byte written at T may be read (stamped) up to this much later
+
+
+def _boundary_ns(snapshot: Snapshot, starts: str) -> int:
+    """Where a snapshot cuts the recorded samples' arrival times.
+
+    Before an unplug and before the kill, the samples the simulator had written may be
+    read a little later (the daemon lags, more under load): they belong to the piece
+    before, so the cut moves READ_LAG_NS later (nothing new is written to a port being
+    closed; before the kill this counts a prompt reader's samples of the last 0.25 s as
+    lost at the kill, the conservative side).  Elsewhere the cut is the snapshot itself
+    (a lagging reader then moves samples into the later piece: a surplus, never a loss).
+    """
+    return snapshot.at_ns + (READ_LAG_NS if starts in ("unplug", "kill") else 0)
 
 
 def _count(arrivals: list[int], start_ns: int, end_ns: int) -> int:
@@ -133,7 +181,7 @@ def pieces(run: SoakRun, arrivals: dict[str, list[int]]) -> list[Piece]:
                 assert done.before is not None and done.after is not None
                 marks += [(done.before, "unplug"), (done.after, "")]
         marks += [(run.before_kill, "kill"), (run.at_kill, "end")]
-        for (a, inside), (b, _) in itertools.pairwise(marks):
+        for (a, inside), (b, after) in itertools.pairwise(marks):
             out.append(
                 Piece(
                     device=device,
@@ -141,7 +189,9 @@ def pieces(run: SoakRun, arrivals: dict[str, list[int]]) -> list[Piece]:
                     end_ns=b.at_ns,
                     inside=inside,
                     sent=b.sent[device] - a.sent[device],
-                    recorded=_count(arrivals[device], a.at_ns, b.at_ns),
+                    recorded=_count(
+                        arrivals[device], _boundary_ns(a, inside), _boundary_ns(b, after)
+                    ),
                     never_written=b.lost[device] - a.lost[device],
                 )
             )
@@ -352,14 +402,19 @@ def recorded_statuses(run: SoakRun) -> list[tuple[int, Status]]:
 
 
 def judge(run: SoakRun) -> Verdict:
-    arrivals = recorded_arrivals(run.mcaps)
+    samples = recorded_samples(run.mcaps)
+    arrivals = {d: sorted(x.stamp.arrival_ns for x in xs) for d, xs in samples.items()}
     cut = pieces(run, arrivals)
     files = check_files(run.mcaps)
     faults = fault_outcomes(run, recorded_statuses(run))
     devices = list(SAMPLE_TYPES)
+    outside = [p for p in cut if not p.inside]
     lost_outside = {
-        d: sum(max(0, p.missing) + p.never_written for p in cut if p.device == d and not p.inside)
+        d: max(0, sum(p.missing + p.never_written for p in outside if p.device == d))
         for d in devices
+    }
+    gaps_outside = {
+        d: _gaps_outside(samples[d], [p for p in cut if p.device == d]) for d in devices
     }
     lost_inside = {
         d: sum(p.missing + p.never_written for p in cut if p.device == d and p.inside == "unplug")
@@ -384,12 +439,19 @@ def judge(run: SoakRun) -> Verdict:
         sent={d: run.at_kill.sent[d] for d in devices},
         recorded={d: len(arrivals[d]) for d in devices},
         lost_outside=lost_outside, lost_inside=lost_inside, lost_at_kill=lost_at_kill,
+        gaps_outside=gaps_outside,
         kill_gap_s=kill_gap_s, kill_lost_s=kill_lost_s, rss_mb=rss, rss_growth_pct=growth,
         cpu_pct_mean=cpu_mean, cpu_pct_max=cpu_max, tracebacks=tracebacks,
         error_lines=errors, recording_drops=drops,
     )  # fmt: skip
     verdict.failures = _failures(run, verdict)
     return verdict
+
+
+def _gaps_outside(samples: list[Sample], device_pieces: list[Piece]) -> int:
+    """Holes in the device's numbering not explained by one of its windows."""
+    windows = [(p.start_ns, p.end_ns + READ_LAG_NS) for p in device_pieces if p.inside]
+    return sum(not any(a <= t <= b for a, b in windows) for t in sequence_gaps(samples))
 
 
 def _failures(run: SoakRun, v: Verdict) -> list[str]:
@@ -401,8 +463,11 @@ def _failures(run: SoakRun, v: Verdict) -> list[str]:
     for d, n in v.lost_outside.items():
         if n:
             fail.append(f"{d}: {n} samples lost outside the disconnect windows")
+    for d, n in v.gaps_outside.items():
+        if n:
+            fail.append(f"{d}: {n} holes in the device's numbering outside the windows")
     for d, s in v.kill_lost_s.items():
-        if s > 1.0 or v.kill_gap_s[d] > 1.0 + 0.5:
+        if s > 1.0 or v.kill_gap_s[d] > 1.0:
             fail.append(
                 f"{d}: {s:.2f} s of samples lost at the SIGKILL"
                 f" (newest recorded {v.kill_gap_s[d]:.2f} s old)"

@@ -98,16 +98,23 @@ def markdown(run: SoakRun, v: Verdict, environment: str) -> str:
         "Samples per device (sent = the simulator wrote the message's last byte to the pty;"
         " recorded = decoded records in the MCAP files, after recovery; a disconnect window runs"
         " from the unplug until the daemon has had 1.5 s to reopen the new port; samples due"
-        " while the port was closed never reach a pty and are counted as never written):",
+        " while the port was closed never reach a pty and are counted as never written). Counts"
+        " between two snapshots of the simulator's counters take the samples stamped up to"
+        " 0.25 s after each snapshot (the daemon reads a byte some ms after it was written, more"
+        " under load); the exact cross-check needs no time boundaries: the IMU's packet timer and"
+        " the GPS fix time number the samples, and every hole in that numbering must fall in a"
+        " disconnect window or at the kill:",
         "",
-        "| device | sent | recorded | lost outside disconnect windows | lost inside them"
-        " (in flight + never written) | lost at the SIGKILL |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| device | sent | recorded | lost outside disconnect windows | holes in the device's"
+        " own numbering outside them | lost inside them (in flight + never written) | lost at"
+        " the SIGKILL |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for d in v.sent:
         never = sum(p.never_written for p in v.pieces if p.device == d and p.inside == "unplug")
         lines.append(
             f"| {d} | {v.sent[d]:,} | {v.recorded[d]:,} | {v.lost_outside[d]} |"
+            f" {v.gaps_outside[d] if d != 'compass' else 'n/a (no counter)'} |"
             f" {v.lost_inside[d] - never} + {never} | {v.lost_at_kill[d]}"
             f" ({v.kill_lost_s[d]:.2f} s) |"
         )
