@@ -1,1 +1,14 @@
-"""The navigation filter (Park & Gao 2008 and beyond)."""
+"""The navigation filter (Park & Gao 2008 and beyond); see docs/filter.md.
+
+navigator   Navigator: the real-time closed-loop error-state filter (predict/update/pose)
+config      FilterConfig: the [filter] table
+modelsets   named model sets (paper-rc, paper-gm, paper-ar, full) -> blocks and aids
+blocks      sensor-error state blocks: random constant, Gauss-Markov, AR(p), white
+kalman      pure Kalman functions (propagate, innovation, NIS, update, RTS gain)
+standstill  standstill detector from IMU (+ GPS) for ZUPT/ZARU
+smoother    offline RTS smoother over a recorded drive
+offline     batch run of a record stream (optional GPS withholding, Table 4)
+timing      IMU time offset and GPS velocity latency from the drive itself
+geodesy     local north/east tangent plane; mounting: sensor -> body rotation
+models      shipped sensor models (load_default); sensor_model: the model file; pose: output
+"""
