@@ -317,7 +317,8 @@ class MessageCodec:
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class _DecodePlan:
-    by_name: dict[str, _FieldSpec]
+    # field name -> None (protobuf's value is the record's) or the conversion to apply
+    convert: dict[str, Callable[[Any], Any] | None]
     unset: dict[str, Any]  # what an absent field means: None if optional, () if repeated
 
 
@@ -327,11 +328,39 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
         specs = _field_specs_cached(cls)
         unset: dict[str, Any] = {s.name: () for s in specs if s.repeated}
         unset |= {s.name: None for s in specs if s.optional and not s.repeated}
-        found = _plans[cls] = _DecodePlan({s.name: s for s in specs}, unset)
+        found = _plans[cls] = _DecodePlan({s.name: _from_wire(s) for s in specs}, unset)
     return found
 
 
 _plans: dict[type[Any], _DecodePlan] = {}
+
+
+def _from_wire(spec: _FieldSpec) -> Callable[[Any], Any] | None:
+    one: Callable[[Any], Any] | None
+    if spec.kind == "message":
+        one = functools.partial(_to_record, spec.py_type)
+    elif spec.kind in ("int_enum", "str_enum"):
+        one = _enum_member(spec.py_type)
+    else:
+        one = None
+    if not spec.repeated:
+        return one
+    if one is None:
+        return tuple
+    convert = one
+    return lambda values: tuple([convert(v) for v in values])
+
+
+def _enum_member(enum_type: Any) -> Callable[[Any], Any]:
+    """value -> member by a dict lookup (calling the enum class costs ~10x more); a
+    value the enum does not know still raises as the enum class does."""
+    members = {m.value: m for m in enum_type}
+
+    def member(value: Any) -> Any:
+        found = members.get(value)
+        return enum_type(value) if found is None else found
+
+    return member
 
 
 def _to_record(cls: type[Any], msg: Any) -> Any:
@@ -339,25 +368,13 @@ def _to_record(cls: type[Any], msg: Any) -> Any:
     writer) are ignored, absent ones are None / () or the dataclass default."""
     plan = _decode_plan(cls)
     values = dict(plan.unset)
+    convert = plan.convert
     for fd, value in msg.ListFields():
-        spec = plan.by_name.get(fd.name)
-        if spec is None:
-            continue
-        if spec.kind == "scalar":
-            values[fd.name] = tuple(value) if spec.repeated else value
-        elif spec.repeated:
-            values[fd.name] = tuple(_py_value(spec, v) for v in value)
-        else:
-            values[fd.name] = _py_value(spec, value)
+        name = fd.name
+        if name in convert:
+            how = convert[name]
+            values[name] = value if how is None else how(value)
     return cls(**values)
-
-
-def _py_value(spec: _FieldSpec, value: Any) -> Any:
-    if spec.kind == "message":
-        return _to_record(spec.py_type, value)
-    if spec.kind in ("int_enum", "str_enum"):
-        return spec.py_type(value)
-    return value
 
 
 Decode = Callable[[bytes], Any]
