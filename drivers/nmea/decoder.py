@@ -33,7 +33,6 @@ import functools
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import pynmea2
 
@@ -93,7 +92,8 @@ def time_of_day_ns(text: str) -> int | None:
     """``hhmmss[.sss]`` -> ns since midnight."""
     if len(text) < 6 or not text[:6].isdigit():
         return None
-    hh, mm, ss = int(text[0:2]), int(text[2:4]), int(text[4:6])
+    hhmmss = int(text[:6])
+    hh, mm, ss = hhmmss // 10_000, hhmmss // 100 % 100, hhmmss % 100
     if hh > 23 or mm > 59 or ss > 60:
         return None
     frac_ns = 0
@@ -101,7 +101,7 @@ def time_of_day_ns(text: str) -> int | None:
         if text[6] != "." or not (text[7:].isdigit() or text[7:] == ""):
             return None
         digits = text[7:16]
-        frac_ns = int(digits.ljust(9, "0")) if digits else 0
+        frac_ns = int(digits) * 10 ** (9 - len(digits)) if digits else 0
     return ((hh * 60 + mm) * 60 + ss) * NS_PER_S + frac_ns
 
 
@@ -157,11 +157,11 @@ def _date_ns(date: dt.date) -> int:
 # --- the cycle being assembled ---------------------------------------------------------
 
 
-@dataclass(slots=True)
 class _Epoch:
-    tod_ns: int | None  # time of day that identifies the cycle (from any timed sentence)
+    """Scratch state of one cycle.  A plain class: what a cycle does not set reads the
+    class default, so opening a cycle (once per second per receiver) sets two attributes."""
+
     time_ns: int | None = None  # trusted, dated UTC of the cycle
-    kinds: list[str] = field(default_factory=list)
     no_fix: bool = False  # some sentence of the cycle said "no fix"
     valid_2d: bool = False  # RMC/GLL status A
     gsa_mode: int | None = None
@@ -175,6 +175,10 @@ class _Epoch:
     hdop: float | None = None
     pdop: float | None = None
     last_arrival_ns: int = 0
+
+    def __init__(self, tod_ns: int | None) -> None:
+        self.tod_ns = tod_ns  # time of day that identifies the cycle (from any timed sentence)
+        self.kinds: list[str] = []
 
     def fix(self, previous_mode: FixMode, stamp: Stamp) -> GpsFix:
         if self.no_fix:
@@ -237,6 +241,7 @@ class NmeaDecoder:
         self._position_text: list[str] = []  # lat, N/S, lon, E/W of the last position
         self._position_value: tuple[float, float] | None = None
         self._last_stamp = Stamp(arrival_ns=0)
+        self._rmc_date_text, self._rmc_date_value = "", date_ddmmyy("")
         self._tod_text, self._tod_value = "", time_of_day_ns("")
         self._handlers: dict[str, Callable[[list[str], Frame, list[Record]], None]] = {
             "GGA": self._gga,
@@ -334,6 +339,15 @@ class NmeaDecoder:
         self._tod_text, self._tod_value = text, value
         return value
 
+    def _rmc_date(self, text: str) -> dt.date | None:
+        """RMC's date, rollover-resolved; remembered, as it is the same all day."""
+        if text != self._rmc_date_text:
+            date = date_ddmmyy(text)
+            if date is not None:
+                date = nearest_rollover(date, self._reference)
+            self._rmc_date_text, self._rmc_date_value = text, date
+        return self._rmc_date_value
+
     def _stamp(self, arrival_ns: int) -> Stamp:
         """Records of the same chunk share one Stamp (immutable, so the same value)."""
         stamp = self._last_stamp
@@ -395,10 +409,7 @@ class NmeaDecoder:
             return
         epoch.valid_2d = True
         if tod is not None:
-            date = date_ddmmyy(f[_RMC_DATE])
-            if date is not None:
-                date = nearest_rollover(date, self._reference)
-            self._trusted_time(epoch, tod, date, frame, out)
+            self._trusted_time(epoch, tod, self._rmc_date(f[_RMC_DATE]), frame, out)
         self._position(epoch, f, _RMC_LAT, "RMC")
         knots = to_float(f[_RMC_SPEED])
         if knots is not None:

@@ -37,13 +37,14 @@ from drivers.nmea.spec import checksum
 # ASCII, and '$' (the start of the next sentence).
 _STOP = re.compile(rb"[^\x20-\x23\x25-\x7e]")
 _SENTENCE_BYTES = bytes(b for b in range(0x20, 0x7F) if b != ord("$"))  # the complement
-# "4A", "4a", ... -> 0x4A: looks up and validates a checksum's two hex digits at once
-_HEX_PAIRS = {(a + b).encode(): int(a + b, 16) for a in string.hexdigits for b in string.hexdigits}
+# "*4A", "*4a", ... -> 0x4A: finds and validates a checksum field in one look-up
+_CHECKSUM_FIELDS = {
+    f"*{a}{b}".encode(): int(a + b, 16) for a in string.hexdigits for b in string.hexdigits
+}
 _HEX = frozenset(b"0123456789ABCDEFabcdef")
 _ADDRESS = re.compile(rb"[A-Z][A-Z0-9]+")
 CR, LF, DOLLAR = 0x0D, 0x0A, 0x24
 _TALKER_LEN = 5  # GPGGA: 2-letter talker + 3-letter sentence type
-_STAR = 0x2A
 _MAX_KINDS = 256  # cache of address -> kind; bounded, since garbage can invent addresses
 
 
@@ -81,9 +82,57 @@ class NmeaFramer(StreamFramer):
 
     def scan(self, buf: bytes, pos: int, end: int, arrival_ns: int, out: list[Frame]) -> int:
         """Frame ``buf[pos:end]``; return where unconsumed input starts."""
+        running_xor = _running_xor(buf)
+        lines_end = buf.rfind(b"\r\n", pos, end)
+        if lines_end >= 0:  # the whole CR LF lines first, the unfinished rest after
+            self._lines(buf, pos, lines_end, arrival_ns, out, running_xor=running_xor)
+            pos = lines_end + 2
+        return self._sentences(buf, pos, end, arrival_ns, out, running_xor=running_xor)
+
+    def _lines(
+        self,
+        buf: bytes,
+        pos: int,
+        stop: int,
+        arrival_ns: int,
+        out: list[Frame],
+        *,
+        running_xor: bytes,
+    ) -> None:
+        """Frame the CR LF lines of ``buf[pos:stop + 2]``.
+
+        A line that is one well-formed sentence of a known address is a frame;
+        any other line goes through the exact path, on its own: nothing in a
+        line can change how the next one is framed.
+        """
+        kinds, frames, longest = self._kinds, self.stats.frames, self.max_sentence_bytes
+        for line in buf[pos:stop].split(b"\r\n"):
+            start, pos = pos, pos + len(line) + 2
+            if line[:1] == b"$" and len(line) <= longest:
+                declared = _CHECKSUM_FIELDS.get(line[-3:])
+                body = line[1:-3]
+                if declared is not None and not body.translate(None, _SENTENCE_BYTES):
+                    kind = kinds.get(body.partition(b",")[0])
+                    star = start + len(line) - 3
+                    if kind is not None and running_xor[star - 1] ^ running_xor[start] == declared:
+                        frames[kind] += 1
+                        out.append(Frame("nmea", kind, line, arrival_ns))
+                        continue
+            self._sentences(buf, start, pos, arrival_ns, out, running_xor=running_xor)
+
+    def _sentences(
+        self,
+        buf: bytes,
+        pos: int,
+        end: int,
+        arrival_ns: int,
+        out: list[Frame],
+        *,
+        running_xor: bytes,
+    ) -> int:
+        """Frame ``buf[pos:end]`` sentence by sentence; return where unconsumed input starts."""
         find, kinds, frames = buf.find, self._kinds, self.stats.frames
         longest = self.max_sentence_bytes
-        running_xor: bytes | None = None  # running_xor[i]: XOR of buf[0..i], made on first use
         while pos < end:
             start = find(b"$", pos, end)
             if start < 0:
@@ -91,27 +140,23 @@ class NmeaFramer(StreamFramer):
                 return end
             if start > pos:
                 self.junk(buf, pos, start)
-            # Fast path: a well-formed sentence of a known address, ending in CR (or LF).
-            window = min(end, start + longest + 1)
+            # Fast path: a well-formed sentence of a known address, ending in CR or LF.
+            window = min(start + longest + 1, end)
             at = find(b"\r", start + 1, window)
             if at < 0:
                 at = find(b"\n", start + 1, window)
             star = at - 3
-            if star > start and buf[star] == _STAR:
-                declared = _HEX_PAIRS.get(buf[star + 1 : at])
+            if star > start:
+                declared = _CHECKSUM_FIELDS.get(buf[star:at])
                 body = buf[start + 1 : star]
                 if declared is not None and not body.translate(None, _SENTENCE_BYTES):
-                    comma = body.find(b",")
-                    kind = kinds.get(body if comma < 0 else body[:comma])
-                    if kind is not None:
-                        if running_xor is None:
-                            running_xor = _running_xor(buf)
-                        if running_xor[star - 1] ^ running_xor[start] == declared:
-                            frames[kind] += 1
-                            out.append(Frame("nmea", kind, buf[start:at], arrival_ns))
-                            # step over CR LF here, so the next gap is empty, not "junk"
-                            pos = at + 2 if buf[at : at + 2] == b"\r\n" else at + 1
-                            continue
+                    kind = kinds.get(body.partition(b",")[0])
+                    if kind is not None and running_xor[star - 1] ^ running_xor[start] == declared:
+                        frames[kind] += 1
+                        out.append(Frame("nmea", kind, buf[start:at], arrival_ns))
+                        # step over CR LF here, so the next gap is empty, not "junk"
+                        pos = at + 2 if buf[at : at + 2] == b"\r\n" else at + 1
+                        continue
             after = self.step(buf, start, end, arrival_ns, out)  # the slow, exact path
             if after is None:
                 return start  # wait for the rest of the line
