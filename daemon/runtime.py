@@ -23,37 +23,47 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from daemon import payloads
 from daemon.config import Config
 from daemon.logs import LogSetup
 from daemon.mqtt import MqttPublisher
-from daemon.pipeline import NullOutput, Pipeline, PipelineOutput
+from daemon.pipeline import NullOutput, Pipeline, PipelineOutput, load_sensor_model
 from daemon.sdnotify import Notifier
 from daemon.session import DeviceSession, Supervisor
 from drivers.jsonout import record_to_json
 from drivers.pps import open_source
-from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record
+from drivers.records import ClockState, DeviceReply, GpsFix, PpsEdge, RawChunk, Record
+from fusion import sensor_model as fusion_sensor_model
 from fusion.pose import Pose
-from recorder.writer import Recorder, software_version
+from recorder.writer import LogHandler, Recorder, software_version
 
 log = logging.getLogger("memsnav.daemon")
 
 STARTUP_GRACE_S = 10.0  # the watchdog is petted while devices come up
 MAX_EVENTS = 20  # recent events kept in the status
 GIL_SWITCH_INTERVAL_S = 0.001
+IDENTITY_REPLIES = ("serial", "version", "banner")  # DeviceReply kinds kept as metadata
 
 
 class RecorderOutput(NullOutput):
     def __init__(self, recorder: Recorder) -> None:
         self.recorder = recorder
+        self._identity: dict[str, dict[str, str]] = {}
 
     def on_raw(self, chunk: RawChunk) -> None:
         self.recorder.write_raw(chunk)
 
     def on_record(self, port: str, record: Record) -> None:
         self.recorder.write_record(port, record)
+        if isinstance(record, DeviceReply) and record.kind in IDENTITY_REPLIES:
+            # What a device says about itself goes into the file's metadata too,
+            # so a recording names the serial numbers and firmware it came from.
+            table = self._identity.setdefault(port, {"protocol": record.device})
+            table[record.kind] = record.text or str(record.value)
+            self.recorder.set_metadata(f"device:{port}", table)
 
     def on_pps(self, edge: PpsEdge) -> None:
         self.recorder.write_pps(edge)
@@ -106,7 +116,8 @@ class Daemon:
         self.event_counts: dict[str, int] = {}
         self._events_lock = threading.Lock()
         offset = time.time_ns() - time.monotonic_ns()
-        self.pipeline = Pipeline(config, (), free_running_offset_ns=offset)
+        model = load_sensor_model(config.daemon.sensor_model) if config.daemon.run_filter else None
+        self.pipeline = Pipeline(config, (), free_running_offset_ns=offset, sensor_model=model)
         timebase = self.pipeline.timebase
 
         def to_utc(host_ns: int) -> int:
@@ -118,7 +129,18 @@ class Daemon:
             metadata={
                 "memsnav": {"version": software_version(), "vehicle": config.daemon.vehicle},
                 "config": {"source": config.source, "text": config.text},
+                **(
+                    {}
+                    if model is None
+                    else {
+                        "sensor_model": {
+                            "name": config.daemon.sensor_model,
+                            "toml": fusion_sensor_model.dumps(model),
+                        }
+                    }
+                ),
             },
+            attachments={Path(config.source).name or "memsnav.toml": config.text.encode()},
             on_status=self._recorder_event,
             to_utc=to_utc,
         )
@@ -312,6 +334,9 @@ class Daemon:
             self.supervisor.start("mqtt", self.mqtt.run)
         self.supervisor.start("status", self._status_loop)
         self.state = "running"
+        memsnav_log = logging.getLogger("memsnav")
+        log_handler = LogHandler(self.recorder)
+        memsnav_log.addHandler(log_handler)  # the daemon's log on the recording's /log
         self.event(
             "daemon", "started", f"memsnav {software_version()}, {len(self.sessions)} devices"
         )
@@ -319,6 +344,7 @@ class Daemon:
         try:
             await self._stop.wait()
         finally:
+            memsnav_log.removeHandler(log_handler)
             await self._shutdown()
             for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
                 with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):

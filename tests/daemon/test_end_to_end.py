@@ -331,6 +331,23 @@ def test_last_file_is_complete_with_summary(run: Run) -> None:
     assert run.summary["pipeline"]["ports"]["imu"]["records"]["ImuSample"] == run.sent["imu"]
 
 
+def test_files_carry_config_sensor_model_and_log(run: Run) -> None:
+    """Each file says what made it: the config file attached, the sensor model in the
+    metadata, the daemon's log on /log."""
+    from mcap.reader import make_reader
+
+    for path in run.mcaps:
+        with path.open("rb") as f:
+            reader = make_reader(f)
+            attachments = {a.name: a.data for a in reader.iter_attachments()}
+            metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert any(b"[devices.imu]" in data for data in attachments.values()), path
+        assert "[axes." in metadata["sensor_model"]["toml"], path
+        assert metadata["memsnav"]["version"], path
+    topics = {m.topic for path in run.mcaps for m in read_messages(path, topics=["/log"])}
+    assert topics == {"/log"}
+
+
 def test_faults_show_in_status(run: Run) -> None:
     statuses = run.subscriber.of("status")
     online = [s for s in statuses if "event_counts" in s]

@@ -127,3 +127,26 @@ def test_supervisor_restarts_a_failing_task() -> None:
     asyncio.run(main())
     assert runs == 3
     assert [e[1] for e in events] == ["task-restart", "task-restart"]
+
+
+def test_device_identity_goes_into_the_recording_metadata(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    from drivers.records import DeviceReply, Stamp
+    from recorder.config import RecorderConfig
+    from recorder.writer import Recorder
+
+    recorder = Recorder(RecorderConfig(directory=str(tmp_path), fsync=False, min_free_mb=0.0))
+    output = runtime.RecorderOutput(recorder)
+    output.on_record("imu", DeviceReply(Stamp(1), "rga300ca", "serial", "8051234", 8051234))
+    output.on_record("imu", DeviceReply(Stamp(2), "rga300ca", "version", "RGA300CA v2.1"))
+    output.on_record("imu", DeviceReply(Stamp(3), "rga300ca", "ping"))  # not identity
+    recorder.close()
+    (path,) = tmp_path.glob("*.mcap")
+    with path.open("rb") as f:
+        metadata = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    assert metadata["device:imu"] == {
+        "protocol": "rga300ca",
+        "serial": "8051234",
+        "version": "RGA300CA v2.1",
+    }
