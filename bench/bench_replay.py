@@ -26,12 +26,15 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from bench.report import write_section
 from daemon.config import Config
-from daemon.pipeline import Pipeline
-from drivers.records import PpsEdge, RawChunk
+from daemon.pipeline import NullOutput, Pipeline
+from drivers.records import ClockState, PpsEdge, RawChunk, Record, TruthState
+from fusion.pose import Pose
 from memsnav.cli import main as memsnav
+from recorder.writer import FileWriter
 from replay import source
 from replay.runner import recording_config, replay
 
@@ -71,12 +74,64 @@ def stages(path: Path, repeat: int) -> dict[str, float]:
         pipeline.close()
 
     out = path.with_suffix(".replayed.mcap")
+    calls = _recorded_calls(path, config)
+
+    def write() -> None:
+        with open(out, "wb") as f:
+            writer = FileWriter(f, to_utc=lambda ns: ns)
+            for name, args in calls:
+                getattr(writer, name)(*args)
+            writer.finish()
+
     return {
         "read": _best(read, repeat),
         "decode + timebase": _best(lambda: through(no_filter), repeat),
         "+ filter": _best(lambda: through(config), repeat),
+        "MCAP write alone": _best(write, repeat),
         "end to end (memsnav replay)": _best(lambda: replay(path, out, config), repeat),
     }
+
+
+class _CallLog(NullOutput):
+    """What the pipeline hands the recorder in a replay, as FileWriter calls."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, tuple[Any, ...]]] = []
+
+    def on_raw(self, chunk: RawChunk) -> None:
+        self.calls.append(("write_raw", (chunk,)))
+
+    def on_record(self, port: str, record: Record) -> None:
+        self.calls.append(("write_record", (port, record)))
+
+    def on_pps(self, edge: PpsEdge) -> None:
+        self.calls.append(("write_pps", (edge,)))
+
+    def on_clock(self, state: ClockState) -> None:
+        self.calls.append(("write_clock", (state,)))
+
+    def on_pose(self, pose: Pose) -> None:
+        self.calls.append(("write_pose", (pose,)))
+
+
+def _recorded_calls(path: Path, config: Config) -> list[tuple[str, tuple[Any, ...]]]:
+    log = _CallLog()
+    replay(path, None, config, outputs=[log])
+    truth = [e.item for e in source.events(path, ports=[]) if isinstance(e.item, TruthState)]
+    return log.calls + [("write_truth", (t,)) for t in truth]
+
+
+def _budget(rate: float, imu: int, seconds: dict[str, float]) -> str:
+    def us(s: float) -> str:
+        return f"{s / imu * 1e6:.1f}"
+
+    filter_share = seconds["+ filter"] - seconds["decode + timebase"]
+    return (
+        f"{rate:g} Hz: read {us(seconds['read'])}, decode + timebase "
+        f"{us(seconds['decode + timebase'])}, filter {us(filter_share)}, write "
+        f"{us(seconds['MCAP write alone'])}, end to end "
+        f"{us(seconds['end to end (memsnav replay)'])}"
+    )
 
 
 def main(argv: list[str]) -> int:
@@ -86,6 +141,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     rows = []
     end_to_end: dict[float, float] = {}
+    budgets: list[str] = []
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="memsnav-bench-replay-") as tmp:
         for rate in (20.0, 100.0):
@@ -109,13 +165,15 @@ def main(argv: list[str]) -> int:
                 if type(e.item).__name__ == "ImuSample"
             )
             span_s = imu / rate
-            for stage, seconds in stages(path, args.repeat).items():
+            measured = stages(path, args.repeat)
+            for stage, seconds in measured.items():
                 per_s = imu / seconds
                 rows.append(
                     f"| {rate:g} Hz | {stage} | {imu:,} | {seconds:.2f} | {per_s:,.0f} "
                     f"| {span_s / seconds:,.0f}x |"
                 )
                 end_to_end[rate] = per_s
+            budgets.append(_budget(rate, imu, measured))
     ok = min(end_to_end.values()) >= TARGET
     markdown = "\n".join(
         [
@@ -134,6 +192,13 @@ def main(argv: list[str]) -> int:
             f"{'PASS' if ok else 'FAIL'} (measured {min(end_to_end.values()):,.0f}/s). "
             f"Load average {load:.1f} at the start (shared machine; CPU time is measured, "
             "not wall time, so the numbers hold under load).",
+            "",
+            f"Where the time goes, in CPU microseconds per IMU sample (the target allows "
+            f"{1e6 / TARGET:.0f} us for everything): " + "; ".join(budgets) + ". "
+            "'read' is the MCAP scan and payload decoding, 'decode + timebase' the daemon's "
+            "framers, decoders and timebase (daemon.pipeline), 'filter' the Kalman filter's "
+            "share (fusion), 'write' the recorder's FileWriter alone (protobuf payloads, MCAP "
+            "records, zstd chunks).",
         ]
     )
     write_section("replay", markdown)
