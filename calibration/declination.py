@@ -87,6 +87,13 @@ def declination(
     return from_model(lat_deg, lon_deg, alt_m, when)
 
 
+def declination_deg_at(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
+    """WMM declination (deg, east positive) in the form the navigator asks for at its
+    first GPS fix (``fusion.navigator.Navigator(magnetic_model=...)``)."""
+    when = dt.datetime.fromtimestamp(utc_ns / 1e9, tz=dt.UTC)
+    return from_model(lat_deg, lon_deg, alt_m, when).degrees
+
+
 def true_heading(magnetic_rad: float, decl: Declination) -> float:
     """True heading (rad, 0..2 pi) from a magnetic one."""
     return (magnetic_rad + decl.radians) % (2 * math.pi)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -45,6 +45,9 @@ from fusion import models as fusion_models
 from fusion import sensor_model as fusion_sensor_model
 from fusion.navigator import Navigator
 from fusion.pose import Pose
+
+MagneticModel = Callable[[float, float, float, int], float]
+"""(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg, east positive."""
 
 MAX_GPS_TIME_DISAGREEMENT_NS = 2_000_000_000  # a fix whose own time is further off: arrival used
 
@@ -128,7 +131,10 @@ class Pipeline:
         free_running_offset_ns: int | None = None,
         navigator: Navigator | None = None,
         sensor_model: fusion_sensor_model.SensorModel | None = None,
+        magnetic_model: MagneticModel | None = None,
     ) -> None:
+        """``magnetic_model``: declination at the first GPS fix when the config leaves
+        ``filter.declination_deg`` unset (the face passes the calibration toolkit's WMM)."""
         self.config = config
         self.outputs = list(outputs)
         self.timebase = Timebase(config.timebase, free_running_offset_ns)
@@ -144,7 +150,7 @@ class Pipeline:
         self.navigator: Navigator | None = navigator
         if self.navigator is None and config.daemon.run_filter:
             model = sensor_model or load_sensor_model(config.daemon.sensor_model)
-            self.navigator = Navigator(config.filter, model)
+            self.navigator = Navigator(config.filter, model, magnetic_model=magnetic_model)
         self.filter = FilterCounters()
         self.pps_edges = 0
         self.last_pose: Pose | None = None

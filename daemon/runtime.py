@@ -30,7 +30,13 @@ from daemon import payloads
 from daemon.config import Config
 from daemon.logs import LogSetup
 from daemon.mqtt import MqttPublisher
-from daemon.pipeline import NullOutput, Pipeline, PipelineOutput, load_sensor_model
+from daemon.pipeline import (
+    MagneticModel,
+    NullOutput,
+    Pipeline,
+    PipelineOutput,
+    load_sensor_model,
+)
 from daemon.sdnotify import Notifier
 from daemon.session import DeviceSession, Supervisor
 from drivers.jsonout import record_to_json
@@ -105,6 +111,7 @@ class Daemon:
         logs: LogSetup | None = None,
         extra_outputs: Sequence[PipelineOutput] = (),
         monotonic_ns: Callable[[], int] = time.monotonic_ns,
+        magnetic_model: MagneticModel | None = None,
     ) -> None:
         self.config = config
         self.notifier = notifier or Notifier()
@@ -117,7 +124,13 @@ class Daemon:
         self._events_lock = threading.Lock()
         offset = time.time_ns() - time.monotonic_ns()
         model = load_sensor_model(config.daemon.sensor_model) if config.daemon.run_filter else None
-        self.pipeline = Pipeline(config, (), free_running_offset_ns=offset, sensor_model=model)
+        self.pipeline = Pipeline(
+            config,
+            (),
+            free_running_offset_ns=offset,
+            sensor_model=model,
+            magnetic_model=magnetic_model,
+        )
         timebase = self.pipeline.timebase
 
         def to_utc(host_ns: int) -> int:
@@ -374,5 +387,7 @@ def _brief(status: Mapping[str, Any]) -> str:
     return ", ".join(f"{k}={status[k]}" for k in keep if k in status)
 
 
-async def run_daemon(config: Config, logs: LogSetup | None = None) -> dict[str, Any]:
-    return await Daemon(config, logs=logs).run()
+async def run_daemon(
+    config: Config, logs: LogSetup | None = None, magnetic_model: MagneticModel | None = None
+) -> dict[str, Any]:
+    return await Daemon(config, logs=logs, magnetic_model=magnetic_model).run()

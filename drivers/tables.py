@@ -5,8 +5,9 @@ it with :func:`from_table`.  Unknown keys, wrong types and missing required
 keys fail with the full dotted key, e.g. ``devices.imu.baud: expected int,
 got str``.  Supported field types: ``bool``, ``int``, ``float`` (ints are
 accepted), ``str``, ``tuple[float, ...]`` / ``tuple[int, ...]`` /
-``tuple[str, ...]``, nested dataclasses (sub-tables), ``X | None``, and
-``Literal[...]`` of strings.
+``tuple[str, ...]``, nested dataclasses (sub-tables), ``X | None``, unions
+such as ``float | Literal["wmm"]`` (the first alternative that takes the value),
+and ``Literal[...]`` of strings.
 """
 
 from __future__ import annotations
@@ -62,9 +63,13 @@ def _convert(hint: Any, value: Any, key: str) -> Any:
     args = typing.get_args(hint)
     if origin in (typing.Union, types.UnionType):
         inner = [a for a in args if a is not type(None)]
-        if len(inner) == 1:
-            return _convert(inner[0], value, key)
-        raise TypeError(f"{key}: unsupported union {hint}")
+        errors = []
+        for alternative in inner:  # the first alternative that takes the value
+            try:
+                return _convert(alternative, value, key)
+            except ConfigError as exc:
+                errors.append(str(exc).removeprefix(f"{key}: "))
+        raise ConfigError(f"{key}: {' or '.join(errors)}")
     if origin is typing.Literal:
         if value not in args:
             raise ConfigError(f"{key}: {value!r} is not one of {', '.join(map(repr, args))}")

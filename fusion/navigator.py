@@ -105,7 +105,9 @@ class Navigator:
         self._mount = rotation_rpy_deg(config.mounting_rpy_deg)
         self._magnetic_model = magnetic_model
         self._declination: float | None = (
-            None if config.declination_deg is None else math.radians(config.declination_deg)
+            None
+            if config.declination_deg is None or config.declination_deg == "wmm"
+            else math.radians(config.declination_deg)
         )
         if self._declination is None and magnetic_model is None:
             raise ValueError("declination_deg is unset and no magnetic model was given")

@@ -7,6 +7,7 @@ import asyncio
 import json
 import sys
 
+from calibration.declination import declination_deg_at
 from daemon.config import DEFAULT_PATH, load_config
 from daemon.logs import LogSetup
 from daemon.runtime import Daemon
@@ -30,7 +31,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     logs = LogSetup(config.daemon.log_level, config.daemon.log_file)
     try:
-        summary = asyncio.run(Daemon(config, logs=logs).run())
+        daemon = Daemon(config, logs=logs, magnetic_model=declination_deg_at)
+        summary = asyncio.run(daemon.run())
     finally:
         logs.close()
     if args.summary:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from calibration.declination import declination_deg_at
 from daemon.config import Config, load_config, parse_config
 from daemon.pipeline import NullOutput, Pipeline, PipelineOutput
 from drivers.records import (
@@ -204,6 +205,7 @@ def replay(
             config,
             [*([recording] if recording else []), *outputs],
             free_running_offset_ns=to_log.offset_ns,
+            magnetic_model=declination_deg_at,
         )
         events = itertools.chain(leading, stream)
         _run(

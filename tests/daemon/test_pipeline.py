@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import heapq
 import math
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 from functools import cache
 
 import numpy as np
 
+from calibration.declination import declination_deg_at
 from daemon.config import parse_config
 from daemon.pipeline import NullOutput, Pipeline
 from drivers.records import (
@@ -63,12 +65,18 @@ def _streams(duration_s: float = 70.0, seed: int = 3) -> DeviceStreams:
     return device_streams(simulate_drive(trajectory, seed=seed, gps_model=WHITE_GPS))
 
 
-def run(streams: DeviceStreams, pps: bool = True) -> tuple[Pipeline, Collect]:
+def run(
+    streams: DeviceStreams,
+    pps: bool = True,
+    wmm_declination: bool = False,
+) -> tuple[Pipeline, Collect]:
     text = daemon_config_text(streams, pps_path="/unused" if pps else None)
     text = text.replace("[filter]\n", "[filter]\n" + GPS_SIGMA_KEY)
+    if wmm_declination:
+        text = re.sub(r"declination_deg = .*", 'declination_deg = "wmm"', text)
     config = parse_config(text + "\n[mqtt]\nenabled = false\n")
     out = Collect()
-    pipe = Pipeline(config, [out])
+    pipe = Pipeline(config, [out], magnetic_model=declination_deg_at if wmm_declination else None)
     edges: list[PpsEdge] = list(streams.drive.pps) if pps else []
     items = heapq.merge(
         ((c.arrival_ns, 1, c) for c in streams.chunks()),
@@ -176,3 +184,17 @@ def test_sirf_binary_receiver_locks_and_labels_seconds() -> None:
     assert len(errors) > 300
     assert max(errors[50:]) < 1_000_000  # a wrong second would be 1e9
     assert out.poses
+
+
+def test_declination_from_the_magnetic_model_at_the_first_fix() -> None:
+    """declination_deg = "wmm": the WMM at the first GPS fix gives the same headings as
+    the declination configured by hand (the simulator's compass uses the WMM too)."""
+    streams = _streams()
+    _, configured = run(streams)
+    _, from_model = run(streams, wmm_declination=True)
+    assert len(from_model.poses) == len(configured.poses) > 100
+    worst = max(
+        abs(math.remainder(a.heading_rad - b.heading_rad, math.tau))
+        for a, b in zip(configured.poses, from_model.poses, strict=True)
+    )
+    assert worst < math.radians(0.01)

@@ -41,3 +41,15 @@ def test_builds_nested_dataclass() -> None:
 def test_errors_name_the_key(table: dict[str, object], message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         from_table(Outer, table, "imu")
+
+
+@dataclass(frozen=True)
+class WithUnion:
+    declination_deg: float | Literal["wmm"] = 0.0
+
+
+def test_union_takes_the_first_alternative_that_fits() -> None:
+    assert from_table(WithUnion, {"declination_deg": 3}, "f").declination_deg == 3.0
+    assert from_table(WithUnion, {"declination_deg": "wmm"}, "f").declination_deg == "wmm"
+    with pytest.raises(ConfigError, match=r"f.declination_deg: expected a number.* or 'x' is"):
+        from_table(WithUnion, {"declination_deg": "x"}, "f")
