@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import math
+import os
 import time
 from collections.abc import Callable, Mapping
 
@@ -197,6 +198,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--no-write", action="store_true", help="print only, leave BENCHMARKS.md")
     args = parser.parse_args(argv)
 
+    load = os.getloadavg()
     rows, results = [], {}
     for protocol in registry.PROTOCOLS:
         data = STREAMS[protocol](max(10, int(SIZES[protocol] * args.scale)))
@@ -251,11 +253,18 @@ def main(argv: list[str]) -> int:
         "pynmea2's parse converts nothing (fields stay strings until read), so a second "
         "row reads the fields our decoder delivers.",
         "",
-        "The NMEA target is missed: about half of our time is building the frozen record "
-        "dataclasses of the shared vocabulary (a `Frame` per sentence, about 1 us; a "
-        "`GpsFix`, about 5 us, plus a `GpsTimeMark` per cycle), which plain parsing does "
-        "not do. Against pynmea2 with the same fields read we take about two thirds of "
-        "its time.",
+        "Where our NMEA time goes (profiled with pyinstrument): about a quarter in the "
+        "framer (one `split` of each chunk into CR LF lines, `translate` to check a line's "
+        "bytes, checksums from one running XOR of the chunk, a `Frame` named tuple per "
+        "sentence), the rest in strict conversion of every field and in building the frozen "
+        "records of the shared vocabulary (one `GpsFix` of 20 fields, one `GpsTimeMark` per "
+        "cycle, a `SatelliteInfo` per satellite), which plain parsing does not do. Records "
+        "of the same chunk share one `Stamp`: here every chunk arrives at time 0 (as in "
+        "`memsnav decode` of a file), so all do; on a live port, where a cycle spans "
+        "several reads, fewer do. Before this hot-path work the NMEA ratio was 2.05x "
+        "(9.3 vs 4.5 us per sentence, same bench).",
+        "",
+        f"Load average when this run started: {load[0]:.1f} (1 min), {load[2]:.1f} (15 min).",
         "",
         "| protocol | bytes | frames | records | frames/s | us/frame |",
         "|---|---:|---:|---:|---:|---:|",

@@ -58,6 +58,7 @@ _EPOCH_ORDINAL = dt.date(1970, 1, 1).toordinal()
 _ENDER_CONFIRMATIONS = 2
 _ROLLOVER_DAYS = 1024 * 7
 _RAD = math.pi / 180
+_isfinite, _cos, _sin = math.isfinite, math.cos, math.sin
 _TIME_SOURCES = {kind: f"nmea:{kind}" for kind in ("GGA", "RMC", "GLL", "ZDA")}
 _FIX_SENTENCES = frozenset(
     {"GGA", "RMC", "GLL", "GSA"}
@@ -79,13 +80,11 @@ def to_float(text: str) -> float | None:
         value = float(text)
     except ValueError:
         return None
-    return value if math.isfinite(value) else None
+    return value if _isfinite(value) else None
 
 
 def to_int(text: str) -> int | None:
-    if not text or not text.isdigit():
-        return None
-    return int(text)
+    return int(text) if text.isdigit() else None  # "".isdigit() is False
 
 
 def time_of_day_ns(text: str) -> int | None:
@@ -131,8 +130,10 @@ def nearest_rollover(date: dt.date, reference: dt.date) -> dt.date:
 
 def angle_deg(value: str, hemisphere: str, negative: str, max_deg: float) -> float | None:
     """``(d)ddmm.mmmm`` + hemisphere letter -> signed degrees."""
+    if hemisphere not in ("N", "S", "E", "W"):
+        return None
     number = to_float(value)
-    if number is None or number < 0 or hemisphere not in ("N", "S", "E", "W"):
+    if number is None or number < 0:
         return None
     degrees = int(number // 100)
     minutes = number - degrees * 100
@@ -202,7 +203,7 @@ class _Epoch:
         if track is not None:
             track *= _RAD
             if speed is not None:
-                vel_n, vel_e = speed * math.cos(track), speed * math.sin(track)
+                vel_n, vel_e = speed * _cos(track), speed * _sin(track)
         return GpsFix(
             stamp,
             source,
@@ -241,6 +242,7 @@ class NmeaDecoder:
         self._position_text: list[str] = []  # lat, N/S, lon, E/W of the last position
         self._position_value: tuple[float, float] | None = None
         self._last_stamp = Stamp(arrival_ns=0)
+        self._midnight_of, self._midnight_ns = dt.date.min, 0  # a date and its 00:00 UTC in ns
         self._rmc_date_text, self._rmc_date_value = "", date_ddmmyy("")
         self._tod_text, self._tod_value = "", time_of_day_ns("")
         self._handlers: dict[str, Callable[[list[str], Frame, list[Record]], None]] = {
@@ -256,19 +258,19 @@ class NmeaDecoder:
     # -- entry points
 
     def decode(self, frame: Frame) -> list[Record]:
-        handler = self._handlers.get(frame.kind)
+        kind, data = frame.kind, frame.data
+        handler = self._handlers.get(kind)
         if handler is None:
-            self.stats[f"ignored:{frame.kind}"] += 1
+            self.stats[f"ignored:{kind}"] += 1
             return []
-        data = frame.data
         if data[_FIELDS_AT - 1] != _COMMA:  # "$GPGGA*hh": no fields at all
-            self.stats[f"invalid-field:{frame.kind}.count"] += 1
+            self.stats[f"invalid-field:{kind}.count"] += 1
             return []
         fields = data[_FIELDS_AT:-3].decode("ascii").split(",")
         out: list[Record] = []
         handler(fields, frame, out)
         epoch = self._epoch
-        if epoch is not None and frame.kind == self._ender and epoch.kinds[-1] == frame.kind:
+        if epoch is not None and kind == self._ender and epoch.kinds[-1] == kind:
             self._emit(out)
         return out
 
@@ -325,7 +327,9 @@ class NmeaDecoder:
         self._last_tod_ns = tod_ns
         date = own_date if own_date is not None else self._date
         if epoch.time_ns is None and date is not None:
-            epoch.time_ns = _date_ns(date) + tod_ns
+            if date != self._midnight_of:
+                self._midnight_of, self._midnight_ns = date, _date_ns(date)
+            epoch.time_ns = self._midnight_ns + tod_ns
             stamp = self._stamp(frame.arrival_ns)
             out.append(GpsTimeMark(stamp, _TIME_SOURCES[frame.kind], epoch.time_ns))
         if own_date is not None:
@@ -512,10 +516,11 @@ class NmeaDecoder:
         used_prns = self._used()
         f = [*f, "", "", ""]  # a short last group: its missing fields read as empty
         for at in range(3, 3 + min(groups, 4 * GSV_SATS_PER_SENTENCE), 4):
-            prn = to_int(f[at])
+            prn_text, elev_text, az_text, snr_text = f[at : at + 4]
+            prn = int(prn_text) if prn_text.isdigit() else None
             if not prn:
                 continue
-            elev, az, snr = to_float(f[at + 1]), to_float(f[at + 2]), to_float(f[at + 3])
+            elev, az, snr = to_float(elev_text), to_float(az_text), to_float(snr_text)
             if elev is not None:
                 elev = elev * _RAD if -90.0 <= elev <= 90.0 else None
             if az is not None:
