@@ -37,6 +37,7 @@ from collections.abc import Callable
 import pynmea2
 
 from drivers.base import Frame
+from drivers.fastrecord import fast_constructor
 from drivers.gpstime import NS_PER_S
 from drivers.nmea.options import DEFAULT_REFERENCE_DATE
 from drivers.nmea.spec import GSV_SATS_PER_SENTENCE, KMH_TO_MPS, KNOTS_TO_MPS, index
@@ -59,6 +60,12 @@ _ENDER_CONFIRMATIONS = 2
 _ROLLOVER_DAYS = 1024 * 7
 _RAD = math.pi / 180
 _isfinite, _cos, _sin = math.isfinite, math.cos, math.sin
+# the records built on the hot path, through the faster constructor (drivers.fastrecord)
+_new_fix = fast_constructor(GpsFix)
+_new_time_mark = fast_constructor(GpsTimeMark)
+_new_satellite = fast_constructor(SatelliteInfo)
+_new_view = fast_constructor(SatelliteView)
+_new_stamp = fast_constructor(Stamp)
 _TIME_SOURCES = {kind: f"nmea:{kind}" for kind in ("GGA", "RMC", "GLL", "ZDA")}
 _FIX_SENTENCES = frozenset(
     {"GGA", "RMC", "GLL", "GSA"}
@@ -194,7 +201,7 @@ class _Epoch:
             mode = FixMode.NO_FIX
         source = _fix_source(tuple(self.kinds))
         if mode == FixMode.NO_FIX:
-            return GpsFix(
+            return _new_fix(
                 stamp, source, self.time_ns, mode,
                 num_sats=self.num_sats, hdop=self.hdop, pdop=self.pdop,
             )  # fmt: skip
@@ -204,7 +211,7 @@ class _Epoch:
             track *= _RAD
             if speed is not None:
                 vel_n, vel_e = speed * _cos(track), speed * _sin(track)
-        return GpsFix(
+        return _new_fix(
             stamp,
             source,
             self.time_ns,
@@ -331,7 +338,7 @@ class NmeaDecoder:
                 self._midnight_of, self._midnight_ns = date, _date_ns(date)
             epoch.time_ns = self._midnight_ns + tod_ns
             stamp = self._stamp(frame.arrival_ns)
-            out.append(GpsTimeMark(stamp, _TIME_SOURCES[frame.kind], epoch.time_ns))
+            out.append(_new_time_mark(stamp, _TIME_SOURCES[frame.kind], epoch.time_ns))
         if own_date is not None:
             self._date = own_date
 
@@ -356,7 +363,7 @@ class NmeaDecoder:
         """Records of the same chunk share one Stamp (immutable, so the same value)."""
         stamp = self._last_stamp
         if stamp.arrival_ns != arrival_ns:
-            stamp = self._last_stamp = Stamp(arrival_ns=arrival_ns)
+            stamp = self._last_stamp = _new_stamp(arrival_ns=arrival_ns)
         return stamp
 
     def _bad(self, kind: str, what: str) -> None:
@@ -526,12 +533,12 @@ class NmeaDecoder:
             if az is not None:
                 az = az * _RAD if 0.0 <= az <= 360.0 else None
             used = None if used_prns is None else prn in used_prns
-            parts.append(SatelliteInfo(prn, elev, az, snr, used))
+            parts.append(_new_satellite(prn, elev, az, snr, used))
         self._gsv_next[talker] = number + 1
         if number == total:
             del self._gsv_parts[talker]
             stamp = self._stamp(frame.arrival_ns)
-            out.append(SatelliteView(stamp, f"nmea:{talker}GSV", tuple(parts)))
+            out.append(_new_view(stamp, f"nmea:{talker}GSV", tuple(parts)))
 
     def _used(self) -> frozenset[int] | None:
         """PRNs the last GSA says are used in the fix (None before any GSA)."""
