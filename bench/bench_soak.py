@@ -33,13 +33,21 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--out", type=Path, help="run folder (default: a new temporary one)")
     parser.add_argument("--no-write", action="store_true", help="do not touch RELIABILITY.md")
+    parser.add_argument(
+        "--judge", type=Path, metavar="DIR", help="judge the run saved in DIR again (no new run)"
+    )
     args = parser.parse_args(argv)
-    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    out = args.out or Path(tempfile.gettempdir()) / f"memsnav-soak-{stamp}"
-    environment = environment_note()
-    run = run_soak(args.duration_s, args.speed, args.seed, out)
-    with (out / "run.pickle").open("wb") as f:  # to judge the same run again
-        pickle.dump(run, f)
+    if args.judge is not None:
+        out = args.judge
+        with (out / "run.pickle").open("rb") as f:
+            run, environment = pickle.load(f)  # our own file, written below
+    else:
+        stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+        out = args.out or Path(tempfile.gettempdir()) / f"memsnav-soak-{stamp}"
+        environment = environment_note()
+        run = run_soak(args.duration_s, args.speed, args.seed, out)
+        with (out / "run.pickle").open("wb") as f:  # to judge the same run again: --judge
+            pickle.dump((run, environment), f)
     verdict = judge(run)
     md = markdown(run, verdict, environment)
     print(md)

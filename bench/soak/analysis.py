@@ -421,7 +421,15 @@ def judge(run: SoakRun) -> Verdict:
         for d in devices
     }
     kill = {d: next(p for p in cut if p.device == d and p.inside == "kill") for d in devices}
-    lost_at_kill = {d: kill[d].missing for d in devices}
+    # The balance: every sample sent and not recorded was lost in an unplug window, outside
+    # (must be none) or at the kill; no time cut is needed for the last one.
+    in_flight = {
+        d: sum(p.missing for p in cut if p.device == d and p.inside == "unplug") for d in devices
+    }
+    lost_at_kill = {
+        d: max(0, run.at_kill.sent[d] - len(arrivals[d]) - in_flight[d] - lost_outside[d])
+        for d in devices
+    }
     rate = {d: kill[d].sent / ((kill[d].end_ns - kill[d].start_ns) / NS) for d in devices}
     kill_lost_s = {d: lost_at_kill[d] / rate[d] if rate[d] else 0.0 for d in devices}
     kill_gap_s = {

@@ -98,12 +98,14 @@ def markdown(run: SoakRun, v: Verdict, environment: str) -> str:
         "Samples per device (sent = the simulator wrote the message's last byte to the pty;"
         " recorded = decoded records in the MCAP files, after recovery; a disconnect window runs"
         " from the unplug until the daemon has had 1.5 s to reopen the new port; samples due"
-        " while the port was closed never reach a pty and are counted as never written). Counts"
-        " between two snapshots of the simulator's counters take the samples stamped up to"
-        " 0.25 s after each snapshot (the daemon reads a byte some ms after it was written, more"
-        " under load); the exact cross-check needs no time boundaries: the IMU's packet timer and"
-        " the GPS fix time number the samples, and every hole in that numbering must fall in a"
-        " disconnect window or at the kill:",
+        " while the port was closed never reach a pty and are counted as never written). The"
+        " run is cut at snapshots of the simulator's counters; before an unplug and before the"
+        " kill the cut in the recorded arrival times is 0.25 s after the snapshot (what was"
+        " written before may be read a little later, more under load). Lost at the SIGKILL is"
+        " the balance: sent - recorded - lost in the unplug windows - lost outside. The exact"
+        " cross-check needs no time cuts: the IMU's packet timer and the GPS fix time number"
+        " the samples, and every hole in that numbering must fall in a disconnect window or at"
+        " the kill:",
         "",
         "| device | sent | recorded | lost outside disconnect windows | holes in the device's"
         " own numbering outside them | lost inside them (in flight + never written) | lost at"
