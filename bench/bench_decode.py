@@ -220,6 +220,12 @@ def main(argv: list[str]) -> int:
         peer_s = min(peer_s, best_of(1, lambda: pynmea2_parse(nmea_data)))
         read_s = min(read_s, best_of(1, lambda: pynmea2_parse_and_read(nmea_data)))
     results["nmea"] = (results["nmea"][0], ours_s)
+    rows.append(
+        f"| nmea (interleaved with the peer; the ratio's figure) | {len(nmea_data):,} "
+        f"| {results['nmea'][0]:,} | - | {results['nmea'][0] / ours_s:,.0f} "
+        f"| {ours_s / results['nmea'][0] * 1e6:.2f} |"
+    )
+    print(rows[-1])
     for name, secs in (
         ("pynmea2.parse (peer, NMEA input)", peer_s),
         ("pynmea2.parse + reading the same fields", read_s),
@@ -258,7 +264,9 @@ def main(argv: list[str]) -> int:
         "bytes, checksums from one running XOR of the chunk, a `Frame` named tuple per "
         "sentence), the rest in strict conversion of every field and in building the frozen "
         "records of the shared vocabulary (one `GpsFix` of 20 fields, one `GpsTimeMark` per "
-        "cycle, a `SatelliteInfo` per satellite), which plain parsing does not do. Records "
+        "cycle, a `SatelliteInfo` per satellite), which plain parsing does not do; those are "
+        "built through `drivers.fastrecord` (a plain twin dataclass that becomes the frozen "
+        "record by `__class__` assignment, 2-3x cheaper than the frozen `__init__`). Records "
         "of the same chunk share one `Stamp`: here every chunk arrives at time 0 (as in "
         "`memsnav decode` of a file), so all do; on a live port, where a cycle spans "
         "several reads, fewer do. Before this hot-path work the NMEA ratio was 2.05x "

@@ -13,12 +13,13 @@ counted and skipped, never raised:
 These rules reproduce the set of sentences gpsd accepts on its regression
 captures (``tests/drivers/test_gpsd_corpus.py``).
 
-The hot path has no per-byte Python loop and no regex: ``bytes.find`` for the
-``$`` and the line end, ``bytes.translate`` to see that nothing but sentence
-bytes lies between, and the checksum of every sentence from one running XOR
-of the whole chunk (numpy), since XOR-ing ~70 bytes in Python costs more
-than everything else a sentence needs.  Anything unusual takes the exact,
-slower path (:meth:`NmeaFramer.step`), which also learns new addresses.
+The hot path has no per-byte Python loop and no regex: one ``split`` of the
+chunk into CR LF lines (``bytes.find`` for ``$`` and the line end on the
+unfinished tail), ``bytes.translate`` to see that a line holds nothing but
+sentence bytes, and the checksum of every sentence from one running XOR of
+the whole chunk (numpy), since XOR-ing ~70 bytes in Python costs more than
+everything else a sentence needs.  Anything unusual takes the exact, slower
+path (:meth:`NmeaFramer.step`), which also learns new addresses.
 """
 
 from __future__ import annotations
