@@ -31,7 +31,7 @@ import aiomqtt
 import psutil
 
 from bench.soak.schedule import Fault, kill_at_s, make_schedule
-from memsnav.mosquitto import Broker
+from memsnav.mosquitto import Broker, subscribe
 from recorder.mcapscan import is_finished
 from replay.sim.clock import NS, ClockStep, HostClock
 from replay.sim.config import daemon_config_text
@@ -152,30 +152,22 @@ def soak_config(streams: DeviceStreams, sim: LiveSimulator, out: Path, broker: B
 
 
 class StatusListener:
-    """Every retained/live status message of the vehicle with its arrival time."""
+    """Every status message of the vehicle with its arrival time (a reconnecting client)."""
 
     def __init__(self, broker: Broker) -> None:
-        self.broker = broker
         self.messages: list[tuple[int, dict[str, Any]]] = []
         self.stop = threading.Event()
-        self.thread = threading.Thread(target=lambda: asyncio.run(self._main()), daemon=True)
-
-    async def _main(self) -> None:
         topic = f"memsnav/{VEHICLE}/status"
-        while not self.stop.is_set():
-            try:
-                async with aiomqtt.Client(self.broker.host, self.broker.port) as client:
-                    await client.subscribe(topic, qos=1)
-                    while not self.stop.is_set():
-                        try:
-                            async with asyncio.timeout(0.2):
-                                message = await anext(aiter(client.messages))
-                        except TimeoutError:
-                            continue
-                        if isinstance(message.payload, bytes):
-                            self.messages.append((time.monotonic_ns(), json.loads(message.payload)))
-            except aiomqtt.MqttError:
-                await asyncio.sleep(0.1)
+        self.thread = threading.Thread(
+            target=lambda: asyncio.run(
+                subscribe(broker.host, broker.port, topic, self._on, qos=1, stop=self.stop)
+            ),
+            daemon=True,
+        )
+
+    def _on(self, message: aiomqtt.Message) -> None:
+        if isinstance(message.payload, bytes):
+            self.messages.append((time.monotonic_ns(), json.loads(message.payload)))
 
 
 class ResourceSampler:
