@@ -43,6 +43,7 @@ from typing import Any
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import Message
 
+from drivers.fastrecord import fast_constructor
 from drivers.records import (
     ClockState,
     ClockStatus,
@@ -320,6 +321,7 @@ class _DecodePlan:
     # field name -> None (protobuf's value is the record's) or the conversion to apply
     convert: dict[str, Callable[[Any], Any] | None]
     unset: dict[str, Any]  # what an absent field means: None if optional, () if repeated
+    construct: Callable[..., Any]  # the record class, or its faster twin (drivers.fastrecord)
 
 
 def _decode_plan(cls: type[Any]) -> _DecodePlan:
@@ -328,7 +330,9 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
         specs = _field_specs_cached(cls)
         unset: dict[str, Any] = {s.name: () for s in specs if s.repeated}
         unset |= {s.name: None for s in specs if s.optional and not s.repeated}
-        found = _plans[cls] = _DecodePlan({s.name: _from_wire(s) for s in specs}, unset)
+        found = _plans[cls] = _DecodePlan(
+            {s.name: _from_wire(s) for s in specs}, unset, fast_constructor(cls)
+        )
     return found
 
 
@@ -374,7 +378,7 @@ def _to_record(cls: type[Any], msg: Any) -> Any:
         if name in convert:
             how = convert[name]
             values[name] = value if how is None else how(value)
-    return cls(**values)
+    return plan.construct(**values)
 
 
 Decode = Callable[[bytes], Any]
