@@ -68,7 +68,13 @@ class FilterConfig:
     gating: bool = True
     gate_probability: float = 0.9999
     gps_gate_probability: float = 0.999999  # GPS: only gross outliers (a multipath jump)
-    gate_max_rejections: int = 1  # then accept a GPS fix anyway: never lock the filter out
+    gate_max_rejections: int = 1  # then re-acquire on a GPS fix: never lock the filter out
+    # a refused GPS fix this long after the last used one is taken at once (re-acquired):
+    # after a coast the prediction, not the receiver, is the suspect
+    gps_reacquire_after_s: float = 5.0
+    # kinds whose refusal means the filter is wrong (a car does not slide sideways):
+    # re-acquired at once instead of refused
+    trusted_constraints: tuple[str, ...] = ("nhc",)
     # process noise extras
     velocity_noise_floor: float = 0.0  # m/s/sqrt(s), added to the accelerometer VRW
     tilt_gyro_bias_walk: float = 1e-4  # rad/s/sqrt(s), random walk of the x/y gyro biases

@@ -36,3 +36,21 @@ def update(P: Matrix, z: Matrix, H: Matrix, R: Matrix, S: Matrix) -> tuple[Matri
 def rts_gain(P_post: Matrix, phi: Matrix, P_prior_next: Matrix) -> Matrix:
     """Rauch-Tung-Striebel gain ``C = P_k Phi^T (P_{k+1|k})^-1``."""
     return np.asarray(np.linalg.solve(P_prior_next, phi @ P_post).T, dtype=np.float64)
+
+
+def inflation(P: Matrix, z: Matrix, H: Matrix, R: Matrix, limit: float) -> float:
+    """The factor ``lam >= 1`` with ``z^T (lam H P H^T + R)^-1 z = limit`` (the NIS falls
+    as ``lam`` grows; bisection in log space), capped at 1e6."""
+    A = H @ P @ H.T
+    if nis(z, A + R) <= limit:
+        return 1.0
+    lo, hi = 1.0, 1e6
+    if nis(z, hi * A + R) > limit:
+        return hi
+    for _ in range(40):
+        mid = (lo * hi) ** 0.5
+        if nis(z, mid * A + R) > limit:
+            lo = mid
+        else:
+            hi = mid
+    return hi

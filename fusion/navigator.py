@@ -56,6 +56,7 @@ class NisRecord(NamedTuple):
     nis: float
     dof: int
     accepted: bool
+    inflation: float = 1.0  # > 1: refused by the gate, re-acquired with P scaled by this
 
 
 @dataclass(frozen=True)
@@ -134,6 +135,8 @@ class Navigator:
         self._scalar_at: list[tuple[int, int]] = []
         self._ar_blocks: list[tuple[int, int, AutoRegressive]] = []
         self._rejections: dict[str, int] = {}
+        self._last_gps_used: dict[str, int] = {}  # filter time of the last used fix, by kind
+        self.reacquisitions: dict[str, int] = {}  # refused by the gate, used with P inflated
         self.nis_log: list[NisRecord] = []
         self.epochs: list[Epoch] = []
         # layout is fixed once the IMU kind (3-axis or yaw-only) is known, at the first sample
@@ -478,17 +481,25 @@ class Navigator:
         S = kalman.innovation(self.P, H, R)
         value = kalman.nis(z, S)
         gps = kind.startswith("gps")
-        ok = not (gate and self.config.gating and value > self._gate(len(z), gps))
+        limit = self._gate(len(z), gps)
+        ok = not (gate and self.config.gating and value > limit)
+        inflation = 1.0
+        if not ok and self._reacquire(kind, gps):
+            # the prediction is wrong, not the measurement: scale P until the innovation
+            # passes the gate (a fading-memory step), then use the measurement
+            inflation = kalman.inflation(self.P, z, H, R, limit)
+            self.P = self.P * inflation
+            S = kalman.innovation(self.P, H, R)
+            ok = True
+            self.reacquisitions[kind] = self.reacquisitions.get(kind, 0) + 1
         if gps:
-            # consecutive refusals of GPS mean the filter, not the GPS, is wrong
-            streak = self._rejections.get(kind, 0)
-            if not ok and streak >= self.config.gate_max_rejections:
-                ok = True
-            self._rejections[kind] = 0 if ok else streak + 1
+            self._rejections[kind] = 0 if ok else self._rejections.get(kind, 0) + 1
         assert self.time_ns is not None
-        self.nis_log.append(NisRecord(self.time_ns, kind, value, len(z), ok))
+        self.nis_log.append(NisRecord(self.time_ns, kind, value, len(z), ok, inflation))
         if not ok:
             return False
+        if gps:
+            self._last_gps_used[kind] = self.time_ns
         dx, self.P = kalman.update(self.P, z, H, R, S)
         self._set_state(self.state + dx)
         if self.record and self.epochs:
@@ -498,6 +509,20 @@ class Navigator:
                     last.time_ns, last.phi, last.x_prior, last.P_prior, self.state, self.P.copy()
                 )
         return True
+
+    def _reacquire(self, kind: str, gps: bool) -> bool:
+        """Whether a measurement refused by the gate is taken anyway (see FilterConfig)."""
+        c = self.config
+        if kind in c.trusted_constraints:
+            return True
+        if not gps:
+            return False
+        # consecutive refusals of GPS mean the filter, not the GPS, is wrong
+        if self._rejections.get(kind, 0) >= c.gate_max_rejections:
+            return True
+        assert self.time_ns is not None
+        last = self._last_gps_used.get(kind)
+        return last is not None and self.time_ns - last >= c.gps_reacquire_after_s * 1e9
 
     def update(self, record: GpsFix | CompassReading) -> bool:
         """Apply a measurement; True when at least one part was used."""
