@@ -128,6 +128,7 @@ def soak_config(streams: DeviceStreams, sim: LiveSimulator, out: Path, broker: B
         port_paths=sim.ports,
         pps_path=str(out / "pps.sock"),
         vehicle=VEHICLE,
+        reconnect_s=(0.1, 0.5),  # back within 0.5 s of a replug, as udev + a quick retry
         extra=(
             f'[mqtt]\nhost = "{broker.host}"\nport = {broker.port}\nreconnect_s = 0.5\n'
             f'[recorder]\ndirectory = "{out / "recordings"}"\n'
@@ -143,11 +144,6 @@ def soak_config(streams: DeviceStreams, sim: LiveSimulator, out: Path, broker: B
     # (serial read jitter, the baud-rate correction for bytes that came 10x faster)
     # is `speed` times larger in GPS time, and so is the sigma the timebase states.
     text += f"\n[timebase]\nnmea_sigma_ms = {NMEA_SIGMA_MS_X1 * sim.speed}\n"
-    for name in streams.streams:  # back within 0.5 s of a replug, as udev + a quick retry
-        text = text.replace(
-            f"[devices.{name}]\n",
-            f"[devices.{name}]\nreconnect_min_s = 0.1\nreconnect_max_s = 0.5\n",
-        )
     return text
 
 

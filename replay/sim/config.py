@@ -47,9 +47,13 @@ def daemon_config_text(
     pps_path: str | None = None,
     vehicle: str = "sim",
     sensor_model: str = "rga300ca-paper",
+    reconnect_s: tuple[float, float] | None = None,
     extra: str = "",
 ) -> str:
-    """TOML for ``daemon.config.parse_config``; ``extra`` is appended as is."""
+    """TOML for ``daemon.config.parse_config``; ``extra`` is appended as is.
+
+    ``reconnect_s``: (min, max) reopen backoff of every port, e.g. (0.1, 0.5) for tests
+    that unplug a port and want it back quickly (the daemon's default is 0.2-5 s)."""
     paths = {**_DEVICE_PATHS, **(port_paths or {})}
     lines = [
         "# memsnav daemon configuration for the simulated vehicle (written by replay.sim)",
@@ -67,6 +71,11 @@ def daemon_config_text(
             f"baud = {spec.baud}",
             f"latency_us = {_toml(round(port_latency_us(spec), 1))}",
         ]
+        if reconnect_s is not None:
+            lines += [
+                f"reconnect_min_s = {reconnect_s[0]!r}",
+                f"reconnect_max_s = {reconnect_s[1]!r}",
+            ]
         if spec.options:
             lines.append(f"[devices.{name}.options]")
             lines += [f"{k} = {_toml(v)}" for k, v in spec.options.items()]

@@ -33,6 +33,7 @@ import numpy as np
 import pytest
 
 from drivers.records import CompassReading, GpsFix, ImuSample
+from memsnav.mosquitto import subscribe
 from recorder.reader import read_messages
 from replay.sim.config import daemon_config_text
 from replay.sim.devices import DeviceStreams, device_streams
@@ -58,6 +59,7 @@ def daemon_config(streams: DeviceStreams, sim: LiveSimulator, tmp: Path, broker:
         port_paths=sim.ports,
         pps_path=str(tmp / "pps.sock"),
         vehicle="e2e",
+        reconnect_s=(0.1, 0.5),  # a 1 s unplug is back within 2 s
         extra=f"""
 [mqtt]
 host = "{broker.host}"
@@ -76,12 +78,6 @@ fsync = false
     text = text.replace("[filter]\n", "[filter]\ngps_position_sigma_m = 2.0\n")
     # The simulator's PPS comes from a thread of a busy test machine: USB-class jitter.
     text += "\n[timebase]\npps_tolerance_us = 5000.0\n"
-    # Reopen quickly after an unplug, so a 1 s unplug is back within 2 s.
-    for name in streams.streams:
-        text = text.replace(
-            f"[devices.{name}]\n",
-            f"[devices.{name}]\nreconnect_min_s = 0.1\nreconnect_max_s = 0.5\n",
-        )
     return text
 
 
@@ -97,28 +93,27 @@ class Subscriber:
         asyncio.run(self._main())
 
     async def _main(self) -> None:
-        while not self.stop.is_set():
-            try:
-                async with aiomqtt.Client(self.broker.host, self.broker.port) as client:
-                    await client.subscribe("memsnav/e2e/#", qos=1)
-                    while not self.stop.is_set():
-                        try:
-                            async with asyncio.timeout(0.2):
-                                message = await anext(aiter(client.messages))
-                        except TimeoutError:
-                            continue
-                        assert isinstance(message.payload, bytes)
-                        self.messages.append(
-                            (
-                                time.monotonic(),
-                                str(message.topic),
-                                json.loads(message.payload),
-                                bool(message.retain),
-                            )
-                        )
-            except aiomqtt.MqttError:
-                await asyncio.sleep(0.05)
+        await subscribe(
+            self.broker.host,
+            self.broker.port,
+            "memsnav/e2e/#",
+            self._keep,
+            qos=1,
+            stop=self.stop,
+            retry_s=0.05,
+        )
         gc.collect()  # clients of refused connections go while this loop still runs
+
+    def _keep(self, message: aiomqtt.Message) -> None:
+        assert isinstance(message.payload, bytes)
+        self.messages.append(
+            (
+                time.monotonic(),
+                str(message.topic),
+                json.loads(message.payload),
+                bool(message.retain),
+            )
+        )
 
     def of(self, suffix: str) -> list[dict[str, Any]]:
         return [m[2] for m in self.messages if m[1] == f"memsnav/e2e/{suffix}"]
