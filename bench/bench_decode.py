@@ -18,12 +18,12 @@ import argparse
 import datetime as dt
 import math
 import os
-import time
 from collections.abc import Callable, Mapping
 
 import pynmea2
 
 from bench.report import write_section
+from bench.timing import best_of
 from drivers import gpstime, registry
 from drivers.records import (
     ClockStatus,
@@ -179,16 +179,6 @@ def pynmea2_parse_and_read(data: bytes) -> int:
             getattr(msg, name)
         n += 1
     return n
-
-
-def best_of(repeat: int, fn: Callable[[], object]) -> float:
-    """Least CPU time of ``repeat`` runs: the machine is shared, wall time is not ours alone."""
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
 
 
 def main(argv: list[str]) -> int:

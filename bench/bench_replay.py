@@ -23,12 +23,11 @@ import dataclasses
 import io
 import os
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from bench.report import write_section
+from bench.timing import best_of
 from daemon.config import Config
 from daemon.pipeline import NullOutput, Pipeline
 from drivers.records import ClockState, PpsEdge, RawChunk, Record, TruthState
@@ -39,15 +38,6 @@ from replay import source
 from replay.runner import recording_config, replay
 
 TARGET = 50_000.0
-
-
-def _best(fn: Callable[[], object], repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return best
 
 
 def stages(path: Path, repeat: int) -> dict[str, float]:
@@ -84,11 +74,11 @@ def stages(path: Path, repeat: int) -> dict[str, float]:
             writer.finish()
 
     return {
-        "read": _best(read, repeat),
-        "decode + timebase": _best(lambda: through(no_filter), repeat),
-        "+ filter": _best(lambda: through(config), repeat),
-        "MCAP write alone": _best(write, repeat),
-        "end to end (memsnav replay)": _best(lambda: replay(path, out, config), repeat),
+        "read": best_of(repeat, read),
+        "decode + timebase": best_of(repeat, lambda: through(no_filter)),
+        "+ filter": best_of(repeat, lambda: through(config)),
+        "MCAP write alone": best_of(repeat, write),
+        "end to end (memsnav replay)": best_of(repeat, lambda: replay(path, out, config)),
     }
 
 

@@ -29,7 +29,7 @@ from drivers.records import (
 from fusion.config import FilterConfig
 from fusion.sensor_model import SensorModel
 from replay import source
-from replay.metrics import Track
+from replay.metrics import Track, fix_track, truth_track
 from replay.runner import PoseCollector, recording_config
 
 Measurement = ImuSample | GpsFix | CompassReading
@@ -95,14 +95,8 @@ def load_drive(
     return DriveData(
         name=path.stem,
         records=records,
-        truth=Track.of(
-            [t.time_ns for t in truth], [t.lat_rad for t in truth], [t.lon_rad for t in truth]
-        ),
-        gps=Track.of(
-            [f.stamp.time_ns or 0 for f in fixes],
-            [f.lat_rad or 0.0 for f in fixes],
-            [f.lon_rad or 0.0 for f in fixes],
-        ),
+        truth=truth_track(truth),
+        gps=fix_track(fixes),
         filter_config=config.filter,
         sensor_model=model,
         mode=mode,

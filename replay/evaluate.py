@@ -42,6 +42,7 @@ from replay.metrics import (
     Track,
     format_table4,
     markdown_table4,
+    pose_track,
     position_errors,
     rms_row,
 )
@@ -160,12 +161,6 @@ class DriveSummary:
     @staticmethod
     def of(drive: DriveData) -> DriveSummary:
         return DriveSummary(drive.name, drive.truth, drive.gps, drive.imu_samples, drive.mode)
-
-
-def pose_track(poses: Sequence[Pose]) -> Track:
-    return Track.of(
-        [p.time_ns for p in poses], [p.lat_rad for p in poses], [p.lon_rad for p in poses]
-    )
 
 
 def thin(track: Track, rate_hz: float) -> Track:
