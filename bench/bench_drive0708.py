@@ -270,8 +270,10 @@ def main(argv: list[str]) -> int:
     lines += [
         "",
         "Roll/pitch tracking alone does not help (its errors are unobservable from GPS "
-        "position alone); without it the NHC is refused (the unlevelled lateral force "
-        "contradicts it); together they make the slope and the tilt observable.",
+        "position alone); without it the NHC (re-acquired with the covariance inflated when "
+        "the gate would refuse it, fusion/kalman.py inflation) helps only part of the way: "
+        "the unlevelled lateral force contradicts it; together they make the slope and the "
+        "tilt observable.",
         "",
     ]
     simulated_fit_effect(lines)

@@ -505,8 +505,10 @@ class Navigator:
         if self.record and self.epochs:
             last = self.epochs[-1]
             if last.time_ns == self.time_ns:
+                # a re-acquisition scaled the prior: the smoother sees the scaled one
+                prior = last.P_prior * inflation
                 self.epochs[-1] = Epoch(
-                    last.time_ns, last.phi, last.x_prior, last.P_prior, self.state, self.P.copy()
+                    last.time_ns, last.phi, last.x_prior, prior, self.state, self.P.copy()
                 )
         return True
 
