@@ -16,7 +16,6 @@ least delayed ones.
 
 from __future__ import annotations
 
-import itertools
 from collections import deque
 from collections.abc import Sequence
 
@@ -81,6 +80,7 @@ class PeriodicSmoother:
         self._origin = 0
         self._sums = [0, 0, 0, 0]  # sum x, sum y, sum xx, sum xy
         self._period_ns: float | None = None
+        self._recent = _WindowHulls(min(offset_window, slope_window))
         self.restarts = 0
 
     def update(self, host_ns: int) -> tuple[int, float | None]:
@@ -104,6 +104,7 @@ class PeriodicSmoother:
         if whole < 1 or abs(steps - whole) > 0.3:
             self.restarts += 1
             pts.clear()
+            self._recent = _WindowHulls(self._recent.size)
             self._sums = [0, 0, 0, 0]
             self._period_ns = None
             self._origin = host_ns
@@ -117,19 +118,19 @@ class PeriodicSmoother:
         if n < self.min_points:
             return host_ns, None
         newest_x = pts[-1][0]
-        recent = [
-            y - slope * (x - newest_x)
-            for x, y in itertools.islice(reversed(pts), self.offset_window)
-        ]
-        lowest = min(recent)
+        # The extremes of y - slope * (x - newest_x) over the recent points lie on
+        # their lower and upper hulls (a handful of points), so only those are tried.
+        lowest = min([y - slope * (x - newest_x) for x, y in self._recent.lower])
+        highest = max([y - slope * (x - newest_x) for x, y in self._recent.upper])
         # RMS error of a minimum of m late-only delays spread over (max - min): ~ 1.4 spread/(m+1).
-        sigma = 1.4 * (max(recent) - lowest) / (len(recent) + 1)
+        sigma = 1.4 * (highest - lowest) / (self._recent.count + 1)
         return self._origin + round(lowest), sigma
 
     def _add(self, x: int, host_ns: int) -> None:
         y = host_ns - self._origin
         pts, sums = self._points, self._sums
         pts.append((x, y))
+        self._recent.append(x, y)
         sums[0] += x
         sums[1] += y
         sums[2] += x * x
@@ -140,3 +141,94 @@ class PeriodicSmoother:
             sums[1] -= oy
             sums[2] -= ox * ox
             sums[3] -= ox * oy
+
+
+Point = tuple[int, int]
+
+
+class _WindowHulls:
+    """Lower and upper convex hulls of the last ``size`` points (x strictly increasing).
+
+    Collinear points are kept on the hulls, so the minimum (maximum) of
+    ``y - slope * x`` over the lower (upper) hull's vertices is the one over all
+    the points, for any slope.  The window is a queue made of two stacks, each
+    with its own hulls: new points go on the back (Andrew's monotone chain), the
+    oldest leaves the front, whose hull was built from its newest point to its
+    oldest with a note of what each point displaced, so that dropping a point
+    undoes its insertion.  When the front is empty the back becomes the front.
+    Amortised O(1) per point; exact integer arithmetic.
+    """
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.count = 0
+        self._back: list[Point] = []
+        self._back_lower: list[Point] = []
+        self._back_upper: list[Point] = []
+        # Front points, oldest last, each with the vertices it displaced from each hull.
+        self._front: list[tuple[list[Point], list[Point]]] = []
+        self._front_lower: list[Point] = []  # leftmost vertex last
+        self._front_upper: list[Point] = []
+
+    @property
+    def lower(self) -> list[Point]:
+        return self._front_lower + self._back_lower
+
+    @property
+    def upper(self) -> list[Point]:
+        return self._front_upper + self._back_upper
+
+    def append(self, x: int, y: int) -> None:
+        point = (x, y)
+        self._back.append(point)
+        _push_right(self._back_lower, point, 1)
+        _push_right(self._back_upper, point, -1)
+        self.count += 1
+        if self.count > self.size:
+            self._drop_oldest()
+
+    def _drop_oldest(self) -> None:
+        if not self._front:
+            for point in reversed(self._back):
+                self._front.append(
+                    (
+                        _push_left(self._front_lower, point, 1),
+                        _push_left(self._front_upper, point, -1),
+                    )
+                )
+            self._back.clear()
+            self._back_lower.clear()
+            self._back_upper.clear()
+        lower_displaced, upper_displaced = self._front.pop()
+        self._front_lower.pop()
+        self._front_lower.extend(reversed(lower_displaced))
+        self._front_upper.pop()
+        self._front_upper.extend(reversed(upper_displaced))
+        self.count -= 1
+
+
+def _push_right(hull: list[Point], point: Point, sign: int) -> None:
+    """Append ``point`` (right of all) to a lower (sign 1) or upper (sign -1) hull."""
+    px, py = point
+    while len(hull) >= 2:
+        (ox, oy), (ax, ay) = hull[-2], hull[-1]
+        # a lies strictly on the wrong side of o -> point: no longer a vertex.
+        if sign * ((ax - ox) * (py - oy) - (ay - oy) * (px - ox)) < 0:
+            hull.pop()
+        else:
+            break
+    hull.append(point)
+
+
+def _push_left(hull: list[Point], point: Point, sign: int) -> list[Point]:
+    """Add ``point`` (left of all) to a hull stored leftmost last; the vertices it displaced."""
+    px, py = point
+    displaced: list[Point] = []
+    while len(hull) >= 2:
+        (ox, oy), (ax, ay) = hull[-2], hull[-1]
+        if sign * ((ax - px) * (oy - py) - (ay - py) * (ox - px)) < 0:
+            displaced.append(hull.pop())
+        else:
+            break
+    hull.append(point)
+    return displaced
