@@ -21,6 +21,7 @@ import dataclasses
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
 from typing import Protocol
 
@@ -29,6 +30,7 @@ from daemon.config import Config, DeviceConfig
 from daemon.timebase import Timebase
 from drivers import registry
 from drivers.base import Decoder, Framer
+from drivers.fastrecord import fast_constructor
 from drivers.records import (
     ClockState,
     CompassReading,
@@ -305,10 +307,11 @@ class Pipeline:
             time_ns = record.time_utc_ns
         if smoothing_sigma is not None and sigma is not None:
             sigma = round((sigma**2 + smoothing_sigma**2) ** 0.5)
-        stamp = Stamp(
-            arrival_ns=record.stamp.arrival_ns, time_ns=time_ns, quality=quality, sigma_ns=sigma
-        )
-        return dataclasses.replace(record, stamp=stamp)
+        stamp = _new_stamp(record.stamp.arrival_ns, time_ns, quality, sigma)
+        restamp = _RESTAMPERS.get(type(record))
+        if restamp is None:
+            restamp = _RESTAMPERS[type(record)] = _restamper(type(record))
+        return restamp(record, stamp)
 
     def _usable(self, record: ImuSample | GpsFix | CompassReading) -> int | None:
         time_ns = record.stamp.time_ns
@@ -366,3 +369,24 @@ class Pipeline:
         self.filter.poses += 1
         for out in self.outputs:
             out.on_pose(pose)
+
+
+_new_stamp = fast_constructor(Stamp)
+_RESTAMPERS: dict[type, Callable[[Record, Stamp], Record]] = {}
+
+
+def _restamper(cls: type) -> Callable[[Record, Stamp], Record]:
+    """``dataclasses.replace(record, stamp=stamp)`` for records of ``cls``, without its overhead."""
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+    if len(names) < 2 or "stamp" not in names:
+        return lambda record, stamp: dataclasses.replace(record, stamp=stamp)
+    where = names.index("stamp")
+    values_of = attrgetter(*names)
+    build: Callable[..., Record] = fast_constructor(cls)
+
+    def restamp(record: Record, stamp: Stamp) -> Record:
+        values = list(values_of(record))
+        values[where] = stamp
+        return build(*values)
+
+    return restamp
