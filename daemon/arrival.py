@@ -201,9 +201,11 @@ class _WindowHulls:
             self._back_upper.clear()
         lower_displaced, upper_displaced = self._front.pop()
         self._front_lower.pop()
-        self._front_lower.extend(reversed(lower_displaced))
+        if lower_displaced:
+            self._front_lower.extend(reversed(lower_displaced))
         self._front_upper.pop()
-        self._front_upper.extend(reversed(upper_displaced))
+        if upper_displaced:
+            self._front_upper.extend(reversed(upper_displaced))
         self.count -= 1
 
 
