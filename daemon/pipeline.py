@@ -172,7 +172,7 @@ class Pipeline:
         state.chunks += 1
         state.bytes_in += len(data)
         state.last_arrival_ns = arrival_ns
-        chunk = RawChunk(port=port, arrival_ns=arrival_ns, data=data)
+        chunk = _new_raw_chunk(port, arrival_ns, data)
         for out in self.outputs:
             out.on_raw(chunk)
         frames = state.framer.feed(data, arrival_ns)
@@ -372,6 +372,7 @@ class Pipeline:
 
 
 _new_stamp = fast_constructor(Stamp)
+_new_raw_chunk = fast_constructor(RawChunk)
 _RESTAMPERS: dict[type, Callable[[Record, Stamp], Record]] = {}
 
 
