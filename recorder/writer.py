@@ -359,6 +359,11 @@ class _Stop:
 
 _STOP = _Stop()
 _ROTATE = "rotate"
+# The writer thread takes what is queued in batches this far apart instead of waking
+# for every message: each wake-up is a thread switch and a GIL hand-over that the
+# event loop pays for (at 20 Hz IMU rates they were most of the daemon's CPU).
+# Small against the flush interval, so the crash-loss window stays as configured.
+BATCH_INTERVAL_S = 0.05
 _MB = 1024 * 1024
 
 
@@ -499,17 +504,20 @@ class Recorder:
         self._open_file()
         interval = self.config.flush_interval_s
         next_flush = time.monotonic() + interval
-        while True:
-            try:
-                item = self._queue.get(timeout=max(0.0, next_flush - time.monotonic()))
-            except queue.Empty:
-                item = None
-            if item is _STOP:
-                break
-            if item is not None:
+        stopping = False
+        while not stopping:
+            time.sleep(max(0.0, min(BATCH_INTERVAL_S, next_flush - time.monotonic())))
+            while True:
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if item is _STOP:
+                    stopping = True
+                    break
                 self._handle(item)
             now = time.monotonic()
-            if now >= next_flush:
+            if now >= next_flush and not stopping:
                 self._tick(now)
                 next_flush = now + interval
         self._report_drops()
