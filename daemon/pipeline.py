@@ -45,11 +45,8 @@ from drivers.records import (
 )
 from fusion import models as fusion_models
 from fusion import sensor_model as fusion_sensor_model
-from fusion.navigator import Navigator
+from fusion.navigator import MagneticModel, Navigator
 from fusion.pose import Pose
-
-MagneticModel = Callable[[float, float, float, int], float]
-"""(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg, east positive."""
 
 MAX_GPS_TIME_DISAGREEMENT_NS = 2_000_000_000  # a fix whose own time is further off: arrival used
 

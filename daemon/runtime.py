@@ -31,7 +31,6 @@ from daemon.config import Config
 from daemon.logs import LogSetup
 from daemon.mqtt import MqttPublisher
 from daemon.pipeline import (
-    MagneticModel,
     NullOutput,
     Pipeline,
     PipelineOutput,
@@ -43,6 +42,7 @@ from drivers.jsonout import record_to_json
 from drivers.pps import open_source
 from drivers.records import ClockState, DeviceReply, GpsFix, PpsEdge, RawChunk, Record
 from fusion import sensor_model as fusion_sensor_model
+from fusion.navigator import MagneticModel
 from fusion.pose import Pose
 from recorder.writer import LogHandler, Recorder, software_version
 

@@ -43,6 +43,9 @@ Matrix = NDArray[np.float64]
 N, E, VN, VE, PSI = range(5)
 G = 9.80665
 
+MagneticModel = Callable[[float, float, float, int], float]
+"""(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg, east positive."""
+
 
 class Phase(enum.Enum):
     STATIC_INIT = "static-init"  # averaging the static period: biases and levelling
@@ -90,7 +93,7 @@ class Navigator:
         config: FilterConfig,
         sensor_model: SensorModel,
         record: bool = False,
-        magnetic_model: Callable[[float, float, float, int], float] | None = None,
+        magnetic_model: MagneticModel | None = None,
     ):
         """``magnetic_model(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg`` (east
         positive) is asked once, at the first GPS fix, when ``declination_deg`` is unset

@@ -46,7 +46,6 @@ seeded with ``seed``, in a fixed order.
 
 from __future__ import annotations
 
-import datetime as dt
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -55,7 +54,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.signal import lfilter
 
-from calibration.declination import from_model
+from calibration.declination import declination_deg_at
 from drivers.gpstime import leap_seconds_at_utc, utc_to_gps
 from drivers.records import (
     CompassReading,
@@ -209,8 +208,7 @@ def simulate_drive(
     lat0 = math.radians(origin_lat_deg)
     lon0 = math.radians(origin_lon_deg)
     if declination_deg is None:
-        when = dt.datetime.fromtimestamp(start / NS, tz=dt.UTC)
-        declination_deg = from_model(origin_lat_deg, origin_lon_deg, origin_alt_m, when).degrees
+        declination_deg = declination_deg_at(origin_lat_deg, origin_lon_deg, origin_alt_m, start)
     to_geo = _LocalToGeodetic(lat0, lon0, origin_alt_m)
 
     # --- IMU ------------------------------------------------------------------------------
