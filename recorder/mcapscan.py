@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -67,11 +67,10 @@ def _chunk(body: bytes) -> Chunk:
     )
 
 
-def chunk_records(chunk: Chunk) -> list[Schema | Channel | Message]:
-    """The records of one chunk, CRC checked (faster than mcap's breakup_chunk, which
-    reads every field through a stream object); raises on any damage."""
+def chunk_data(chunk: Chunk) -> bytes:
+    """The chunk's records, decompressed and CRC checked; raises on any damage."""
     if chunk.compression == "zstd":
-        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+        data: bytes = zstandard.decompress(chunk.data, chunk.uncompressed_size)
     elif chunk.compression == "lz4":
         data = lz4.frame.decompress(chunk.data)
     elif chunk.compression == "":
@@ -80,21 +79,45 @@ def chunk_records(chunk: Chunk) -> list[Schema | Channel | Message]:
         raise ValueError(f"unknown chunk compression {chunk.compression!r}")
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
         raise ValueError("chunk CRC mismatch")
+    return data
+
+
+def chunk_records(
+    chunk: Chunk,
+    keep: Callable[[int], bool] | None = None,
+    note: Callable[[Schema | Channel], None] | None = None,
+) -> list[Schema | Channel | Message]:
+    """The records of one chunk, CRC checked (faster than mcap's breakup_chunk, which
+    reads every field through a stream object); raises on any damage.
+
+    ``keep(channel_id)``: messages of channels it refuses are left out (cheaply: their
+    payloads are never sliced).  ``note``: schemas and channels go to it as they are
+    read (so ``keep`` can already look at a channel the chunk itself declares) instead
+    of into the list.
+    """
+    data = chunk_data(chunk)
     records: list[Schema | Channel | Message] = []
     pos, end = 0, len(data)
+    head_size, message_head_size = _RECORD_HEAD.size, _MESSAGE_HEAD.size
+    unpack_head, unpack_message = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
     while pos < end:
-        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
-        pos += _RECORD_HEAD.size
+        opcode, length = unpack_head(data, pos)
+        pos += head_size
         body_end = pos + length
         if body_end > end:
             raise ValueError("record runs past the end of its chunk")
         if opcode == _OP_MESSAGE:
-            channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, pos)
-            body = data[pos + _MESSAGE_HEAD.size : body_end]
-            records.append(Message(channel_id, log_time, body, publish_time, sequence))
+            channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
+            if keep is None or keep(channel_id):
+                body = data[pos + message_head_size : body_end]
+                records.append(Message(channel_id, log_time, body, publish_time, sequence))
         elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
             stream = ReadDataStream(io.BytesIO(data[pos:body_end]))
-            records.append(Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream))
+            declared = Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream)
+            if note is None:
+                records.append(declared)
+            else:
+                note(declared)
         pos = body_end
     return records
 
@@ -132,14 +155,18 @@ class McapScan:
     def truncated(self) -> bool:
         return self.error is not None or not self.footer
 
-    def messages(self) -> Iterator[Message]:
+    def messages(self, keep: Callable[[Channel], bool] | None = None) -> Iterator[Message]:
         """Messages in file order, each with its channel registered before it.
+
+        ``keep(channel)``: only the messages of channels it accepts (asked once per
+        channel); the others are skipped before their payloads are copied.
 
         Records are walked here rather than by mcap's StreamReader, which parses
         every message index (a Python call per indexed message): index and summary
         records are skipped, chunk and message headers are unpacked in one call.
         """
         f = self.stream
+        wanted = None if keep is None else self._channel_filter(keep)
         crc = 0  # of the data section so far, for DataEnd's CRC (when the writer set one)
         try:
             magic = f.read(len(MAGIC))
@@ -166,18 +193,16 @@ class McapScan:
                     crc = zlib.crc32(body, zlib.crc32(head, crc))
                 if opcode == _OP_CHUNK:
                     try:
-                        inner = chunk_records(_chunk(body))
+                        inner = chunk_records(_chunk(body), wanted, self._note)
                     except Exception:
                         self.skipped_chunks += 1
                         continue
                     self.chunks += 1
-                    for r in inner:
-                        if isinstance(r, Message):
-                            yield r
-                        else:
-                            self._note(r)
+                    yield from inner  # type: ignore[misc]  # only messages: note took the rest
                 elif opcode == _OP_MESSAGE:
                     channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(body)
+                    if wanted is not None and not wanted(channel_id):
+                        continue
                     yield Message(
                         channel_id, log_time, body[_MESSAGE_HEAD.size :], publish_time, sequence
                     )
@@ -190,6 +215,20 @@ class McapScan:
                     self._note(_NOTED[opcode].read(ReadDataStream(io.BytesIO(body))))
         except Exception as exc:  # truncation: EOFError, struct.error, ...
             self.error = f"{type(exc).__name__}: {exc}"
+
+    def _channel_filter(self, keep: Callable[[Channel], bool]) -> Callable[[int], bool]:
+        decided: dict[int, bool] = {}
+
+        def wanted(channel_id: int) -> bool:
+            ok = decided.get(channel_id)
+            if ok is None:
+                channel = self.channels.get(channel_id)
+                if channel is None:  # not declared (yet): a damaged file; nothing to decode with
+                    return False
+                ok = decided[channel_id] = keep(channel)
+            return ok
+
+        return wanted
 
     def _note(self, record: object) -> None:
         if isinstance(record, Header):

@@ -76,27 +76,23 @@ def read_messages(
         return
     with open(path, "rb") as f:
         scan = McapScan(f)
-        decoders: dict[int, Callable[[bytes], Any] | None] = {}
-        for message in scan.messages():
-            if start_ns is not None and message.log_time < start_ns:
+        decoders: dict[int, tuple[str, Callable[[bytes], Any]]] = {}
+
+        def keep(channel: Channel) -> bool:
+            if wanted is not None and channel.topic not in wanted:
+                return False
+            decode = decoder_for(channel, scan.schemas.get(channel.schema_id))
+            decoders[channel.id] = (channel.topic, decode)
+            return True
+
+        for message in scan.messages(keep):
+            log_time = message.log_time
+            if start_ns is not None and log_time < start_ns:
                 continue
-            if end_ns is not None and message.log_time >= end_ns:
+            if end_ns is not None and log_time >= end_ns:
                 continue
-            if message.channel_id not in decoders:
-                channel = scan.channels.get(message.channel_id)
-                wanted_here = channel is not None and (wanted is None or channel.topic in wanted)
-                decoders[message.channel_id] = (
-                    decoder_for(channel, scan.schemas.get(channel.schema_id))
-                    if channel is not None and wanted_here
-                    else None
-                )
-            decode = decoders[message.channel_id]
-            if decode is None:
-                continue
-            topic = scan.channels[message.channel_id].topic
-            yield RecordedMessage(
-                topic, message.log_time, message.publish_time, decode(message.data)
-            )
+            topic, decode = decoders[message.channel_id]
+            yield RecordedMessage(topic, log_time, message.publish_time, decode(message.data))
 
 
 def _read_indexed(

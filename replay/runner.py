@@ -242,38 +242,53 @@ def _run(
     to_log: ArrivalToLog,
 ) -> None:
     period = round(pipeline.config.daemon.status_interval_s * 1e9)
+    if recording is None:
+        period = 0
     next_status: int | None = None
-    for event in stream:
-        pacer.wait(event.log_time_ns)
-        summary.events += 1
-        item = event.item
-        host = host_time(event)
-        if not isinstance(item, TruthState):
-            to_log.offset_ns = event.log_time_ns - host
+    wait = None if pacer.speed.factor is None else pacer.wait  # max speed: nothing to wait for
+    feed, pps = pipeline.feed, pipeline.pps
+    write_truth = None if recording is None else recording.writer.write_truth
+    raw_chunks = pps_edges = records = imu_samples = truth = 0
+    for log_time_ns, item, port in stream:
+        if wait is not None:
+            wait(log_time_ns)
         if isinstance(item, RawChunk):
-            summary.raw_chunks += 1
-            pipeline.feed(item.port, item.arrival_ns, item.data)
-        elif isinstance(item, PpsEdge):
-            summary.pps_edges += 1
-            pipeline.pps(item)
+            host = item.arrival_ns
+            to_log.offset_ns = log_time_ns - host
+            raw_chunks += 1
+            feed(item.port, host, item.data)
         elif isinstance(item, TruthState):
-            summary.truth += 1
-            if recording is not None:
-                recording.writer.write_truth(item, log_time_ns=event.log_time_ns)
+            truth += 1
+            if write_truth is not None:
+                write_truth(item, log_time_ns=log_time_ns)
             continue
+        elif isinstance(item, PpsEdge):
+            host = item.host_ns
+            to_log.offset_ns = log_time_ns - host
+            pps_edges += 1
+            pps(item)
         else:
-            assert event.port is not None
-            summary.records += 1
-            summary.imu_samples += isinstance(item, ImuSample)
-            feed_decoded(pipeline, event.port, item)
+            assert port is not None
+            host = item.stamp.arrival_ns
+            to_log.offset_ns = log_time_ns - host
+            records += 1
+            imu_samples += isinstance(item, ImuSample)
+            feed_decoded(pipeline, port, item)
         # the daemon's status, on the recording's own clock
-        if recording is not None and period:
+        if period:
             if next_status is None:
                 next_status = host + period
             elif host >= next_status:
-                recording.status_log_time_ns = event.log_time_ns
+                assert recording is not None
+                recording.status_log_time_ns = log_time_ns
                 pipeline.status(host)
                 next_status += period * ((host - next_status) // period + 1)
+    summary.events += raw_chunks + pps_edges + records + truth
+    summary.raw_chunks += raw_chunks
+    summary.pps_edges += pps_edges
+    summary.records += records
+    summary.truth += truth
+    summary.imu_samples += imu_samples
     summary.late = pacer.late
     if summary.mode == "raw":
         summary.imu_samples = sum(p.records["ImuSample"] for p in pipeline.ports.values())

@@ -16,8 +16,8 @@ the order the daemon saw them in.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from drivers.records import PpsEdge, RawChunk, Record, TruthState
 from recorder import topics
@@ -27,8 +27,7 @@ from recorder.reader import read_messages
 RECORD_TYPES: tuple[type[Record], ...] = tuple(topics.RECORD_KINDS)
 
 
-@dataclass(frozen=True, slots=True)
-class Event:
+class Event(NamedTuple):
     """One input of a replay at its recorded log time (UTC ns).
 
     ``item`` is a RawChunk or PpsEdge (raw replay), a decoded record of
@@ -59,7 +58,9 @@ def events(
         wanted = [*device, topics.PPS, topics.TRUTH]
     for message in read_messages(path, topics=wanted):
         item = message.record
-        if isinstance(item, TruthState):
+        if not decoded and type(item) is RawChunk:  # most of a raw replay: checked first
+            yield Event(message.log_time_ns, item)
+        elif isinstance(item, TruthState):
             if message.topic == topics.TRUTH:
                 yield Event(message.log_time_ns, item)
         elif decoded:
