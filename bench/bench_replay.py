@@ -33,6 +33,7 @@ from daemon.pipeline import NullOutput, Pipeline
 from drivers.records import ClockState, PpsEdge, RawChunk, Record, TruthState
 from fusion.pose import Pose
 from memsnav.cli import main as memsnav
+from recorder.mcapscan import McapScan
 from recorder.writer import FileWriter
 from replay import source
 from replay.runner import recording_config, replay
@@ -48,6 +49,11 @@ def stages(path: Path, repeat: int) -> dict[str, float]:
         config, daemon=dataclasses.replace(config.daemon, run_filter=False)
     )
     events = list(source.events(path, ports=ports))
+
+    def walk() -> None:
+        with open(path, "rb") as f:
+            for _ in McapScan(f).messages():
+                pass
 
     def read() -> None:
         for _ in source.events(path, ports=ports):
@@ -74,6 +80,7 @@ def stages(path: Path, repeat: int) -> dict[str, float]:
             writer.finish()
 
     return {
+        "MCAP record walk alone": best_of(repeat, walk),
         "read": best_of(repeat, read),
         "decode + timebase": best_of(repeat, lambda: through(no_filter)),
         "+ filter": best_of(repeat, lambda: through(config)),
@@ -117,7 +124,8 @@ def _budget(rate: float, imu: int, seconds: dict[str, float]) -> str:
 
     filter_share = seconds["+ filter"] - seconds["decode + timebase"]
     return (
-        f"{rate:g} Hz: read {us(seconds['read'])}, decode + timebase "
+        f"{rate:g} Hz: walk {us(seconds['MCAP record walk alone'])}, read "
+        f"{us(seconds['read'])}, decode + timebase "
         f"{us(seconds['decode + timebase'])}, filter {us(filter_share)}, write "
         f"{us(seconds['MCAP write alone'])}, end to end "
         f"{us(seconds['end to end (memsnav replay)'])}"
@@ -162,9 +170,9 @@ def main(argv: list[str]) -> int:
                     f"| {rate:g} Hz | {stage} | {imu:,} | {seconds:.2f} | {per_s:,.0f} "
                     f"| {span_s / seconds:,.0f}x |"
                 )
-                end_to_end[rate] = per_s
+            end_to_end[rate] = imu / measured["end to end (memsnav replay)"]
             budgets.append(_budget(rate, imu, measured))
-    ok = min(end_to_end.values()) >= TARGET
+    ok = end_to_end[100.0] >= TARGET  # the rate: ">= 500x real time at 100 Hz"
     markdown = "\n".join(
         [
             "## Replay throughput (`bench/bench_replay.py`)",
@@ -178,13 +186,17 @@ def main(argv: list[str]) -> int:
             "|---|---|---|---|---|---|",
             *rows,
             "",
-            f"Target >= {TARGET:,.0f} IMU samples/s end to end: "
-            f"{'PASS' if ok else 'FAIL'} (measured {min(end_to_end.values()):,.0f}/s). "
+            f"Target >= {TARGET:,.0f} IMU samples/s end to end at 100 Hz: "
+            f"{'PASS' if ok else 'FAIL'} (measured {end_to_end[100.0]:,.0f}/s; at 20 Hz, where "
+            f"the GPS, compass and PPS weigh five times more per IMU sample, "
+            f"{end_to_end[20.0]:,.0f}/s). "
             f"Load average {load:.1f} at the start (shared machine; CPU time is measured, "
             "not wall time, so the numbers hold under load).",
             "",
             f"Where the time goes, in CPU microseconds per IMU sample (the target allows "
             f"{1e6 / TARGET:.0f} us for everything): " + "; ".join(budgets) + ". "
+            "'walk' is the MCAP record walk alone (every message of the file, no payload "
+            "decoding): the floor of any design that handles messages one by one in Python. "
             "'read' is the MCAP scan and payload decoding, 'decode + timebase' the daemon's "
             "framers, decoders and timebase (daemon.pipeline), 'filter' the Kalman filter's "
             "share (fusion), 'write' the recorder's FileWriter alone (protobuf payloads, MCAP "
