@@ -34,7 +34,6 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
-import operator
 import types
 import typing
 from collections.abc import Callable
@@ -62,7 +61,6 @@ from drivers.records import (
     TruthState,
 )
 from fusion.pose import Pose
-from recorder import protowire
 
 PACKAGE = "memsnav"
 
@@ -227,18 +225,7 @@ _own_classes: dict[type[Any], type[Message]] = {}
 
 def encode_record(obj: Any) -> bytes:
     """A record dataclass as its ``memsnav.<Type>`` protobuf payload."""
-    message_class, plan, wire = _encode_plan(type(obj))
-    out = bytearray()
-    try:
-        wire.write(out, obj)
-    except protowire.NotWire:  # a value the hand-written encoder does not take: upb decides
-        return message_class(**_message_fields(obj, plan)).SerializeToString()
-    return bytes(out)
-
-
-def _encode_with_upb(obj: Any) -> bytes:
-    """What :func:`encode_record` gives, always through upb (the reference, for tests)."""
-    message_class, plan, _ = _encode_plan(type(obj))
+    message_class, plan = _encode_plan(type(obj))
     return message_class(**_message_fields(obj, plan)).SerializeToString()
 
 
@@ -257,50 +244,15 @@ def _message_fields(obj: Any, plan: _EncodePlan) -> dict[str, Any]:
     return fields
 
 
-def _encode_plan(cls: type[Any]) -> tuple[type[Message], _EncodePlan, protowire.MessageWriter]:
+def _encode_plan(cls: type[Any]) -> tuple[type[Message], _EncodePlan]:
     found = _encode_plans.get(cls)
     if found is None:
         plan = tuple((spec.name, _converter(spec)) for spec in _field_specs_cached(cls))
-        found = _encode_plans[cls] = (_own_class(cls), plan, _message_writer(cls))
+        found = _encode_plans[cls] = (_own_class(cls), plan)
     return found
 
 
-_encode_plans: dict[type[Any], tuple[type[Message], _EncodePlan, protowire.MessageWriter]] = {}
-
-
-def _message_writer(cls: type[Any]) -> protowire.MessageWriter:
-    """The wire-format writer of ``cls``'s message; field numbers as in :func:`_file_proto`."""
-    specs = _field_specs_cached(cls)
-    names = [spec.name for spec in specs]
-    get_values = operator.attrgetter(*names) if len(names) > 1 else _one_value_getter(names[0])
-    writers = tuple(_field_writer(number, spec) for number, spec in enumerate(specs, start=1))
-    return protowire.MessageWriter(get_values, writers)
-
-
-def _one_value_getter(name: str) -> Callable[[Any], tuple[Any, ...]]:
-    return lambda obj: (getattr(obj, name),)
-
-
-def _field_writer(number: int, spec: _FieldSpec) -> protowire.FieldWriter:
-    one: protowire.FieldWriter
-    if spec.kind == "message":
-        one = protowire.message_writer(number, spec.py_type, _message_writer(spec.py_type))
-    elif spec.kind == "int_enum":
-        one = protowire.int32_writer(number)
-    elif spec.kind == "str_enum":
-        one = protowire.string_writer(number, enum_type=spec.py_type)
-    else:
-        one = _SCALAR_WRITERS[spec.proto_type](number)
-    return protowire.repeated_writer(one) if spec.repeated else one
-
-
-_SCALAR_WRITERS: dict[int, Callable[[int], protowire.FieldWriter]] = {
-    _FDP.TYPE_BOOL: protowire.bool_writer,
-    _FDP.TYPE_SINT64: protowire.sint64_writer,
-    _FDP.TYPE_DOUBLE: protowire.double_writer,
-    _FDP.TYPE_STRING: protowire.string_writer,
-    _FDP.TYPE_BYTES: protowire.bytes_writer,
-}
+_encode_plans: dict[type[Any], tuple[type[Message], _EncodePlan]] = {}
 
 
 def _converter(spec: _FieldSpec) -> Callable[[Any], Any] | None:
@@ -356,94 +308,12 @@ class MessageCodec:
         self.schema_name = schema_name
         self._message_class = message_factory.GetMessageClass(desc)
         self._record_type = TYPE_BY_SCHEMA.get(schema_name)
-        self._wire = None if self._record_type is None else _wire_decoder(desc, self._record_type)
 
     def decode(self, data: bytes) -> Any:
-        wire = self._wire
-        if wire is not None:
-            try:
-                values = protowire.read_message(data, wire.fields)
-            except protowire.NotWire:  # anything unusual: upb decides, errors included
-                pass
-            else:
-                return wire.record(values)
-        return self._decode_with_upb(data)
-
-    def _decode_with_upb(self, data: bytes) -> Any:
-        """What :meth:`decode` gives, always through upb (the reference, for tests)."""
         msg = self._message_class.FromString(data)
         if self._record_type is None:
             return msg
         return _to_record(self._record_type, msg)
-
-
-@dataclasses.dataclass(frozen=True, slots=True)
-class _WireDecoder:
-    """Reads one record type straight from the wire format, by a file's schema."""
-
-    fields: protowire.MessageReader
-    # field name -> conversion of what protowire read, in field number order (as
-    # ListFields, so that of two bad enum values the same one raises)
-    convert: tuple[tuple[str, Callable[[Any], Any]], ...]
-    unset: dict[str, Any]
-    construct: Callable[..., Any]
-
-    def record(self, values: dict[str, Any]) -> Any:
-        for name, how in self.convert:
-            if name in values:
-                values[name] = how(values[name])
-        return self.construct(**(self.unset | values))
-
-
-def _wire_decoder(desc: Any, cls: type[Any]) -> _WireDecoder | None:
-    """The wire reader of ``cls`` by the schema ``desc`` (the file's); None unless every
-    field of ``desc`` that ``cls`` has is mapped as :func:`_field_specs` maps it today
-    (proto2 optional or repeated, no oneof).  Fields only ``desc`` has are not read:
-    a payload carrying one takes the upb path."""
-    specs = {spec.name: spec for spec in _field_specs_cached(cls)}
-    numbered: list[tuple[int, protowire.FieldReader]] = []
-    convert: list[tuple[str, Callable[[Any], Any]]] = []
-    for fd in sorted(desc.fields, key=lambda fd: fd.number):
-        spec = specs.get(fd.name)
-        if spec is None:
-            continue
-        same_mapping = (
-            fd.type == spec.proto_type
-            and fd.is_repeated == spec.repeated
-            and (fd.is_repeated or fd.has_presence)
-            and not fd.is_required
-            and fd.containing_oneof is None
-        )
-        if not same_mapping:
-            return None
-        nested = None
-        if spec.kind == "message":
-            nested = _wire_decoder(fd.message_type, spec.py_type)
-            if nested is None:
-                return None
-        kind = _READ_KINDS[fd.type]
-        reader = protowire.FieldReader(
-            fd.name, kind, spec.repeated, None if nested is None else nested.fields
-        )
-        numbered.append((fd.number, reader))
-        how = _from_wire(spec, None if nested is None else nested.record)
-        if how is not None:
-            convert.append((fd.name, how))
-    plan = _decode_plan(cls)
-    return _WireDecoder(
-        protowire.MessageReader.of(numbered), tuple(convert), plan.unset, plan.construct
-    )
-
-
-_READ_KINDS = {
-    _FDP.TYPE_SINT64: protowire.SINT64,
-    _FDP.TYPE_INT32: protowire.INT32,
-    _FDP.TYPE_BOOL: protowire.BOOL,
-    _FDP.TYPE_DOUBLE: protowire.DOUBLE,
-    _FDP.TYPE_STRING: protowire.STRING,
-    _FDP.TYPE_BYTES: protowire.BYTES,
-    _FDP.TYPE_MESSAGE: protowire.MESSAGE,
-}
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -461,9 +331,7 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
         unset: dict[str, Any] = {s.name: () for s in specs if s.repeated}
         unset |= {s.name: None for s in specs if s.optional and not s.repeated}
         found = _plans[cls] = _DecodePlan(
-            {s.name: _from_wire(s, _message_to_record(s)) for s in specs},
-            unset,
-            fast_constructor(cls),
+            {s.name: _from_wire(s) for s in specs}, unset, fast_constructor(cls)
         )
     return found
 
@@ -471,19 +339,10 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
 _plans: dict[type[Any], _DecodePlan] = {}
 
 
-def _message_to_record(spec: _FieldSpec) -> Callable[[Any], Any] | None:
-    return functools.partial(_to_record, spec.py_type) if spec.kind == "message" else None
-
-
-def _from_wire(
-    spec: _FieldSpec, to_record: Callable[[Any], Any] | None
-) -> Callable[[Any], Any] | None:
-    """How a decoded field value becomes the record's (None: as it is); ``to_record``
-    turns a nested message into its record (message fields only)."""
+def _from_wire(spec: _FieldSpec) -> Callable[[Any], Any] | None:
     one: Callable[[Any], Any] | None
     if spec.kind == "message":
-        assert to_record is not None
-        one = to_record
+        one = functools.partial(_to_record, spec.py_type)
     elif spec.kind in ("int_enum", "str_enum"):
         one = _enum_member(spec.py_type)
     else:
