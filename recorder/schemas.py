@@ -307,13 +307,14 @@ class MessageCodec:
         desc = pool.FindMessageTypeByName(schema_name)
         self.schema_name = schema_name
         self._message_class = message_factory.GetMessageClass(desc)
-        self._record_type = TYPE_BY_SCHEMA.get(schema_name)
+        record_type = TYPE_BY_SCHEMA.get(schema_name)
+        self._reader = None if record_type is None else _record_reader(record_type, desc)
 
     def decode(self, data: bytes) -> Any:
         msg = self._message_class.FromString(data)
-        if self._record_type is None:
+        if self._reader is None:
             return msg
-        return _to_record(self._record_type, msg)
+        return self._reader.to_record(msg)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -331,7 +332,9 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
         unset: dict[str, Any] = {s.name: () for s in specs if s.repeated}
         unset |= {s.name: None for s in specs if s.optional and not s.repeated}
         found = _plans[cls] = _DecodePlan(
-            {s.name: _from_wire(s) for s in specs}, unset, fast_constructor(cls)
+            {s.name: _from_wire(s, _generic_to_record(s)) for s in specs},
+            unset,
+            fast_constructor(cls),
         )
     return found
 
@@ -339,10 +342,19 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
 _plans: dict[type[Any], _DecodePlan] = {}
 
 
-def _from_wire(spec: _FieldSpec) -> Callable[[Any], Any] | None:
+def _generic_to_record(spec: _FieldSpec) -> Callable[[Any], Any] | None:
+    return functools.partial(_to_record, spec.py_type) if spec.kind == "message" else None
+
+
+def _from_wire(
+    spec: _FieldSpec, to_record: Callable[[Any], Any] | None
+) -> Callable[[Any], Any] | None:
+    """How protobuf's value of a field becomes the record's (None: as it is);
+    ``to_record`` turns a nested message into its record (message fields only)."""
     one: Callable[[Any], Any] | None
     if spec.kind == "message":
-        one = functools.partial(_to_record, spec.py_type)
+        assert to_record is not None
+        one = to_record
     elif spec.kind in ("int_enum", "str_enum"):
         one = _enum_member(spec.py_type)
     else:
@@ -379,6 +391,48 @@ def _to_record(cls: type[Any], msg: Any) -> Any:
             how = convert[name]
             values[name] = value if how is None else how(value)
     return plan.construct(**values)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _RecordReader:
+    """:func:`_to_record` for the messages of one schema (a file's): the same mapping by
+    name, but looked up once per field of the schema, not once per field decoded."""
+
+    # the schema's field -> (record field name, conversion or None), fields the record has
+    by_field: dict[Any, tuple[str, Callable[[Any], Any] | None]]
+    plan: _DecodePlan
+
+    def to_record(self, msg: Any) -> Any:
+        plan = self.plan
+        values = dict(plan.unset)
+        by_field = self.by_field
+        for fd, value in msg.ListFields():
+            field = by_field.get(fd)
+            if field is not None:
+                name, how = field
+            else:  # a field the record does not have, or an extension: by name, as ever
+                name = fd.name
+                if name not in plan.convert:
+                    continue
+                how = plan.convert[name]
+            values[name] = value if how is None else how(value)
+        return plan.construct(**values)
+
+
+def _record_reader(cls: type[Any], desc: Any) -> _RecordReader:
+    specs = {spec.name: spec for spec in _field_specs_cached(cls)}
+    plan = _decode_plan(cls)
+    by_field: dict[Any, tuple[str, Callable[[Any], Any] | None]] = {}
+    for fd in desc.fields:
+        spec = specs.get(fd.name)
+        if spec is None:
+            continue
+        if spec.kind == "message" and fd.message_type is not None:
+            how = _from_wire(spec, _record_reader(spec.py_type, fd.message_type).to_record)
+        else:  # not a message in this schema: whatever _to_record makes of it
+            how = plan.convert[fd.name]
+        by_field[fd] = (fd.name, how)
+    return _RecordReader(by_field, plan)
 
 
 Decode = Callable[[bytes], Any]
