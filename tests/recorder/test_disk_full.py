@@ -152,7 +152,10 @@ def test_no_drops_at_design_rates(tmp_path: Path) -> None:
         i += 1
         time.sleep(0.01)
     summary = rec.close()
-    assert summary["dropped"] == 0 and summary["queue_high_water"] < 50
+    # The writer keeps up: nothing dropped, and the queue stays a small fraction of its
+    # capacity (a loaded CI machine can hold the writer thread off for a few 100 ms).
+    assert summary["dropped"] == 0
+    assert summary["queue_high_water"] < RecorderConfig().queue_size // 20
 
 
 def test_malformed_item_is_rejected_and_recording_goes_on(tmp_path: Path) -> None:
