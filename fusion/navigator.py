@@ -35,13 +35,14 @@ from fusion.blocks import AutoRegressive, Block, GaussMarkov, RandomConstant, Wh
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
 from fusion.mounting import rotation_rpy_deg
-from fusion.pose import Pose
+from fusion.pose import Pose, new_pose
 from fusion.sensor_model import AxisModel, SensorModel
 from fusion.standstill import RunningSpread, StandstillDetector
 
 Matrix = NDArray[np.float64]
 N, E, VN, VE, PSI = range(5)
 G = 9.80665
+TWO_PI = 2.0 * math.pi
 
 MagneticModel = Callable[[float, float, float, int], float]
 """(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg, east positive."""
@@ -131,12 +132,14 @@ class Navigator:
         self._gx_noise = axes["gyro_x"].noise_density if "gyro_x" in axes else gz.noise_density
         self._gy_noise = axes["gyro_y"].noise_density if "gyro_y" in axes else gz.noise_density
         self._gate_cache: dict[tuple[int, bool], float] = {}
-        self._phi_index: NDArray[np.intp] | None = None
-        self._q_index: NDArray[np.intp] | None = None
-        self._eye: Matrix = np.eye(1)
+        # covariance window layout (fixed with the state layout, see _index_layout)
+        self._phi_index: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
+        self._q_index: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
         self._scalar_blocks: list[Block] = []
         self._scalar_at: list[tuple[int, int]] = []
-        self._ar_blocks: list[tuple[int, int, AutoRegressive]] = []
+        # (index in blocks, block, its rows in the state, its part of the b_hat vector)
+        self._ar_blocks: list[tuple[int, AutoRegressive, slice, slice]] = []
+        self._ar_cache: dict[tuple[int, ...], tuple[Matrix, NDArray[np.intp], list[float]]] = {}
         self._rejections: dict[str, int] = {}
         self._last_gps_used: dict[str, int] = {}  # filter time of the last used fix, by kind
         self.reacquisitions: dict[str, int] = {}  # refused by the gate, used with P inflated
@@ -148,6 +151,7 @@ class Navigator:
         self.P: Matrix = np.zeros((0, 0))
         self._xb: Matrix = np.zeros(0)  # bias-block estimates (b_hat), concatenated
         self._block_at: list[int] = []
+        self._bias_at: list[int] = []
         # nominal state
         self.time_ns: int | None = None
         self.n = self.e = self.vn = self.ve = self.psi = 0.0
@@ -172,6 +176,7 @@ class Navigator:
         # covariance window
         self._win = [0.0] * 9  # T, an, ae, c, s, dvn/dth, dve/dth, dvn/dph, dve/dph (x dt)
         self._win_count = 0
+        self._flush_every = config.covariance_every_n
         self._ar_t0_ns = 0
         self._ar_ticks = [0] * len(self.blocks)
         self._last_nhc_ns = 0
@@ -195,6 +200,8 @@ class Navigator:
             at += block.size
         self.dim = at
         self._xb = np.zeros(at - nav)
+        self._bias_at = [block_at - nav for block_at in self._block_at]  # element 0 of each in _xb
+        self._index_layout()
 
     def _initial_covariance(self) -> Matrix:
         c = self.config
@@ -244,10 +251,9 @@ class Navigator:
         self._refresh_biases()
 
     def _refresh_biases(self) -> None:
-        base = self._block_at[0]
-        self._bax = float(self._xb[self._block_at[0] - base])
-        self._bay = float(self._xb[self._block_at[1] - base])
-        self._bgz = float(self._xb[self._block_at[2] - base])
+        xb = self._xb.tolist()
+        ax, ay, gz = self._bias_at
+        self._bax, self._bay, self._bgz = xb[ax], xb[ay], xb[gz]
 
     # ------------------------------------------------------------------ IMU
     def _calibration(self) -> None:
@@ -277,10 +283,11 @@ class Navigator:
 
     def predict(self, imu: ImuSample) -> None:
         """Advance by one IMU sample (its ``stamp.time_ns`` plus the configured offset)."""
-        if imu.stamp.time_ns is None:
+        stamp = imu.stamp
+        if stamp.time_ns is None:
             raise ValueError("ImuSample.stamp.time_ns must be set (stamp records first)")
-        t = imu.stamp.time_ns + self._offset_ns
-        self._quality = imu.stamp.quality
+        t = stamp.time_ns + self._offset_ns
+        self._quality = stamp.quality
         if self.tilt is None:
             self._layout(imu.gyro_x is not None and imu.gyro_y is not None)
         sample = self._body(imu)
@@ -306,29 +313,34 @@ class Navigator:
     ) -> None:
         """Eq. (11) over one IMU interval with the interval's mean force and rates (the
         average of its two end samples); the rotation uses the mid-interval heading."""
-        fx = 0.5 * (sample[0] + prev[0])
-        fy = 0.5 * (sample[1] + prev[1])
-        fz = 0.5 * (sample[2] + prev[2])
+        fx1, fy1, fz1, wx1, wy1, wz1 = sample
+        fx0, fy0, fz0, wx0, wy0, wz0 = prev
+        fx = 0.5 * (fx1 + fx0)
+        fy = 0.5 * (fy1 + fy0)
+        fz = 0.5 * (fz1 + fz0)
         self._mean_dt += 0.01 * (dt - self._mean_dt)
-        r = 0.5 * (sample[5] + prev[5]) - self.b_gz0 - self._bgz
+        r = 0.5 * (wz1 + wz0) - self.b_gz0 - self._bgz
         win = self._win
+        tilt = self.tilt
         # roll/pitch from the static levelling, tracked with the x/y gyros on 3-axis IMUs
-        if self.tilt:
-            cr, sr = math.cos(self.roll), math.sin(self.roll)
-            cp, sp = math.cos(self.pitch), math.sin(self.pitch)
+        if tilt:
+            roll, pitch = self.roll, self.pitch
+            cr, sr = math.cos(roll), math.sin(roll)
+            cp, sp = math.cos(pitch), math.sin(pitch)
         else:
             cr, sr, cp, sp = self._level_trig
         fu = cp * fx + sp * (sr * fy + cr * fz)
         fv = cr * fy - sr * fz
-        if self.tilt:
-            p = 0.5 * (sample[3] + prev[3]) - self.b_gx
-            q = 0.5 * (sample[4] + prev[4]) - self.b_gy
+        if tilt:
+            p = 0.5 * (wx1 + wx0) - self.b_gx
+            q = 0.5 * (wy1 + wy0) - self.b_gy
             yaw_rate = (q * sr + r * cr) / cp
         else:
             yaw_rate = r
-        psi_mid = self.psi + 0.5 * yaw_rate * dt
+        psi = self.psi
+        psi_mid = psi + 0.5 * yaw_rate * dt
         cps, sps = math.cos(psi_mid), math.sin(psi_mid)
-        if self.tilt:
+        if tilt:
             # partial derivatives of the levelled force w.r.t. pitch and roll
             du_dth = -sp * fx + cp * (sr * fy + cr * fz)
             du_dph = sp * (cr * fy - sr * fz)
@@ -337,21 +349,22 @@ class Navigator:
             win[6] += sps * du_dth * dt
             win[7] += (cps * du_dph - sps * dv_dph) * dt
             win[8] += (sps * du_dph + cps * dv_dph) * dt
-            self.roll += (p + (q * sr + r * cr) * sp / cp) * dt
-            self.pitch += (q * cr - r * sr) * dt
+            self.roll = roll + (p + (q * sr + r * cr) * sp / cp) * dt
+            self.pitch = pitch + (q * cr - r * sr) * dt
         fu -= self._bax
         fv -= self._bay
         an = cps * fu - sps * fv
         ae = sps * fu + cps * fv
-        self.n += (self.vn + 0.5 * an * dt) * dt
-        self.e += (self.ve + 0.5 * ae * dt) * dt
-        self.vn += an * dt
-        self.ve += ae * dt
-        psi = self.psi + yaw_rate * dt
+        vn, ve = self.vn, self.ve
+        self.n += (vn + 0.5 * an * dt) * dt
+        self.e += (ve + 0.5 * ae * dt) * dt
+        self.vn = vn + an * dt
+        self.ve = ve + ae * dt
+        psi += yaw_rate * dt
         if psi > math.pi:
-            psi -= 2.0 * math.pi
+            psi -= TWO_PI
         elif psi <= -math.pi:
-            psi += 2.0 * math.pi
+            psi += TWO_PI
         self.psi = psi
         self._yaw_rate, self._an, self._ae = yaw_rate, an, ae
         win[0] += dt
@@ -360,7 +373,7 @@ class Navigator:
         win[3] += cps * dt
         win[4] += sps * dt
         self._win_count += 1
-        if self._win_count >= self.config.covariance_every_n:
+        if self._win_count >= self._flush_every:
             self._flush()
         if self._imu_aids:
             self._aids_after_sample(t, (fx, fy, fz), (fu, fv), r)
@@ -368,22 +381,15 @@ class Navigator:
     # ------------------------------------------------------------------ covariance
     def transition(self) -> tuple[Matrix, Matrix, list[int]]:
         """Phi and Q of the current window (eq. 14 with the window's averaged F)."""
-        phi, q_values, ar_noise, ticks = self._window()
+        phi, q_index, q_values, ticks = self._window()
         Q = np.zeros((self.dim, self.dim))
-        assert self._q_index is not None
-        Q.flat[self._q_index] = q_values
-        for s, qb in ar_noise:
-            Q[s, s] = qb
-        return phi, Q, ticks
+        Q.reshape(-1)[q_index] = q_values
+        return phi, Q, list(ticks)
 
-    def _window(self) -> tuple[Matrix, list[float], list[tuple[slice, Matrix]], list[int]]:
-        """Phi of the window, the values of Q's sparse entries (at ``_q_index``), the AR
-        blocks' noise, and the AR ticks; Q is kept sparse for speed."""
+    def _window(self) -> tuple[Matrix, NDArray[np.intp], list[float], tuple[int, ...]]:
+        """Phi of the window, Q's nonzero entries (flat indices and values: Q is kept sparse
+        for speed) and the AR ticks of each AR block."""
         T, san, sae, sc, ss = self._win[:5]
-        if self._phi_index is None:
-            self._index_layout()
-        assert self._phi_index is not None
-        phi = self._eye.copy()
         values = [T, T, -sae, san, -sc, ss, -ss, -sc, -T]
         q_values = [self._vrw2 * T, self._vrw2 * T, 0.0 if self._yaw_white else self._arw2 * T]
         if self.tilt:
@@ -403,19 +409,36 @@ class Navigator:
             elif isinstance(block, RandomConstant):
                 values.append(1.0)
                 q_values.append(block.random_walk**2 * T)
-        phi.flat[self._phi_index] = values
-        ticks: list[int] = []
-        ar_noise: list[tuple[slice, Matrix]] = []
         assert self.time_ns is not None
-        for i, at, ar in self._ar_blocks:  # AR: identity unless the AR clock ticked
-            steps = ar.ticks(self._ar_t0_ns, self.time_ns) - self._ar_ticks[i]
-            if steps:
-                pb, qb = ar.transition(T, steps)
-                s = slice(at, at + ar.size)
-                phi[s, s] = pb
-                ar_noise.append((s, qb))
-            ticks.append(steps)
-        return phi, q_values, ar_noise, ticks
+        t0, t, done = self._ar_t0_ns, self.time_ns, self._ar_ticks
+        ticks = tuple([ar.ticks(t0, t) - done[i] for i, ar, _, _ in self._ar_blocks])
+        ar_phi, q_index, ar_noise = self._ar_window(ticks)
+        phi = ar_phi.copy()
+        phi.reshape(-1)[self._phi_index] = values  # a fresh C-ordered copy: reshape is a view
+        return phi, q_index, q_values + ar_noise, ticks
+
+    def _ar_window(self, ticks: tuple[int, ...]) -> tuple[Matrix, NDArray[np.intp], list[float]]:
+        """What depends only on the AR ticks of a window (a few distinct values in a drive,
+        so cached): the identity with the ticked AR blocks' transitions in place, the flat
+        indices of Q's entries (the window's sparse ones, then the ticked AR blocks') and the
+        AR blocks' noise values in that order."""
+        cached = self._ar_cache.get(ticks)
+        if cached is not None:
+            return cached
+        phi = np.eye(self.dim)
+        index = [self._q_index]
+        noise: list[float] = []
+        for (_, ar, rows, _), steps in zip(self._ar_blocks, ticks, strict=True):
+            if steps:  # AR: identity unless the AR clock ticked
+                pb, qb = ar.transition(0.0, steps)  # discrete: dt is not used
+                phi[rows, rows] = pb
+                cells = range(rows.start, rows.stop)
+                index.append(np.array([i * self.dim + j for i in cells for j in cells]))
+                noise += qb.ravel().tolist()
+        if len(self._ar_cache) >= 64:  # gaps in the IMU stream make odd tick counts
+            self._ar_cache.clear()
+        cached = self._ar_cache[ticks] = (phi, np.concatenate(index), noise)
+        return cached
 
     def _index_layout(self) -> None:
         """Flat indices of the entries of Phi and Q that change from window to window."""
@@ -427,39 +450,34 @@ class Navigator:
         if self.tilt:
             pairs += [(VN, 5), (VE, 5), (VN, 6), (VE, 6), (5, 7), (6, 8)]
             q_pairs += [(5, 5), (6, 6), (7, 7), (8, 8)]
+        base = self._block_at[0]
         self._scalar_blocks, self._scalar_at, self._ar_blocks = [], [], []
         for i, (at, (_, block)) in enumerate(zip(self._block_at, self.blocks, strict=True)):
             if isinstance(block, AutoRegressive):
-                self._ar_blocks.append((i, at, block))
+                rows = slice(at, at + block.size)
+                self._ar_blocks.append((i, block, rows, slice(at - base, at - base + block.size)))
             else:
                 self._scalar_blocks.append(block)
-                self._scalar_at.append((at, at - self._block_at[0]))
+                self._scalar_at.append((at, at - base))
                 pairs.append((at, at))
                 q_pairs.append((at, at))
         self._phi_index = np.array([i * d + j for i, j in pairs])
         self._q_index = np.array([i * d + j for i, j in q_pairs])
-        self._eye = np.eye(d)
+        self._ar_cache = {}
 
     def _flush(self) -> None:
         """Propagate P over the accumulated window and the bias estimates with it."""
         if self._win_count == 0:
             return
-        phi, q_values, ar_noise, ticks = self._window()
+        phi, q_index, q_values, ticks = self._window()
         P = phi @ self.P @ phi.T  # symmetrised at every update (kalman.update)
-        assert self._q_index is not None
-        P.flat[self._q_index] += q_values
-        for s, qb in ar_noise:
-            P[s, s] += qb
+        P.reshape(-1)[q_index] += q_values  # a new C-ordered array: reshape is a view
         self.P = P
-        base = self._block_at[0]
         xb = self._xb
-        for (i, at, ar), steps in zip(self._ar_blocks, ticks, strict=True):
+        for (i, _, rows, part), steps in zip(self._ar_blocks, ticks, strict=True):
             if steps:
                 self._ar_ticks[i] += steps
-                k = at - base
-                xb[k : k + ar.size] = (
-                    phi[at : at + ar.size, at : at + ar.size] @ xb[k : k + ar.size]
-                )
+                xb[part] = phi[rows, rows] @ xb[part]
         for at, k in self._scalar_at:  # GM decays, white resets, RC holds
             xb[k] *= phi[at, at]
         self._refresh_biases()
@@ -744,7 +762,7 @@ class Navigator:
         lat, lon = from_ne(self.n, self.e, *self.origin)
         P = self.P
         age = None if self.last_gps_ns is None else (self.time_ns - self.last_gps_ns) * 1e-9
-        return Pose(
+        return new_pose(
             time_ns=self.time_ns,
             lat_rad=lat,
             lon_rad=lon,
@@ -752,7 +770,7 @@ class Navigator:
             east_m=self.e,
             vel_n=self.vn,
             vel_e=self.ve,
-            heading_rad=self.psi % (2 * math.pi),
+            heading_rad=self.psi % TWO_PI,
             sigma_north_m=math.sqrt(P[N, N]),
             sigma_east_m=math.sqrt(P[E, E]),
             sigma_vel_n=math.sqrt(P[VN, VN]),

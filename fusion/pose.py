@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from drivers.fastrecord import fast_constructor
 from drivers.records import TimeQuality
 
 
@@ -35,3 +36,8 @@ class Pose:
     time_quality: TimeQuality
     origin_lat_rad: float
     origin_lon_rad: float
+
+
+new_pose = fast_constructor(Pose)
+"""``Pose(...)`` for the hot path: same arguments and result, without the frozen dataclass's
+``object.__setattr__`` per field (see drivers.fastrecord)."""
