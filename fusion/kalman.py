@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 from numpy.typing import NDArray
 
 Matrix = NDArray[np.float64]
+
+
+@cache
+def _identity(n: int) -> Matrix:
+    """``np.eye(n)``, made once per size (read-only: it is shared)."""
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    return eye
 
 
 def propagate(P: Matrix, phi: Matrix, q: Matrix) -> Matrix:
@@ -28,7 +38,7 @@ def update(P: Matrix, z: Matrix, H: Matrix, R: Matrix, S: Matrix) -> tuple[Matri
     """Error-state update from a zero prior: returns ``(dx, P+)`` (Joseph form)."""
     K = np.linalg.solve(S, H @ P).T  # P H^T S^-1, with S and P symmetric
     dx = K @ z
-    ikh = np.eye(P.shape[0]) - K @ H
+    ikh = _identity(P.shape[0]) - K @ H
     P_new = ikh @ P @ ikh.T + K @ R @ K.T
     return dx, 0.5 * (P_new + P_new.T)
 

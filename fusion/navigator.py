@@ -43,6 +43,7 @@ Matrix = NDArray[np.float64]
 N, E, VN, VE, PSI = range(5)
 G = 9.80665
 TWO_PI = 2.0 * math.pi
+AR_CACHE_SIZE = 64  # windows' distinct AR tick counts kept (see Navigator._ar_window)
 
 MagneticModel = Callable[[float, float, float, int], float]
 """(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg, east positive."""
@@ -243,10 +244,11 @@ class Navigator:
         return names
 
     def _set_state(self, x: Matrix) -> None:
-        self.n, self.e, self.vn, self.ve = (float(v) for v in x[:4])
-        self.psi = wrap(float(x[4]))
+        values = x.tolist()
+        self.n, self.e, self.vn, self.ve = values[:4]
+        self.psi = wrap(values[4])
         if self.tilt:
-            self.pitch, self.roll, self.b_gy, self.b_gx = (float(v) for v in x[5:9])
+            self.pitch, self.roll, self.b_gy, self.b_gx = values[5:9]
         self._xb = np.array(x[self._block_at[0] :], dtype=np.float64)
         self._refresh_biases()
 
@@ -435,7 +437,7 @@ class Navigator:
                 cells = range(rows.start, rows.stop)
                 index.append(np.array([i * self.dim + j for i in cells for j in cells]))
                 noise += qb.ravel().tolist()
-        if len(self._ar_cache) >= 64:  # gaps in the IMU stream make odd tick counts
+        if len(self._ar_cache) >= AR_CACHE_SIZE:  # gaps in the IMU stream: odd tick counts
             self._ar_cache.clear()
         cached = self._ar_cache[ticks] = (phi, np.concatenate(index), noise)
         return cached
@@ -616,16 +618,16 @@ class Navigator:
             return True
         if self._declination is None:
             return False  # waiting for the first GPS fix (magnetic model)
-        heading = wrap(reading.heading_rad + self._declination)
         if self.phase is Phase.WAIT_HEADING:
             if self.config.heading_init == "gps-course":
                 return False
-            self.psi = heading
+            self.psi = wrap(reading.heading_rad + self._declination)
             assert reading.stamp.time_ns is not None
             self._start(reading.stamp.time_ns)
             return True
         if not self.aids.compass:
             return False
+        heading = wrap(reading.heading_rad + self._declination)
         assert reading.stamp.time_ns is not None and self.time_ns is not None
         lead = (reading.stamp.time_ns - self.time_ns) * 1e-9  # reading time vs filter time
         z = np.array([wrap(heading - (self.psi + self._yaw_rate * lead))])
