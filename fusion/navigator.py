@@ -55,6 +55,11 @@ class Phase(enum.Enum):
     RUNNING = "running"
 
 
+# the phases as plain module names for the hot path: looking a member up on an Enum class
+# (Phase.RUNNING) costs about 0.3 us in Python 3.11, a module global a tenth of that
+STATIC_INIT, WAIT_HEADING, RUNNING = Phase.STATIC_INIT, Phase.WAIT_HEADING, Phase.RUNNING
+
+
 class NisRecord(NamedTuple):
     time_ns: int
     kind: str
@@ -104,7 +109,7 @@ class Navigator:
         self.sensor_model = sensor_model
         self.aids = modelsets.aids(config)
         self.record = record
-        self.phase = Phase.STATIC_INIT
+        self.phase = STATIC_INIT
         axes = sensor_model.axes
         self._corr = {name: _Correction(axes.get(name)) for name in
                       ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")}  # fmt: skip
@@ -230,7 +235,7 @@ class Navigator:
     def covariance(self) -> Matrix:
         """Error covariance at the latest IMU sample (the open window propagated on the fly;
         ``P`` itself is updated once per window)."""
-        if self._win_count == 0 or self.phase is not Phase.RUNNING:
+        if self._win_count == 0 or self.phase is not RUNNING:
             return self.P.copy()
         phi, Q, _ = self.transition()
         return kalman.propagate(self.P, phi, Q)
@@ -293,9 +298,9 @@ class Navigator:
         if self.tilt is None:
             self._layout(imu.gyro_x is not None and imu.gyro_y is not None)
         sample = self._body(imu)
-        if self.phase is not Phase.RUNNING:
+        if self.phase is not RUNNING:
             self._prev = sample
-            if self.phase is Phase.STATIC_INIT:
+            if self.phase is STATIC_INIT:
                 self._static_sample(t, sample[:3], sample[3:])
             else:
                 self.time_ns = t
@@ -570,12 +575,12 @@ class Navigator:
             )  # fmt: skip
         north, east = to_ne(fix.lat_rad, fix.lon_rad, *self.origin)
         self._detector.gps(fix.stamp.time_ns, fix.speed_mps)
-        if self.phase is Phase.STATIC_INIT:
+        if self.phase is STATIC_INIT:
             self.n, self.e = north, east
             if (fix.speed_mps or 0.0) > 2.0 * self.config.standstill.max_gps_speed_mps:
                 self._restart_static()  # moving: the average would not be a levelling
             return True
-        if self.phase is Phase.WAIT_HEADING:
+        if self.phase is WAIT_HEADING:
             return self._try_gps_heading(fix, north, east)
         c = self.config
         used = False
@@ -612,13 +617,13 @@ class Navigator:
     def _compass(self, reading: CompassReading) -> bool:
         if reading.heading_rad is None:
             return False
-        if self.phase is Phase.STATIC_INIT:  # magnetic: the declination may come later
+        if self.phase is STATIC_INIT:  # magnetic: the declination may come later
             self._compass_sum[0] += math.cos(reading.heading_rad)
             self._compass_sum[1] += math.sin(reading.heading_rad)
             return True
         if self._declination is None:
             return False  # waiting for the first GPS fix (magnetic model)
-        if self.phase is Phase.WAIT_HEADING:
+        if self.phase is WAIT_HEADING:
             if self.config.heading_init == "gps-course":
                 return False
             self.psi = wrap(reading.heading_rad + self._declination)
@@ -725,7 +730,7 @@ class Navigator:
         self.P = self._initial_covariance()
         self._ar_t0_ns = t
         self.time_ns = t
-        self.phase = Phase.WAIT_HEADING
+        self.phase = WAIT_HEADING
         heading = self.config.heading_init
         if heading != "gps-course" and any(self._compass_sum) and self._declination is not None:
             magnetic = math.atan2(self._compass_sum[1], self._compass_sum[0])
@@ -753,13 +758,13 @@ class Navigator:
         return True
 
     def _start(self, t: int) -> None:
-        self.phase = Phase.RUNNING
+        self.phase = RUNNING
         if self.time_ns is None or t > self.time_ns:
             self.time_ns = t
 
     # ------------------------------------------------------------------ output
     def pose(self) -> Pose | None:
-        if self.phase is not Phase.RUNNING or self.origin is None or self.time_ns is None:
+        if self.phase is not RUNNING or self.origin is None or self.time_ns is None:
             return None
         lat, lon = from_ne(self.n, self.e, *self.origin)
         P = self.P
