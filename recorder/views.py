@@ -8,6 +8,8 @@ frame ``local_enu`` (origin = the filter's origin fix) with the vehicle as
 from __future__ import annotations
 
 import math
+import operator
+import struct
 
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
@@ -121,6 +123,171 @@ def frame_transform(pose: Pose) -> FrameTransform:
     q = msg.rotation
     q.x, q.y, q.z, q.w = _enu_yaw_quaternion(pose.heading_rad)
     return msg
+
+
+# -- the same messages serialized directly ---------------------------------------------
+#
+# The writer makes three views per pose and one per truth state or fix; building a
+# protobuf object for each cost more than encoding the few fields by hand.  Each
+# ``*_bytes`` function returns exactly ``<view>(...).SerializeToString()`` (protobuf
+# writes fields in field-number order, leaves out implicit-presence fields that hold
+# +0.0, 0 or "" and keeps -0.0 and NaN); tests/recorder/test_views.py checks them
+# against the protobuf objects above.
+
+_DOUBLE = struct.Struct("<d")
+_COVARIANCE = struct.Struct("<9d")
+_ZERO_DOUBLE = bytes(8)
+_UINT64_MASK = (1 << 64) - 1
+_INT64_MIN, _INT64_MAX = -(1 << 63), (1 << 63) - 1
+_ZERO_COVARIANCE = _COVARIANCE.pack(*[0.0] * 9)
+
+
+def _varint(value: int) -> bytes:
+    """Protobuf varint; negatives as their 64-bit two's complement (int64 fields)."""
+    if 0 <= value < 0x80:
+        return bytes((value,))
+    value &= _UINT64_MASK
+    out = bytearray()
+    while value > 0x7F:
+        out.append(value & 0x7F | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def _delimited(tag: bytes, body: bytes) -> bytes:
+    return tag + _varint(len(body)) + body
+
+
+def _double(tag: bytes, value: float) -> bytes:
+    """An implicit-presence double field: absent when it is +0.0."""
+    packed = _DOUBLE.pack(value)
+    return b"" if packed == _ZERO_DOUBLE else tag + packed
+
+
+def _timestamp(tag: bytes, time_ns: int) -> bytes:
+    """A google.protobuf.Timestamp field, as _set_time sets it."""
+    seconds, nanos = divmod(operator.index(time_ns), 1_000_000_000)
+    if not _INT64_MIN <= seconds <= _INT64_MAX:
+        raise ValueError(f"Value out of range: {seconds}")  # protobuf's error
+    body = b"\x08" + _varint(seconds) if seconds else b""
+    if nanos:
+        body += b"\x10" + _varint(nanos)
+    return _delimited(tag, body)
+
+
+def _location_bytes(
+    time_ns: int,
+    frame_id: str,
+    *,
+    lat_rad: float,
+    lon_rad: float,
+    alt_m: float | None,
+    sigma_e_m: float | None,
+    sigma_n_m: float | None,
+    heading_rad: float | None,
+) -> bytes:
+    """LocationFix: timestamp 6, frame_id 7, latitude 1, longitude 2, altitude 3,
+    position_covariance 4 (packed), position_covariance_type 5, heading 10."""
+    latitude, longitude = math.degrees(lat_rad), math.degrees(lon_rad)
+    timestamp = _timestamp(b"\x32", time_ns)
+    if sigma_e_m is not None and sigma_n_m is not None:
+        covariance = _COVARIANCE.pack(sigma_e_m**2, 0, 0, 0, sigma_n_m**2, 0, 0, 0, 0)
+        covariance_type = b"\x28" + _varint(LocationFix.DIAGONAL_KNOWN)
+    else:
+        covariance, covariance_type = _ZERO_COVARIANCE, b""
+    return b"".join(
+        (
+            _double(b"\x09", latitude),
+            _double(b"\x11", longitude),
+            _double(b"\x19", alt_m if alt_m is not None else 0.0),
+            b"\x22\x48",  # 9 doubles, 72 bytes
+            covariance,
+            covariance_type,
+            timestamp,
+            _delimited(b"\x3a", frame_id.encode()) if frame_id else b"",
+            b"" if heading_rad is None else b"\x51" + _DOUBLE.pack(heading_rad),
+        )
+    )
+
+
+def gps_location_bytes(fix: GpsFix, time_ns: int, frame_id: str) -> bytes | None:
+    """gps_location(...).SerializeToString(), or None when the fix has no position."""
+    if fix.lat_rad is None or fix.lon_rad is None:
+        return None
+    return _location_bytes(
+        time_ns,
+        frame_id,
+        lat_rad=fix.lat_rad,
+        lon_rad=fix.lon_rad,
+        alt_m=fix.alt_m,
+        sigma_e_m=fix.sigma_e_m,
+        sigma_n_m=fix.sigma_n_m,
+        heading_rad=None,
+    )
+
+
+def pose_location_bytes(pose: Pose) -> bytes:
+    """pose_location(pose).SerializeToString()"""
+    return _location_bytes(
+        pose.time_ns,
+        VEHICLE_FRAME,
+        lat_rad=pose.lat_rad,
+        lon_rad=pose.lon_rad,
+        alt_m=None,
+        sigma_e_m=pose.sigma_east_m,
+        sigma_n_m=pose.sigma_north_m,
+        heading_rad=pose.heading_rad,
+    )
+
+
+def truth_location_bytes(truth: TruthState) -> bytes:
+    """truth_location(truth).SerializeToString()"""
+    return _location_bytes(
+        truth.time_ns,
+        "truth",
+        lat_rad=truth.lat_rad,
+        lon_rad=truth.lon_rad,
+        alt_m=truth.alt_m,
+        sigma_e_m=None,
+        sigma_n_m=None,
+        heading_rad=truth.heading_rad,
+    )
+
+
+def _ground_pose(pose: Pose) -> tuple[bytes, bytes]:
+    """The position (east, north, 0) as a Vector3 and the yaw as a Quaternion (bodies)."""
+    _, _, qz, qw = _enu_yaw_quaternion(pose.heading_rad)
+    position = _double(b"\x09", pose.east_m) + _double(b"\x11", pose.north_m)
+    return position, _double(b"\x19", qz) + _double(b"\x21", qw)
+
+
+_LOCAL_FRAME_FIELD = _delimited(b"\x12", LOCAL_FRAME.encode())
+
+
+def pose_in_frame_bytes(pose: Pose) -> bytes:
+    """pose_in_frame(pose).SerializeToString(): timestamp 1, frame_id 2,
+    pose 3 (position 1, orientation 2)."""
+    timestamp = _timestamp(b"\x0a", pose.time_ns)
+    position, orientation = _ground_pose(pose)
+    body = _delimited(b"\x0a", position) + _delimited(b"\x12", orientation)
+    return timestamp + _LOCAL_FRAME_FIELD + _delimited(b"\x1a", body)
+
+
+_FRAME_IDS_FIELDS = _LOCAL_FRAME_FIELD + _delimited(b"\x1a", VEHICLE_FRAME.encode())
+
+
+def frame_transform_bytes(pose: Pose) -> bytes:
+    """frame_transform(pose).SerializeToString(): timestamp 1, parent_frame_id 2,
+    child_frame_id 3, translation 4, rotation 5."""
+    timestamp = _timestamp(b"\x0a", pose.time_ns)
+    translation, rotation = _ground_pose(pose)
+    return (
+        timestamp
+        + _FRAME_IDS_FIELDS
+        + _delimited(b"\x22", translation)
+        + _delimited(b"\x2a", rotation)
+    )
 
 
 def log_message(level: int, name: str, message: str, time_ns: int) -> Log:

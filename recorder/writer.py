@@ -35,6 +35,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from google.protobuf.message import Message
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, TruthState
@@ -87,6 +92,15 @@ def _media_type(name: str) -> str:
     }.get(suffix, "application/octet-stream")
 
 
+@dataclass(slots=True, eq=False)
+class _Channel:
+    """One channel of the file and how many messages it has had (its last sequence)."""
+
+    id: int
+    topic: str
+    messages: int = 0
+
+
 class FileWriter:
     """One MCAP file, written synchronously (tools, and the Recorder's thread).
 
@@ -108,11 +122,15 @@ class FileWriter:
     ) -> None:
         self.stream = stream
         self.to_utc = to_utc or realtime_offset_to_utc()
-        self.counts: Counter[str] = Counter()
         self._schema_ids: dict[str, int] = {}
-        self._channel_ids: dict[str, int] = {}
+        self._channels: dict[str, _Channel] = {}  # by topic
+        self._counted: list[_Channel] = []  # in the order of their first message
+        # the per-message paths find their channel without building the topic string
+        self._raw_channels: dict[str, _Channel] = {}  # by port (checked)
+        self._record_channels: dict[tuple[str, type], _Channel] = {}  # by (port, record type)
         # chunked, with message indexes (the TS indexed reader needs them): mcap's layout
         self._writer = McapWriter(stream, chunk_size, _COMPRESSION[compression])
+        self._add_message = self._writer.add_message
         self._writer.start(profile="", library=f"memsnav {software_version()}")
         now_utc = time.time_ns()
         info = {
@@ -136,9 +154,9 @@ class FileWriter:
 
     # -- channels --------------------------------------------------------------------
 
-    def _channel(self, topic: str, schema: schemas.Schema, metadata: Mapping[str, str]) -> int:
-        channel_id = self._channel_ids.get(topic)
-        if channel_id is None:
+    def _channel(self, topic: str, schema: schemas.Schema, metadata: Mapping[str, str]) -> _Channel:
+        channel = self._channels.get(topic)
+        if channel is None:
             schema_id = self._schema_ids.get(schema.name)
             if schema_id is None:
                 schema_id = self._writer.register_schema(schema.name, schema.encoding, schema.data)
@@ -149,72 +167,78 @@ class FileWriter:
                 else MessageEncoding.Protobuf
             )
             channel_id = self._writer.register_channel(topic, encoding, schema_id, dict(metadata))
-            self._channel_ids[topic] = channel_id
-        return channel_id
+            channel = self._channels[topic] = _Channel(channel_id, topic)
+        return channel
 
-    def _add(
+    def _own_channel(
+        self, topic: str, record_type: type, channel_metadata: Mapping[str, str] | None = None
+    ) -> _Channel:
+        channel = self._channels.get(topic)
+        if channel is None:  # the schema is looked up only for a new channel
+            channel = self._channel(topic, schemas.own_schema(record_type), channel_metadata or {})
+        return channel
+
+    def _put(self, channel: _Channel, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        sequence = channel.messages + 1
+        channel.messages = sequence
+        if sequence == 1:
+            self._counted.append(channel)
+        self._add_message(channel.id, log_time_ns, data, publish_time_ns, sequence & 0xFFFFFFFF)
+
+    def _own(self, topic: str, obj: Any, log_time_ns: int, publish_time_ns: int) -> None:
+        channel = self._own_channel(topic, type(obj))
+        self._put(channel, schemas.encode_record(obj), log_time_ns, publish_time_ns)
+
+    def _view(
         self,
         topic: str,
-        schema: schemas.Schema,
+        message_class: type[Message],
         data: bytes,
-        *,
         log_time_ns: int,
         publish_time_ns: int,
-        channel_metadata: Mapping[str, str] | None = None,
     ) -> None:
-        channel_id = self._channel_ids.get(topic)
-        if channel_id is None:
-            channel_id = self._channel(topic, schema, channel_metadata or {})
-        self._put(channel_id, topic, data, log_time_ns, publish_time_ns)
+        """A Foxglove message already serialized (see views.*_bytes)."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._channel(topic, schemas.foxglove_schema(message_class), {})
+        self._put(channel, data, log_time_ns, publish_time_ns)
 
-    def _put(
-        self, channel_id: int, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int
-    ) -> None:
-        counts = self.counts
-        sequence = counts[topic] + 1
-        counts[topic] = sequence
-        self._writer.add_message(
-            channel_id, log_time_ns, data, publish_time_ns, sequence & 0xFFFFFFFF
-        )
-
-    def _own(
-        self,
-        topic: str,
-        obj: Any,
-        log_time_ns: int,
-        publish_time_ns: int,
-        channel_metadata: Mapping[str, str] | None = None,
-    ) -> None:
-        channel_id = self._channel_ids.get(topic)
-        if channel_id is None:  # the schema is looked up only for a new channel
-            schema = schemas.own_schema(type(obj))
-            channel_id = self._channel(topic, schema, channel_metadata or {})
-        self._put(channel_id, topic, schemas.encode_record(obj), log_time_ns, publish_time_ns)
-
-    def _fox(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> None:
-        channel_id = self._channel_ids.get(topic)
-        if channel_id is None:
-            channel_id = self._channel(topic, schemas.foxglove_schema(type(msg)), {})
-        self._put(channel_id, topic, msg.SerializeToString(), log_time_ns, publish_time_ns)
+    @property
+    def counts(self) -> Counter[str]:
+        """Messages written per topic (topics in the order of their first message)."""
+        return Counter({channel.topic: channel.messages for channel in self._counted})
 
     # -- the write_* API (same names as Recorder) ------------------------------------
 
     def write_raw(self, chunk: RawChunk, log_time_ns: int | None = None) -> None:
-        topics.check_port(chunk.port)
+        port = chunk.port
+        channel = self._raw_channels.get(port)
+        if channel is None:  # checked before to_utc and registered after it (as it fails)
+            topics.check_port(port)
         lt = self.to_utc(chunk.arrival_ns) if log_time_ns is None else log_time_ns
-        self._own(topics.raw(chunk.port), chunk, lt, lt, {"port": chunk.port})
+        if channel is None:
+            channel = self._own_channel(topics.raw(port), type(chunk), {"port": port})
+            self._raw_channels[port] = channel
+        self._put(channel, schemas.encode_record(chunk), lt, lt)
 
     def write_record(self, port: str, record: Record, log_time_ns: int | None = None) -> None:
-        topics.check_port(port)
+        record_type = type(record)
+        channel = self._record_channels.get((port, record_type))
+        if channel is None:  # checked before to_utc and registered after it (as it fails)
+            topics.check_port(port)
         stamp = record.stamp
         lt = self.to_utc(stamp.arrival_ns) if log_time_ns is None else log_time_ns
         pt = stamp.time_ns if stamp.time_ns is not None else lt
-        self._own(topics.record(port, type(record)), record, lt, pt, {"port": port})
+        if channel is None:
+            topic = topics.record(port, record_type)
+            channel = self._own_channel(topic, record_type, {"port": port})
+            self._record_channels[port, record_type] = channel
+        self._put(channel, schemas.encode_record(record), lt, pt)
         if isinstance(record, GpsFix):
             fix_time = record.time_utc_ns if record.time_utc_ns is not None else pt
-            loc = views.gps_location(record, fix_time, port)
+            loc = views.gps_location_bytes(record, fix_time, port)
             if loc is not None:
-                self._fox(topics.location(port), loc, lt, pt)
+                self._view(topics.location(port), LocationFix, loc, lt, pt)
 
     def write_pps(self, edge: PpsEdge, log_time_ns: int | None = None) -> None:
         lt = self.to_utc(edge.host_ns) if log_time_ns is None else log_time_ns
@@ -225,25 +249,28 @@ class FileWriter:
         self._own(topics.CLOCK, state, lt, clock_state_utc(state, state.host_ns))
 
     def write_pose(self, pose: Pose, log_time_ns: int | None = None) -> None:
-        lt = pose.time_ns if log_time_ns is None else log_time_ns
-        self._own(topics.POSE, pose, lt, pose.time_ns)
-        self._fox(topics.POSE_LOCATION, views.pose_location(pose), lt, pose.time_ns)
-        self._fox(topics.POSE_LOCAL, views.pose_in_frame(pose), lt, pose.time_ns)
-        self._fox(topics.TF, views.frame_transform(pose), lt, pose.time_ns)
+        pt = pose.time_ns
+        lt = pt if log_time_ns is None else log_time_ns
+        self._own(topics.POSE, pose, lt, pt)
+        self._view(topics.POSE_LOCATION, LocationFix, views.pose_location_bytes(pose), lt, pt)
+        self._view(topics.POSE_LOCAL, PoseInFrame, views.pose_in_frame_bytes(pose), lt, pt)
+        self._view(topics.TF, FrameTransform, views.frame_transform_bytes(pose), lt, pt)
 
     def write_truth(self, truth: TruthState, log_time_ns: int | None = None) -> None:
-        lt = truth.time_ns if log_time_ns is None else log_time_ns
-        self._own(topics.TRUTH, truth, lt, truth.time_ns)
-        self._fox(topics.TRUTH_LOCATION, views.truth_location(truth), lt, truth.time_ns)
+        pt = truth.time_ns
+        lt = pt if log_time_ns is None else log_time_ns
+        self._own(topics.TRUTH, truth, lt, pt)
+        self._view(topics.TRUTH_LOCATION, LocationFix, views.truth_location_bytes(truth), lt, pt)
 
     def write_status(self, status: Mapping[str, Any], log_time_ns: int | None = None) -> None:
         lt = time.time_ns() if log_time_ns is None else log_time_ns
         data = json.dumps(status, default=str, separators=(",", ":")).encode()
-        self._add(topics.STATUS, _STATUS_SCHEMA, data, log_time_ns=lt, publish_time_ns=lt)
+        self._put(self._channel(topics.STATUS, _STATUS_SCHEMA, {}), data, lt, lt)
 
     def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
         """``level``: a logging level number; ``time_ns``: UTC ns (as LogRecord.created)."""
-        self._fox(topics.LOG, views.log_message(level, name, message, time_ns), time_ns, time_ns)
+        msg = views.log_message(level, name, message, time_ns)
+        self._view(topics.LOG, Log, msg.SerializeToString(), time_ns, time_ns)
 
     def write_metadata(self, name: str, table: Mapping[str, str]) -> None:
         """A metadata record now (e.g. device identity learned after the file began)."""
