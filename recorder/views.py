@@ -128,18 +128,17 @@ def frame_transform(pose: Pose) -> FrameTransform:
 # -- the same messages serialized directly ---------------------------------------------
 #
 # The writer makes three views per pose and one per truth state or fix; building a
-# protobuf object for each cost more than encoding the few fields by hand.  Each
-# ``*_bytes`` function returns exactly ``<view>(...).SerializeToString()`` (protobuf
+# protobuf object for each cost more than encoding the few fields by hand.  These
+# functions return exactly the ``SerializeToString()`` of the objects above (protobuf
 # writes fields in field-number order, leaves out implicit-presence fields that hold
-# +0.0, 0 or "" and keeps -0.0 and NaN); tests/recorder/test_views.py checks them
-# against the protobuf objects above.
+# +0.0, 0 or "", keeps -0.0 and NaN); tests/recorder/test_views.py checks them
+# against the objects.
 
 _DOUBLE = struct.Struct("<d")
 _COVARIANCE = struct.Struct("<9d")
 _ZERO_DOUBLE = bytes(8)
 _UINT64_MASK = (1 << 64) - 1
 _INT64_MIN, _INT64_MAX = -(1 << 63), (1 << 63) - 1
-_ZERO_COVARIANCE = _COVARIANCE.pack(*[0.0] * 9)
 
 
 def _varint(value: int) -> bytes:
@@ -147,12 +146,12 @@ def _varint(value: int) -> bytes:
     if 0 <= value < 0x80:
         return bytes((value,))
     value &= _UINT64_MASK
-    out = bytearray()
+    groups = []
     while value > 0x7F:
-        out.append(value & 0x7F | 0x80)
+        groups.append(value & 0x7F | 0x80)
         value >>= 7
-    out.append(value)
-    return bytes(out)
+    groups.append(value)
+    return bytes(groups)
 
 
 def _delimited(tag: bytes, body: bytes) -> bytes:
@@ -165,129 +164,130 @@ def _double(tag: bytes, value: float) -> bytes:
     return b"" if packed == _ZERO_DOUBLE else tag + packed
 
 
-def _timestamp(tag: bytes, time_ns: int) -> bytes:
-    """A google.protobuf.Timestamp field, as _set_time sets it."""
+def _timestamp(time_ns: int) -> bytes:
+    """The body of a google.protobuf.Timestamp, as _set_time sets it."""
     seconds, nanos = divmod(operator.index(time_ns), 1_000_000_000)
     if not _INT64_MIN <= seconds <= _INT64_MAX:
         raise ValueError(f"Value out of range: {seconds}")  # protobuf's error
     body = b"\x08" + _varint(seconds) if seconds else b""
-    if nanos:
-        body += b"\x10" + _varint(nanos)
-    return _delimited(tag, body)
+    return body + b"\x10" + _varint(nanos) if nanos else body
+
+
+# LocationFix: latitude 1, longitude 2, altitude 3, position_covariance 4 (packed),
+# position_covariance_type 5, timestamp 6, frame_id 7, heading 10
+_COVARIANCE_HEAD = b"\x22\x48"  # 9 doubles, 72 bytes
+_NO_COVARIANCE = _COVARIANCE_HEAD + _COVARIANCE.pack(*[0.0] * 9)
+_DIAGONAL_KNOWN = b"\x28" + _varint(LocationFix.DIAGONAL_KNOWN)
 
 
 def _location_bytes(
-    time_ns: int,
-    frame_id: str,
+    latitude: float,
+    longitude: float,
+    altitude: float,
     *,
-    lat_rad: float,
-    lon_rad: float,
-    alt_m: float | None,
-    sigma_e_m: float | None,
-    sigma_n_m: float | None,
-    heading_rad: float | None,
+    covariance: bytes,
+    timestamp: bytes,
+    frame_field: bytes,
+    heading: float | None,
 ) -> bytes:
-    """LocationFix: timestamp 6, frame_id 7, latitude 1, longitude 2, altitude 3,
-    position_covariance 4 (packed), position_covariance_type 5, heading 10."""
-    latitude, longitude = math.degrees(lat_rad), math.degrees(lon_rad)
-    timestamp = _timestamp(b"\x32", time_ns)
-    if sigma_e_m is not None and sigma_n_m is not None:
-        covariance = _COVARIANCE.pack(sigma_e_m**2, 0, 0, 0, sigma_n_m**2, 0, 0, 0, 0)
-        covariance_type = b"\x28" + _varint(LocationFix.DIAGONAL_KNOWN)
-    else:
-        covariance, covariance_type = _ZERO_COVARIANCE, b""
     return b"".join(
         (
             _double(b"\x09", latitude),
             _double(b"\x11", longitude),
-            _double(b"\x19", alt_m if alt_m is not None else 0.0),
-            b"\x22\x48",  # 9 doubles, 72 bytes
+            _double(b"\x19", altitude),
             covariance,
-            covariance_type,
-            timestamp,
-            _delimited(b"\x3a", frame_id.encode()) if frame_id else b"",
-            b"" if heading_rad is None else b"\x51" + _DOUBLE.pack(heading_rad),
+            b"\x32" + _varint(len(timestamp)) + timestamp,
+            frame_field,
+            b"" if heading is None else b"\x51" + _DOUBLE.pack(heading),
         )
     )
 
 
+def _covariance(sigma_e_m: float | None, sigma_n_m: float | None) -> bytes:
+    """position_covariance and position_covariance_type, as _location sets them."""
+    if sigma_e_m is None or sigma_n_m is None:
+        return _NO_COVARIANCE
+    values = _COVARIANCE.pack(sigma_e_m**2, 0, 0, 0, sigma_n_m**2, 0, 0, 0, 0)
+    return _COVARIANCE_HEAD + values + _DIAGONAL_KNOWN
+
+
+# (the values are computed in the order the protobuf functions compute them, so a
+# bad value fails alike)
+
+
 def gps_location_bytes(fix: GpsFix, time_ns: int, frame_id: str) -> bytes | None:
-    """gps_location(...).SerializeToString(), or None when the fix has no position."""
+    """``gps_location(...).SerializeToString()``, or None when the fix has no position."""
     if fix.lat_rad is None or fix.lon_rad is None:
         return None
+    latitude, longitude = math.degrees(fix.lat_rad), math.degrees(fix.lon_rad)
+    timestamp = _timestamp(time_ns)
     return _location_bytes(
-        time_ns,
-        frame_id,
-        lat_rad=fix.lat_rad,
-        lon_rad=fix.lon_rad,
-        alt_m=fix.alt_m,
-        sigma_e_m=fix.sigma_e_m,
-        sigma_n_m=fix.sigma_n_m,
-        heading_rad=None,
+        latitude,
+        longitude,
+        fix.alt_m if fix.alt_m is not None else 0.0,
+        covariance=_covariance(fix.sigma_e_m, fix.sigma_n_m),
+        timestamp=timestamp,
+        frame_field=_delimited(b"\x3a", frame_id.encode()) if frame_id else b"",
+        heading=None,
     )
 
 
-def pose_location_bytes(pose: Pose) -> bytes:
-    """pose_location(pose).SerializeToString()"""
-    return _location_bytes(
-        pose.time_ns,
-        VEHICLE_FRAME,
-        lat_rad=pose.lat_rad,
-        lon_rad=pose.lon_rad,
-        alt_m=None,
-        sigma_e_m=pose.sigma_east_m,
-        sigma_n_m=pose.sigma_north_m,
-        heading_rad=pose.heading_rad,
-    )
+_TRUTH_FRAME_FIELD = _delimited(b"\x3a", b"truth")
 
 
 def truth_location_bytes(truth: TruthState) -> bytes:
-    """truth_location(truth).SerializeToString()"""
+    """``truth_location(truth).SerializeToString()``"""
+    latitude, longitude = math.degrees(truth.lat_rad), math.degrees(truth.lon_rad)
     return _location_bytes(
-        truth.time_ns,
-        "truth",
-        lat_rad=truth.lat_rad,
-        lon_rad=truth.lon_rad,
-        alt_m=truth.alt_m,
-        sigma_e_m=None,
-        sigma_n_m=None,
-        heading_rad=truth.heading_rad,
+        latitude,
+        longitude,
+        truth.alt_m if truth.alt_m is not None else 0.0,
+        covariance=_NO_COVARIANCE,
+        timestamp=_timestamp(truth.time_ns),
+        frame_field=_TRUTH_FRAME_FIELD,
+        heading=truth.heading_rad,
     )
 
 
-def _ground_pose(pose: Pose) -> tuple[bytes, bytes]:
-    """The position (east, north, 0) as a Vector3 and the yaw as a Quaternion (bodies)."""
-    _, _, qz, qw = _enu_yaw_quaternion(pose.heading_rad)
+_VEHICLE_FRAME_FIELD = _delimited(b"\x3a", VEHICLE_FRAME.encode())
+_LOCAL_FRAME_FIELD = _delimited(b"\x12", LOCAL_FRAME.encode())  # field 2 of both below
+_CHILD_FRAME_FIELD = _delimited(b"\x1a", VEHICLE_FRAME.encode())
+
+
+def pose_location_bytes(pose: Pose) -> bytes:
+    """``pose_location(pose).SerializeToString()``"""
+    latitude, longitude = math.degrees(pose.lat_rad), math.degrees(pose.lon_rad)
+    return _location_bytes(
+        latitude,
+        longitude,
+        0.0,
+        covariance=_covariance(pose.sigma_east_m, pose.sigma_north_m),
+        timestamp=_timestamp(pose.time_ns),
+        frame_field=_VEHICLE_FRAME_FIELD,
+        heading=pose.heading_rad,
+    )
+
+
+def pose_frame_bytes(pose: Pose) -> tuple[bytes, bytes]:
+    """``pose_in_frame(pose)`` and ``frame_transform(pose)`` serialized; they share
+    their timestamp, position and orientation."""
+    # PoseInFrame: timestamp 1, frame_id 2, pose 3 (position 1, orientation 2);
+    # FrameTransform: timestamp 1, parent 2, child 3, translation 4, rotation 5;
+    # Vector3: x 1, y 2, z 3 (0: absent); Quaternion: x 1, y 2 (0: absent), z 3, w 4
+    timestamp = _timestamp(pose.time_ns)
     position = _double(b"\x09", pose.east_m) + _double(b"\x11", pose.north_m)
-    return position, _double(b"\x19", qz) + _double(b"\x21", qw)
-
-
-_LOCAL_FRAME_FIELD = _delimited(b"\x12", LOCAL_FRAME.encode())
-
-
-def pose_in_frame_bytes(pose: Pose) -> bytes:
-    """pose_in_frame(pose).SerializeToString(): timestamp 1, frame_id 2,
-    pose 3 (position 1, orientation 2)."""
-    timestamp = _timestamp(b"\x0a", pose.time_ns)
-    position, orientation = _ground_pose(pose)
+    _, _, qz, qw = _enu_yaw_quaternion(pose.heading_rad)
+    orientation = _double(b"\x19", qz) + _double(b"\x21", qw)
+    stamped = b"\x0a" + _varint(len(timestamp)) + timestamp + _LOCAL_FRAME_FIELD
     body = _delimited(b"\x0a", position) + _delimited(b"\x12", orientation)
-    return timestamp + _LOCAL_FRAME_FIELD + _delimited(b"\x1a", body)
-
-
-_FRAME_IDS_FIELDS = _LOCAL_FRAME_FIELD + _delimited(b"\x1a", VEHICLE_FRAME.encode())
-
-
-def frame_transform_bytes(pose: Pose) -> bytes:
-    """frame_transform(pose).SerializeToString(): timestamp 1, parent_frame_id 2,
-    child_frame_id 3, translation 4, rotation 5."""
-    timestamp = _timestamp(b"\x0a", pose.time_ns)
-    translation, rotation = _ground_pose(pose)
-    return (
-        timestamp
-        + _FRAME_IDS_FIELDS
-        + _delimited(b"\x22", translation)
-        + _delimited(b"\x2a", rotation)
+    in_frame = stamped + _delimited(b"\x1a", body)
+    transform = (
+        stamped
+        + _CHILD_FRAME_FIELD
+        + _delimited(b"\x22", position)
+        + _delimited(b"\x2a", orientation)
     )
+    return in_frame, transform
 
 
 def log_message(level: int, name: str, message: str, time_ns: int) -> Log:

@@ -253,8 +253,9 @@ class FileWriter:
         lt = pt if log_time_ns is None else log_time_ns
         self._own(topics.POSE, pose, lt, pt)
         self._view(topics.POSE_LOCATION, LocationFix, views.pose_location_bytes(pose), lt, pt)
-        self._view(topics.POSE_LOCAL, PoseInFrame, views.pose_in_frame_bytes(pose), lt, pt)
-        self._view(topics.TF, FrameTransform, views.frame_transform_bytes(pose), lt, pt)
+        in_frame, transform = views.pose_frame_bytes(pose)
+        self._view(topics.POSE_LOCAL, PoseInFrame, in_frame, lt, pt)
+        self._view(topics.TF, FrameTransform, transform, lt, pt)
 
     def write_truth(self, truth: TruthState, log_time_ns: int | None = None) -> None:
         pt = truth.time_ns

@@ -61,13 +61,15 @@ def _pose(time_ns: int, values: list[float]) -> Pose:
 @given(time_ns=_time_ns, values=st.lists(_small, min_size=7, max_size=7))
 def test_pose_views(time_ns: int, values: list[float]) -> None:
     pose = _pose(time_ns, values)
-    for fast, reference in (
-        (views.pose_location_bytes, views.pose_location),
-        (views.pose_in_frame_bytes, views.pose_in_frame),
-        (views.frame_transform_bytes, views.frame_transform),
-    ):
-        expected = _outcome(lambda: reference(pose).SerializeToString())  # noqa: B023
-        assert _outcome(lambda: fast(pose)) == expected  # noqa: B023
+    expected = _outcome(lambda: views.pose_location(pose).SerializeToString())
+    assert _outcome(lambda: views.pose_location_bytes(pose)) == expected
+    expected = _outcome(
+        lambda: (
+            views.pose_in_frame(pose).SerializeToString(),
+            views.frame_transform(pose).SerializeToString(),
+        )
+    )
+    assert _outcome(lambda: views.pose_frame_bytes(pose)) == expected
 
 
 @_SETTINGS

@@ -3,11 +3,13 @@ implementation it replaced, kept here as the reference."""
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import random
 from collections import Counter
 from collections.abc import Mapping
+from math import inf, nan
 from typing import Any
 
 import pytest
@@ -125,7 +127,7 @@ def _writer(cls: type[FileWriter]) -> tuple[FileWriter, io.BytesIO]:
 
 def _calls(seed: int) -> list[tuple[str, tuple[Any, ...]]]:
     """Every kind of item many times, with bad ones mixed in (bad port, failing
-    to_utc, a record type without a channel kind)."""
+    to_utc, a heading with no yaw)."""
     rng = random.Random(seed)
     calls: list[tuple[str, tuple[Any, ...]]] = []
     t = 1_000_000_000
@@ -150,6 +152,9 @@ def _calls(seed: int) -> list[tuple[str, tuple[Any, ...]]]:
             calls.append(("write_pose", (samples.pose(t, rng), t + 5)))
         elif r < 0.75:
             calls.append(("flush", ()))
+        elif r < 0.8:  # no yaw of an infinite heading: the views after /pose/location fail
+            odd = dataclasses.replace(samples.pose(t, rng), heading_rad=rng.choice([inf, nan]))
+            calls.append(("write_pose", (odd,)))
     return calls
 
 
