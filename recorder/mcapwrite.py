@@ -49,7 +49,7 @@ _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, entri
 _FOOTER_CRC_HEAD = struct.Struct("<BQQQ")
 _OP_MESSAGE, _OP_MESSAGE_INDEX = int(Opcode.MESSAGE), int(Opcode.MESSAGE_INDEX)
 
-COMPRESSORS: dict[str, Callable[[bytes], bytes]] = {
+COMPRESSORS: dict[str, Callable[[bytearray], bytes]] = {
     "zstd": zstandard.compress,
     "lz4": lz4.frame.compress,
     "": bytes,
@@ -82,6 +82,7 @@ class McapWriter:
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._message_counts: dict[int, int] = {}  # per channel, of finished chunks
+        self._messages = [0]  # messages added, by channel id (ids start at 1)
         self._message_start = 0
         self._message_end = 0
         self._chunk_count = 0
@@ -110,13 +111,24 @@ class McapWriter:
             metadata=dict(metadata),
         )
         self._channels.append(channel)
+        self._messages.append(0)
         self._chunk += _record(channel)
         self._maybe_finish_chunk()
         return channel.id
 
     def add_message(
-        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int
+        self,
+        channel_id: int,
+        log_time: int,
+        data: bytes,
+        publish_time: int,
+        sequence: int | None = None,
     ) -> None:
+        """A message on a registered channel; ``sequence`` defaults to the message's
+        number on its channel (1, 2, ... modulo 2**32)."""
+        messages = self._messages
+        number = messages[channel_id] + 1
+        messages[channel_id] = number
         chunk = self._chunk
         index = self._index.get(channel_id)
         if index is None:
@@ -126,13 +138,20 @@ class McapWriter:
             _OP_MESSAGE,
             _MESSAGE_HEAD_LENGTH + len(data),
             channel_id,
-            sequence,
+            number & 0xFFFFFFFF if sequence is None else sequence,
             log_time,
             publish_time,
         )
         chunk += data
         if len(chunk) > self._chunk_size:
             self._finish_chunk()
+
+    def message_counts(self) -> dict[int, int]:
+        """Messages added per channel id, in the order of the channels' first messages."""
+        messages = self._messages
+        # a channel's first message is in the first chunk it appears in
+        first_seen = {**self._message_counts, **self._index}
+        return {channel_id: messages[channel_id] for channel_id in first_seen}
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Written at once, ahead of the open chunk (as mcap's Writer does)."""
@@ -190,7 +209,7 @@ class McapWriter:
             self._message_start = min(self._message_start, start)
         self._message_end = max(self._message_end, end)
         self._chunk_count += 1
-        data = bytes(self._chunk)
+        data = self._chunk  # compressors and crc32 take the bytearray as it is
         compressed = self._compress(data)
         chunk = Chunk(
             compression=self._compression,

@@ -92,15 +92,6 @@ def _media_type(name: str) -> str:
     }.get(suffix, "application/octet-stream")
 
 
-@dataclass(slots=True, eq=False)
-class _Channel:
-    """One channel of the file and how many messages it has had (its last sequence)."""
-
-    id: int
-    topic: str
-    messages: int = 0
-
-
 class FileWriter:
     """One MCAP file, written synchronously (tools, and the Recorder's thread).
 
@@ -123,13 +114,14 @@ class FileWriter:
         self.stream = stream
         self.to_utc = to_utc or realtime_offset_to_utc()
         self._schema_ids: dict[str, int] = {}
-        self._channels: dict[str, _Channel] = {}  # by topic
-        self._counted: list[_Channel] = []  # in the order of their first message
+        self._channel_ids: dict[str, int] = {}  # by topic
+        self._topics: dict[int, str] = {}  # by channel id
         # the per-message paths find their channel without building the topic string
-        self._raw_channels: dict[str, _Channel] = {}  # by port (checked)
-        self._record_channels: dict[tuple[str, type], _Channel] = {}  # by (port, record type)
+        self._raw_channel_ids: dict[str, int] = {}  # by port (checked)
+        self._record_channel_ids: dict[tuple[str, type], int] = {}  # by (port, record type)
         # chunked, with message indexes (the TS indexed reader needs them): mcap's layout
         self._writer = McapWriter(stream, chunk_size, _COMPRESSION[compression])
+        # numbers the messages of each channel (their sequence) and counts them
         self._add_message = self._writer.add_message
         self._writer.start(profile="", library=f"memsnav {software_version()}")
         now_utc = time.time_ns()
@@ -154,9 +146,9 @@ class FileWriter:
 
     # -- channels --------------------------------------------------------------------
 
-    def _channel(self, topic: str, schema: schemas.Schema, metadata: Mapping[str, str]) -> _Channel:
-        channel = self._channels.get(topic)
-        if channel is None:
+    def _channel(self, topic: str, schema: schemas.Schema, metadata: Mapping[str, str]) -> int:
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
             schema_id = self._schema_ids.get(schema.name)
             if schema_id is None:
                 schema_id = self._writer.register_schema(schema.name, schema.encoding, schema.data)
@@ -167,27 +159,22 @@ class FileWriter:
                 else MessageEncoding.Protobuf
             )
             channel_id = self._writer.register_channel(topic, encoding, schema_id, dict(metadata))
-            channel = self._channels[topic] = _Channel(channel_id, topic)
-        return channel
+            self._channel_ids[topic] = channel_id
+            self._topics[channel_id] = topic
+        return channel_id
 
     def _own_channel(
         self, topic: str, record_type: type, channel_metadata: Mapping[str, str] | None = None
-    ) -> _Channel:
-        channel = self._channels.get(topic)
-        if channel is None:  # the schema is looked up only for a new channel
-            channel = self._channel(topic, schemas.own_schema(record_type), channel_metadata or {})
-        return channel
-
-    def _put(self, channel: _Channel, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
-        sequence = channel.messages + 1
-        channel.messages = sequence
-        if sequence == 1:
-            self._counted.append(channel)
-        self._add_message(channel.id, log_time_ns, data, publish_time_ns, sequence & 0xFFFFFFFF)
+    ) -> int:
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:  # the schema is looked up only for a new channel
+            schema = schemas.own_schema(record_type)
+            channel_id = self._channel(topic, schema, channel_metadata or {})
+        return channel_id
 
     def _own(self, topic: str, obj: Any, log_time_ns: int, publish_time_ns: int) -> None:
-        channel = self._own_channel(topic, type(obj))
-        self._put(channel, schemas.encode_record(obj), log_time_ns, publish_time_ns)
+        channel_id = self._own_channel(topic, type(obj))
+        self._add_message(channel_id, log_time_ns, schemas.encode_record(obj), publish_time_ns)
 
     def _view(
         self,
@@ -198,42 +185,43 @@ class FileWriter:
         publish_time_ns: int,
     ) -> None:
         """A Foxglove message already serialized (see views.*_bytes)."""
-        channel = self._channels.get(topic)
-        if channel is None:
-            channel = self._channel(topic, schemas.foxglove_schema(message_class), {})
-        self._put(channel, data, log_time_ns, publish_time_ns)
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
+            channel_id = self._channel(topic, schemas.foxglove_schema(message_class), {})
+        self._add_message(channel_id, log_time_ns, data, publish_time_ns)
 
     @property
     def counts(self) -> Counter[str]:
         """Messages written per topic (topics in the order of their first message)."""
-        return Counter({channel.topic: channel.messages for channel in self._counted})
+        topics_by_id = self._topics
+        return Counter({topics_by_id[c]: n for c, n in self._writer.message_counts().items()})
 
     # -- the write_* API (same names as Recorder) ------------------------------------
 
     def write_raw(self, chunk: RawChunk, log_time_ns: int | None = None) -> None:
         port = chunk.port
-        channel = self._raw_channels.get(port)
-        if channel is None:  # checked before to_utc and registered after it (as it fails)
+        channel_id = self._raw_channel_ids.get(port)
+        if channel_id is None:  # checked before to_utc and registered after it (as it fails)
             topics.check_port(port)
         lt = self.to_utc(chunk.arrival_ns) if log_time_ns is None else log_time_ns
-        if channel is None:
-            channel = self._own_channel(topics.raw(port), type(chunk), {"port": port})
-            self._raw_channels[port] = channel
-        self._put(channel, schemas.encode_record(chunk), lt, lt)
+        if channel_id is None:
+            channel_id = self._own_channel(topics.raw(port), type(chunk), {"port": port})
+            self._raw_channel_ids[port] = channel_id
+        self._add_message(channel_id, lt, schemas.encode_record(chunk), lt)
 
     def write_record(self, port: str, record: Record, log_time_ns: int | None = None) -> None:
         record_type = type(record)
-        channel = self._record_channels.get((port, record_type))
-        if channel is None:  # checked before to_utc and registered after it (as it fails)
+        channel_id = self._record_channel_ids.get((port, record_type))
+        if channel_id is None:  # checked before to_utc and registered after it (as it fails)
             topics.check_port(port)
         stamp = record.stamp
         lt = self.to_utc(stamp.arrival_ns) if log_time_ns is None else log_time_ns
         pt = stamp.time_ns if stamp.time_ns is not None else lt
-        if channel is None:
+        if channel_id is None:
             topic = topics.record(port, record_type)
-            channel = self._own_channel(topic, record_type, {"port": port})
-            self._record_channels[port, record_type] = channel
-        self._put(channel, schemas.encode_record(record), lt, pt)
+            channel_id = self._own_channel(topic, record_type, {"port": port})
+            self._record_channel_ids[port, record_type] = channel_id
+        self._add_message(channel_id, lt, schemas.encode_record(record), pt)
         if isinstance(record, GpsFix):
             fix_time = record.time_utc_ns if record.time_utc_ns is not None else pt
             loc = views.gps_location_bytes(record, fix_time, port)
@@ -266,7 +254,7 @@ class FileWriter:
     def write_status(self, status: Mapping[str, Any], log_time_ns: int | None = None) -> None:
         lt = time.time_ns() if log_time_ns is None else log_time_ns
         data = json.dumps(status, default=str, separators=(",", ":")).encode()
-        self._put(self._channel(topics.STATUS, _STATUS_SCHEMA, {}), data, lt, lt)
+        self._add_message(self._channel(topics.STATUS, _STATUS_SCHEMA, {}), lt, data, lt)
 
     def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
         """``level``: a logging level number; ``time_ns``: UTC ns (as LogRecord.created)."""
