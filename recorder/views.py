@@ -220,6 +220,7 @@ def gps_location_bytes(fix: GpsFix, time_ns: int, frame_id: str) -> bytes | None
     if fix.lat_rad is None or fix.lon_rad is None:
         return None
     latitude, longitude = math.degrees(fix.lat_rad), math.degrees(fix.lon_rad)
+    frame_field = _delimited(b"\x3a", frame_id.encode()) if frame_id else b""
     timestamp = _timestamp(time_ns)
     return _location_bytes(
         latitude,
@@ -227,7 +228,7 @@ def gps_location_bytes(fix: GpsFix, time_ns: int, frame_id: str) -> bytes | None
         fix.alt_m if fix.alt_m is not None else 0.0,
         covariance=_covariance(fix.sigma_e_m, fix.sigma_n_m),
         timestamp=timestamp,
-        frame_field=_delimited(b"\x3a", frame_id.encode()) if frame_id else b"",
+        frame_field=frame_field,
         heading=None,
     )
 
@@ -257,12 +258,13 @@ _CHILD_FRAME_FIELD = _delimited(b"\x1a", VEHICLE_FRAME.encode())
 def pose_location_bytes(pose: Pose) -> bytes:
     """``pose_location(pose).SerializeToString()``"""
     latitude, longitude = math.degrees(pose.lat_rad), math.degrees(pose.lon_rad)
+    timestamp = _timestamp(pose.time_ns)
     return _location_bytes(
         latitude,
         longitude,
         0.0,
         covariance=_covariance(pose.sigma_east_m, pose.sigma_north_m),
-        timestamp=_timestamp(pose.time_ns),
+        timestamp=timestamp,
         frame_field=_VEHICLE_FRAME_FIELD,
         heading=pose.heading_rad,
     )

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from drivers.records import FixMode, GpsFix, Stamp, TimeQuality, TruthState
@@ -14,7 +15,7 @@ from recorder import views
 
 # every double protobuf may meet: zeros of both signs, NaN, infinities, subnormals
 _floats = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True)
-_small = st.one_of(st.sampled_from([0.0, -0.0, 1.0, -1.5]), _floats)
+_small = st.one_of(st.sampled_from([0.0, -0.0, 1.0, -1.5, 1e200, math.inf]), _floats)
 _optional = st.one_of(st.none(), _small)
 # UTC ns: around now, 0, negative, and past the int64 seconds a Timestamp can hold
 _time_ns = st.one_of(
@@ -57,8 +58,12 @@ def _pose(time_ns: int, values: list[float]) -> Pose:
     )
 
 
+_OUT_OF_RANGE_NS = 2**63 * 10**9  # its Timestamp seconds overflow int64
+
+
 @_SETTINGS
 @given(time_ns=_time_ns, values=st.lists(_small, min_size=7, max_size=7))
+@example(time_ns=_OUT_OF_RANGE_NS, values=[1.0] * 5 + [1e200] * 2)  # which error first
 def test_pose_views(time_ns: int, values: list[float]) -> None:
     pose = _pose(time_ns, values)
     expected = _outcome(lambda: views.pose_location(pose).SerializeToString())
@@ -96,7 +101,16 @@ def test_truth_location(
     alt=_optional,
     sigma_e=_optional,
     sigma_n=_optional,
-    frame_id=st.one_of(st.sampled_from(["", "gps", "g" * 200]), st.text()),
+    frame_id=st.one_of(st.sampled_from(["", "gps", "g" * 200, "\udc80"]), st.text()),
+)
+@example(
+    time_ns=_OUT_OF_RANGE_NS,
+    lat=1.0,
+    lon=1.0,
+    alt=None,
+    sigma_e=1e200,
+    sigma_n=1e200,
+    frame_id="\udc80",
 )
 def test_gps_location(
     *,
