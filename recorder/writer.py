@@ -163,17 +163,10 @@ class FileWriter:
             self._topics[channel_id] = topic
         return channel_id
 
-    def _own_channel(
-        self, topic: str, record_type: type, channel_metadata: Mapping[str, str] | None = None
-    ) -> int:
+    def _own(self, topic: str, obj: Any, log_time_ns: int, publish_time_ns: int) -> None:
         channel_id = self._channel_ids.get(topic)
         if channel_id is None:  # the schema is looked up only for a new channel
-            schema = schemas.own_schema(record_type)
-            channel_id = self._channel(topic, schema, channel_metadata or {})
-        return channel_id
-
-    def _own(self, topic: str, obj: Any, log_time_ns: int, publish_time_ns: int) -> None:
-        channel_id = self._own_channel(topic, type(obj))
+            channel_id = self._channel(topic, schemas.own_schema(type(obj)), {})
         self._add_message(channel_id, log_time_ns, schemas.encode_record(obj), publish_time_ns)
 
     def _view(
@@ -201,25 +194,26 @@ class FileWriter:
     def write_raw(self, chunk: RawChunk, log_time_ns: int | None = None) -> None:
         port = chunk.port
         channel_id = self._raw_channel_ids.get(port)
-        if channel_id is None:  # checked before to_utc and registered after it (as it fails)
+        if channel_id is None:  # a new port: checked before to_utc, registered after it
             topics.check_port(port)
         lt = self.to_utc(chunk.arrival_ns) if log_time_ns is None else log_time_ns
         if channel_id is None:
-            channel_id = self._own_channel(topics.raw(port), type(chunk), {"port": port})
+            schema = schemas.own_schema(type(chunk))
+            channel_id = self._channel(topics.raw(port), schema, {"port": port})
             self._raw_channel_ids[port] = channel_id
         self._add_message(channel_id, lt, schemas.encode_record(chunk), lt)
 
     def write_record(self, port: str, record: Record, log_time_ns: int | None = None) -> None:
         record_type = type(record)
         channel_id = self._record_channel_ids.get((port, record_type))
-        if channel_id is None:  # checked before to_utc and registered after it (as it fails)
+        if channel_id is None:  # a new port: checked before to_utc, registered after it
             topics.check_port(port)
         stamp = record.stamp
         lt = self.to_utc(stamp.arrival_ns) if log_time_ns is None else log_time_ns
         pt = stamp.time_ns if stamp.time_ns is not None else lt
         if channel_id is None:
             topic = topics.record(port, record_type)
-            channel_id = self._own_channel(topic, record_type, {"port": port})
+            channel_id = self._channel(topic, schemas.own_schema(record_type), {"port": port})
             self._record_channel_ids[port, record_type] = channel_id
         self._add_message(channel_id, lt, schemas.encode_record(record), pt)
         if isinstance(record, GpsFix):
