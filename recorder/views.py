@@ -131,7 +131,8 @@ def frame_transform(pose: Pose) -> FrameTransform:
 # protobuf object for each cost more than encoding the few fields by hand.  These
 # functions return exactly the ``SerializeToString()`` of the objects above (protobuf
 # writes fields in field-number order, leaves out implicit-presence fields that hold
-# +0.0, 0 or "", keeps -0.0 and NaN); tests/recorder/test_views.py checks them
+# +0.0, 0 or "", keeps -0.0 and NaN), and compute the values in the same order, so a
+# bad value fails with the same error; tests/recorder/test_views.py checks both
 # against the objects.
 
 _DOUBLE = struct.Struct("<d")
@@ -196,7 +197,7 @@ def _location_bytes(
             _double(b"\x11", longitude),
             _double(b"\x19", altitude),
             covariance,
-            b"\x32" + _varint(len(timestamp)) + timestamp,
+            _delimited(b"\x32", timestamp),
             frame_field,
             b"" if heading is None else b"\x51" + _DOUBLE.pack(heading),
         )
@@ -209,10 +210,6 @@ def _covariance(sigma_e_m: float | None, sigma_n_m: float | None) -> bytes:
         return _NO_COVARIANCE
     values = _COVARIANCE.pack(sigma_e_m**2, 0, 0, 0, sigma_n_m**2, 0, 0, 0, 0)
     return _COVARIANCE_HEAD + values + _DIAGONAL_KNOWN
-
-
-# (the values are computed in the order the protobuf functions compute them, so a
-# bad value fails alike)
 
 
 def gps_location_bytes(fix: GpsFix, time_ns: int, frame_id: str) -> bytes | None:
@@ -280,7 +277,7 @@ def pose_frame_bytes(pose: Pose) -> tuple[bytes, bytes]:
     position = _double(b"\x09", pose.east_m) + _double(b"\x11", pose.north_m)
     _, _, qz, qw = _enu_yaw_quaternion(pose.heading_rad)
     orientation = _double(b"\x19", qz) + _double(b"\x21", qw)
-    stamped = b"\x0a" + _varint(len(timestamp)) + timestamp + _LOCAL_FRAME_FIELD
+    stamped = _delimited(b"\x0a", timestamp) + _LOCAL_FRAME_FIELD
     body = _delimited(b"\x0a", position) + _delimited(b"\x12", orientation)
     in_frame = stamped + _delimited(b"\x1a", body)
     transform = (
