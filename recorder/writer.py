@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import functools
 import importlib.metadata
 import json
 import logging
@@ -63,11 +64,17 @@ _STATUS_SCHEMA = schemas.Schema(
 )
 
 
+@functools.cache  # what is installed: looked up once per process, not twice per file
 def software_version() -> str:
     try:
         return importlib.metadata.version("memsnav")
     except importlib.metadata.PackageNotFoundError:
         return "unknown"
+
+
+@functools.cache
+def _mcap_version() -> str:
+    return importlib.metadata.version("mcap")
 
 
 def realtime_offset_to_utc() -> ToUtc:
@@ -129,7 +136,7 @@ class FileWriter:
             "software": "memsnav",
             "software_version": software_version(),
             "python": platform.python_version(),
-            "mcap": importlib.metadata.version("mcap"),
+            "mcap": _mcap_version(),
             "host": socket.gethostname(),
             "created_utc_ns": str(now_utc),
             **(file_info or {}),
