@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import functools
 import importlib.metadata
 import json
 import logging
@@ -35,6 +36,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from google.protobuf.message import Message
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
 from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, TruthState
@@ -58,11 +64,17 @@ _STATUS_SCHEMA = schemas.Schema(
 )
 
 
+@functools.cache  # what is installed: looked up once per process, not twice per file
 def software_version() -> str:
     try:
         return importlib.metadata.version("memsnav")
     except importlib.metadata.PackageNotFoundError:
         return "unknown"
+
+
+@functools.cache
+def _mcap_version() -> str:
+    return importlib.metadata.version("mcap")
 
 
 def realtime_offset_to_utc() -> ToUtc:
@@ -108,18 +120,23 @@ class FileWriter:
     ) -> None:
         self.stream = stream
         self.to_utc = to_utc or realtime_offset_to_utc()
-        self.counts: Counter[str] = Counter()
         self._schema_ids: dict[str, int] = {}
-        self._channel_ids: dict[str, int] = {}
+        self._channel_ids: dict[str, int] = {}  # by topic
+        self._topics: dict[int, str] = {}  # by channel id
+        # the per-message paths find their channel without building the topic string
+        self._raw_channel_ids: dict[str, int] = {}  # by port (checked)
+        self._record_channel_ids: dict[tuple[str, type], int] = {}  # by (port, record type)
         # chunked, with message indexes (the TS indexed reader needs them): mcap's layout
         self._writer = McapWriter(stream, chunk_size, _COMPRESSION[compression])
+        # numbers the messages of each channel (their sequence) and counts them
+        self._add_message = self._writer.add_message
         self._writer.start(profile="", library=f"memsnav {software_version()}")
         now_utc = time.time_ns()
         info = {
             "software": "memsnav",
             "software_version": software_version(),
             "python": platform.python_version(),
-            "mcap": importlib.metadata.version("mcap"),
+            "mcap": _mcap_version(),
             "host": socket.gethostname(),
             "created_utc_ns": str(now_utc),
             **(file_info or {}),
@@ -150,71 +167,67 @@ class FileWriter:
             )
             channel_id = self._writer.register_channel(topic, encoding, schema_id, dict(metadata))
             self._channel_ids[topic] = channel_id
+            self._topics[channel_id] = topic
         return channel_id
 
-    def _add(
-        self,
-        topic: str,
-        schema: schemas.Schema,
-        data: bytes,
-        *,
-        log_time_ns: int,
-        publish_time_ns: int,
-        channel_metadata: Mapping[str, str] | None = None,
-    ) -> None:
-        channel_id = self._channel_ids.get(topic)
-        if channel_id is None:
-            channel_id = self._channel(topic, schema, channel_metadata or {})
-        self._put(channel_id, topic, data, log_time_ns, publish_time_ns)
-
-    def _put(
-        self, channel_id: int, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int
-    ) -> None:
-        counts = self.counts
-        sequence = counts[topic] + 1
-        counts[topic] = sequence
-        self._writer.add_message(
-            channel_id, log_time_ns, data, publish_time_ns, sequence & 0xFFFFFFFF
-        )
-
-    def _own(
-        self,
-        topic: str,
-        obj: Any,
-        log_time_ns: int,
-        publish_time_ns: int,
-        channel_metadata: Mapping[str, str] | None = None,
-    ) -> None:
+    def _own(self, topic: str, obj: Any, log_time_ns: int, publish_time_ns: int) -> None:
         channel_id = self._channel_ids.get(topic)
         if channel_id is None:  # the schema is looked up only for a new channel
-            schema = schemas.own_schema(type(obj))
-            channel_id = self._channel(topic, schema, channel_metadata or {})
-        self._put(channel_id, topic, schemas.encode_record(obj), log_time_ns, publish_time_ns)
+            channel_id = self._channel(topic, schemas.own_schema(type(obj)), {})
+        self._add_message(channel_id, log_time_ns, schemas.encode_record(obj), publish_time_ns)
 
-    def _fox(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> None:
+    def _view(
+        self,
+        topic: str,
+        message_class: type[Message],
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int,
+    ) -> None:
+        """A Foxglove message already serialized (see views.*_bytes)."""
         channel_id = self._channel_ids.get(topic)
         if channel_id is None:
-            channel_id = self._channel(topic, schemas.foxglove_schema(type(msg)), {})
-        self._put(channel_id, topic, msg.SerializeToString(), log_time_ns, publish_time_ns)
+            channel_id = self._channel(topic, schemas.foxglove_schema(message_class), {})
+        self._add_message(channel_id, log_time_ns, data, publish_time_ns)
+
+    @property
+    def counts(self) -> Counter[str]:
+        """Messages written per topic (topics in the order of their first message)."""
+        topics_by_id = self._topics
+        return Counter({topics_by_id[c]: n for c, n in self._writer.message_counts().items()})
 
     # -- the write_* API (same names as Recorder) ------------------------------------
 
     def write_raw(self, chunk: RawChunk, log_time_ns: int | None = None) -> None:
-        topics.check_port(chunk.port)
+        port = chunk.port
+        channel_id = self._raw_channel_ids.get(port)
+        if channel_id is None:  # a new port: checked before to_utc, registered after it
+            topics.check_port(port)
         lt = self.to_utc(chunk.arrival_ns) if log_time_ns is None else log_time_ns
-        self._own(topics.raw(chunk.port), chunk, lt, lt, {"port": chunk.port})
+        if channel_id is None:
+            schema = schemas.own_schema(type(chunk))
+            channel_id = self._channel(topics.raw(port), schema, {"port": port})
+            self._raw_channel_ids[port] = channel_id
+        self._add_message(channel_id, lt, schemas.encode_record(chunk), lt)
 
     def write_record(self, port: str, record: Record, log_time_ns: int | None = None) -> None:
-        topics.check_port(port)
+        record_type = type(record)
+        channel_id = self._record_channel_ids.get((port, record_type))
+        if channel_id is None:  # a new port: checked before to_utc, registered after it
+            topics.check_port(port)
         stamp = record.stamp
         lt = self.to_utc(stamp.arrival_ns) if log_time_ns is None else log_time_ns
         pt = stamp.time_ns if stamp.time_ns is not None else lt
-        self._own(topics.record(port, type(record)), record, lt, pt, {"port": port})
+        if channel_id is None:
+            topic = topics.record(port, record_type)
+            channel_id = self._channel(topic, schemas.own_schema(record_type), {"port": port})
+            self._record_channel_ids[port, record_type] = channel_id
+        self._add_message(channel_id, lt, schemas.encode_record(record), pt)
         if isinstance(record, GpsFix):
             fix_time = record.time_utc_ns if record.time_utc_ns is not None else pt
-            loc = views.gps_location(record, fix_time, port)
+            loc = views.gps_location_bytes(record, fix_time, port)
             if loc is not None:
-                self._fox(topics.location(port), loc, lt, pt)
+                self._view(topics.location(port), LocationFix, loc, lt, pt)
 
     def write_pps(self, edge: PpsEdge, log_time_ns: int | None = None) -> None:
         lt = self.to_utc(edge.host_ns) if log_time_ns is None else log_time_ns
@@ -225,25 +238,29 @@ class FileWriter:
         self._own(topics.CLOCK, state, lt, clock_state_utc(state, state.host_ns))
 
     def write_pose(self, pose: Pose, log_time_ns: int | None = None) -> None:
-        lt = pose.time_ns if log_time_ns is None else log_time_ns
-        self._own(topics.POSE, pose, lt, pose.time_ns)
-        self._fox(topics.POSE_LOCATION, views.pose_location(pose), lt, pose.time_ns)
-        self._fox(topics.POSE_LOCAL, views.pose_in_frame(pose), lt, pose.time_ns)
-        self._fox(topics.TF, views.frame_transform(pose), lt, pose.time_ns)
+        pt = pose.time_ns
+        lt = pt if log_time_ns is None else log_time_ns
+        self._own(topics.POSE, pose, lt, pt)
+        self._view(topics.POSE_LOCATION, LocationFix, views.pose_location_bytes(pose), lt, pt)
+        in_frame, transform = views.pose_frame_bytes(pose)
+        self._view(topics.POSE_LOCAL, PoseInFrame, in_frame, lt, pt)
+        self._view(topics.TF, FrameTransform, transform, lt, pt)
 
     def write_truth(self, truth: TruthState, log_time_ns: int | None = None) -> None:
-        lt = truth.time_ns if log_time_ns is None else log_time_ns
-        self._own(topics.TRUTH, truth, lt, truth.time_ns)
-        self._fox(topics.TRUTH_LOCATION, views.truth_location(truth), lt, truth.time_ns)
+        pt = truth.time_ns
+        lt = pt if log_time_ns is None else log_time_ns
+        self._own(topics.TRUTH, truth, lt, pt)
+        self._view(topics.TRUTH_LOCATION, LocationFix, views.truth_location_bytes(truth), lt, pt)
 
     def write_status(self, status: Mapping[str, Any], log_time_ns: int | None = None) -> None:
         lt = time.time_ns() if log_time_ns is None else log_time_ns
         data = json.dumps(status, default=str, separators=(",", ":")).encode()
-        self._add(topics.STATUS, _STATUS_SCHEMA, data, log_time_ns=lt, publish_time_ns=lt)
+        self._add_message(self._channel(topics.STATUS, _STATUS_SCHEMA, {}), lt, data, lt)
 
     def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
         """``level``: a logging level number; ``time_ns``: UTC ns (as LogRecord.created)."""
-        self._fox(topics.LOG, views.log_message(level, name, message, time_ns), time_ns, time_ns)
+        msg = views.log_message(level, name, message, time_ns)
+        self._view(topics.LOG, Log, msg.SerializeToString(), time_ns, time_ns)
 
     def write_metadata(self, name: str, table: Mapping[str, str]) -> None:
         """A metadata record now (e.g. device identity learned after the file began)."""
