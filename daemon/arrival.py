@@ -78,7 +78,8 @@ class PeriodicSmoother:
         self.min_points = min_points
         self._points: deque[tuple[int, int]] = deque()  # (index, host_ns - origin)
         self._origin = 0
-        self._sums = [0, 0, 0, 0]  # sum x, sum y, sum xx, sum xy
+        # exact sums over _points: x, y, x * x, x * y
+        self._sx = self._sy = self._sxx = self._sxy = 0
         self._period_ns: float | None = None
         self._recent = _WindowHulls(min(offset_window, slope_window))
         self.restarts = 0
@@ -87,60 +88,57 @@ class PeriodicSmoother:
         """(smoothed host ns, 1-sigma estimate ns or None while not yet fitted)."""
         pts = self._points
         if not pts:
-            self._origin = host_ns
-            self._add(0, host_ns)
+            self._start(host_ns)
             return host_ns, None
         last_index, last_y = pts[-1]
-        gap = host_ns - self._origin - last_y
+        y = host_ns - self._origin
+        gap = y - last_y
         period = self._period_ns
         if period is None:
             if gap <= 0:
                 return host_ns, None
             self._period_ns = float(gap)
-            self._add(last_index + 1, host_ns)
+            self._add(last_index + 1, y)
             return host_ns, None
         steps = gap / period
         whole = round(steps)
         if whole < 1 or abs(steps - whole) > 0.3:
             self.restarts += 1
-            pts.clear()
-            self._recent = _WindowHulls(self._recent.size)
-            self._sums = [0, 0, 0, 0]
-            self._period_ns = None
-            self._origin = host_ns
-            self._add(0, host_ns)
+            self._start(host_ns)
             return host_ns, None
-        self._add(last_index + whole, host_ns)
+        x = last_index + whole
+        self._add(x, y)
         n = len(pts)
-        sx, sy, sxx, sxy = self._sums
-        slope = (n * sxy - sx * sy) / (n * sxx - sx * sx)
+        sx, sy = self._sx, self._sy
+        slope = (n * self._sxy - sx * sy) / (n * self._sxx - sx * sx)
         self._period_ns = slope
         if n < self.min_points:
             return host_ns, None
-        newest_x = pts[-1][0]
-        # The extremes of y - slope * (x - newest_x) over the recent points lie on
-        # their lower and upper hulls (a handful of points), so only those are tried.
-        lowest = min([y - slope * (x - newest_x) for x, y in self._recent.lower])
-        highest = max([y - slope * (x - newest_x) for x, y in self._recent.upper])
+        recent = self._recent
+        lowest, highest = recent.envelope(slope, x)
         # RMS error of a minimum of m late-only delays spread over (max - min): ~ 1.4 spread/(m+1).
-        sigma = 1.4 * (highest - lowest) / (self._recent.count + 1)
+        sigma = 1.4 * (highest - lowest) / (recent.count + 1)
         return self._origin + round(lowest), sigma
 
-    def _add(self, x: int, host_ns: int) -> None:
-        y = host_ns - self._origin
-        pts, sums = self._points, self._sums
+    def _start(self, host_ns: int) -> None:
+        """The first point of a (new) stream: index 0 at ``host_ns``."""
+        self._points.clear()
+        self._recent = _WindowHulls(self._recent.size)
+        self._sx = self._sy = self._sxx = self._sxy = 0
+        self._period_ns = None
+        self._origin = host_ns
+        self._add(0, 0)
+
+    def _add(self, x: int, y: int) -> None:
+        """Point (index ``x``, ``y`` = host_ns - origin) into the window and its sums."""
+        pts = self._points
         pts.append((x, y))
         self._recent.append(x, y)
-        sums[0] += x
-        sums[1] += y
-        sums[2] += x * x
-        sums[3] += x * y
+        sx, sy, sxx, sxy = self._sx + x, self._sy + y, self._sxx + x * x, self._sxy + x * y
         if len(pts) > self.slope_window:
             ox, oy = pts.popleft()
-            sums[0] -= ox
-            sums[1] -= oy
-            sums[2] -= ox * ox
-            sums[3] -= ox * oy
+            sx, sy, sxx, sxy = sx - ox, sy - oy, sxx - ox * ox, sxy - ox * oy
+        self._sx, self._sy, self._sxx, self._sxy = sx, sy, sxx, sxy
 
 
 Point = tuple[int, int]
@@ -178,28 +176,56 @@ class _WindowHulls:
     def upper(self) -> list[Point]:
         return self._front_upper + self._back_upper
 
+    def envelope(self, slope: float, newest_x: int) -> tuple[float, float]:
+        """(min over the lower hull, max over the upper hull) of y - slope * (x - newest_x).
+
+        The extremes over all the points lie on the hulls (a handful of vertices),
+        so only those are tried.
+        """
+        lower = self._front_lower + self._back_lower
+        upper = self._front_upper + self._back_upper
+        return (
+            min([y - slope * (x - newest_x) for x, y in lower]),
+            max([y - slope * (x - newest_x) for x, y in upper]),
+        )
+
     def append(self, x: int, y: int) -> None:
         point = (x, y)
         self._back.append(point)
-        _push_right(self._back_lower, point, 1)
-        _push_right(self._back_upper, point, -1)
+        # Andrew's monotone chain, written out for both hulls (the hot path of the
+        # smoother): a vertex strictly on the wrong side of its neighbour -> point goes.
+        lower = self._back_lower
+        while len(lower) >= 2:
+            (ox, oy), (ax, ay) = lower[-2], lower[-1]
+            if (ax - ox) * (y - oy) - (ay - oy) * (x - ox) < 0:
+                lower.pop()
+            else:
+                break
+        lower.append(point)
+        upper = self._back_upper
+        while len(upper) >= 2:
+            (ox, oy), (ax, ay) = upper[-2], upper[-1]
+            if (ax - ox) * (y - oy) - (ay - oy) * (x - ox) > 0:
+                upper.pop()
+            else:
+                break
+        upper.append(point)
         self.count += 1
         if self.count > self.size:
             self._drop_oldest()
 
     def _drop_oldest(self) -> None:
-        if not self._front:
+        front = self._front
+        if not front:
+            front_lower, front_upper = self._front_lower, self._front_upper
             for point in reversed(self._back):
-                self._front.append(
-                    (
-                        _push_left(self._front_lower, point, 1),
-                        _push_left(self._front_upper, point, -1),
-                    )
+                front.append(
+                    (_push_left(front_lower, point, 1), _push_left(front_upper, point, -1))
                 )
             self._back.clear()
             self._back_lower.clear()
             self._back_upper.clear()
-        lower_displaced, upper_displaced = self._front.pop()
+        lower_displaced, upper_displaced = front.pop()
         self._front_lower.pop()
         if lower_displaced:
             self._front_lower.extend(reversed(lower_displaced))
@@ -207,19 +233,6 @@ class _WindowHulls:
         if upper_displaced:
             self._front_upper.extend(reversed(upper_displaced))
         self.count -= 1
-
-
-def _push_right(hull: list[Point], point: Point, sign: int) -> None:
-    """Append ``point`` (right of all) to a lower (sign 1) or upper (sign -1) hull."""
-    px, py = point
-    while len(hull) >= 2:
-        (ox, oy), (ax, ay) = hull[-2], hull[-1]
-        # a lies strictly on the wrong side of o -> point: no longer a vertex.
-        if sign * ((ax - ox) * (py - oy) - (ay - oy) * (px - ox)) < 0:
-            hull.pop()
-        else:
-            break
-    hull.append(point)
 
 
 def _push_left(hull: list[Point], point: Point, sign: int) -> list[Point]:

@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from operator import attrgetter
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, cast
 
 from daemon.arrival import PeriodicSmoother, first_byte_host_ns, frame_end_offsets
 from daemon.config import Config, DeviceConfig
@@ -99,6 +99,8 @@ class PortState:
     last_arrival_ns: int | None = None
     last_record_ns: int | None = None  # arrival of the newest decoded record
     decode_errors: int = 0
+    latency_ns: int = 0  # device.latency_ns, kept (the property rounds on every read)
+    periodic: bool = False  # device.timing == "periodic"
 
 
 @dataclass(slots=True)
@@ -145,6 +147,8 @@ class Pipeline:
                 device=device,
                 framer=registry.make_framer(device.protocol, options),
                 decoder=registry.make_decoder(device.protocol, options),
+                latency_ns=device.latency_ns,
+                periodic=device.timing == "periodic",
             )
         self.navigator: Navigator | None = navigator
         if self.navigator is None and config.daemon.run_filter:
@@ -175,13 +179,13 @@ class Pipeline:
         frames = state.framer.feed(data, arrival_ns)
         if not frames:
             return
-        device = state.device
+        baud, latency_ns, decode = state.device.baud, state.latency_ns, state.decoder.decode
         for frame, after in zip(frames, frame_end_offsets(data, frames), strict=True):
-            first_byte = first_byte_host_ns(
-                arrival_ns, after, len(frame.data), device.baud, device.latency_ns
-            )
+            first_byte = first_byte_host_ns(arrival_ns, after, len(frame.data), baud, latency_ns)
             try:
-                records = list(state.decoder.decode(frame))
+                records = decode(frame)
+                if type(records) is not tuple:  # a generator must finish inside the try
+                    records = list(records)
             except Exception:  # a decoder bug must not stop the vehicle: count it
                 state.decode_errors += 1
                 continue
@@ -267,28 +271,29 @@ class Pipeline:
     # -- internals -----------------------------------------------------------
 
     def _record(self, state: PortState, record: Record, first_byte_ns: int) -> None:
-        stamped = self._stamp(state, record, first_byte_ns)
-        state.records[type(record).__name__] += 1
-        state.last_record_ns = record.stamp.arrival_ns
+        kind = _KINDS.get(type(record)) or _kind_of(type(record))
+        stamped = self._stamp(state, record, first_byte_ns, kind)
+        state.records[kind.name] += 1
+        arrival_ns = record.stamp.arrival_ns
+        state.last_record_ns = arrival_ns
         for out in self.outputs:
             out.on_record(state.name, stamped)
         if isinstance(stamped, ImuSample):
-            self.last_imu_host_ns = record.stamp.arrival_ns
+            self.last_imu_host_ns = arrival_ns
             self._predict(stamped)
-        elif isinstance(stamped, GpsFix | CompassReading):
-            self._update(stamped)
+        elif kind.measurement:
+            self._update(cast("GpsFix | CompassReading", stamped))
 
-    def _stamp(self, state: PortState, record: Record, first_byte_ns: int) -> Record:
+    def _stamp(self, state: PortState, record: Record, first_byte_ns: int, kind: _Kind) -> Record:
         """The record with its measurement time, quality and sigma."""
         measured_host = first_byte_ns
         smoothing_sigma: float | None = None
         if isinstance(record, GpsTimeMark):
             self.timebase.time_mark(record, first_byte_ns)
-        elif state.device.timing == "periodic" and isinstance(record, ImuSample | CompassReading):
-            kind = type(record).__name__
-            smoother = state.smoothers.get(kind)
+        elif kind.periodic and state.periodic:
+            smoother = state.smoothers.get(kind.name)
             if smoother is None:
-                smoother = state.smoothers[kind] = PeriodicSmoother()
+                smoother = state.smoothers[kind.name] = PeriodicSmoother()
             measured_host, smoothing_sigma = smoother.update(first_byte_ns)
         found = self.timebase.to_utc(measured_host)
         if found is None:
@@ -304,11 +309,7 @@ class Pipeline:
             time_ns = record.time_utc_ns
         if smoothing_sigma is not None and sigma is not None:
             sigma = round((sigma**2 + smoothing_sigma**2) ** 0.5)
-        stamp = _new_stamp(record.stamp.arrival_ns, time_ns, quality, sigma)
-        restamp = _RESTAMPERS.get(type(record))
-        if restamp is None:
-            restamp = _RESTAMPERS[type(record)] = _restamper(type(record))
-        return restamp(record, stamp)
+        return kind.restamp(record, _new_stamp(record.stamp.arrival_ns, time_ns, quality, sigma))
 
     def _usable(self, record: ImuSample | GpsFix | CompassReading) -> int | None:
         time_ns = record.stamp.time_ns
@@ -334,7 +335,9 @@ class Pipeline:
             return
         self._filter_time_ns = time_ns
         self.filter.predicts += 1
-        self._maybe_pose(time_ns)
+        next_pose_ns = self._next_pose_ns
+        if next_pose_ns is None or time_ns >= next_pose_ns or not self._pose_period_ns:
+            self._pose(time_ns)
 
     def _update(self, record: GpsFix | CompassReading) -> None:
         time_ns = self._usable(record)
@@ -351,10 +354,9 @@ class Pipeline:
         else:
             self.filter.rejected_updates[kind] += 1
 
-    def _maybe_pose(self, time_ns: int) -> None:
+    def _pose(self, time_ns: int) -> None:
+        """The filter's pose at ``time_ns``, when one is due, to the outputs."""
         period = self._pose_period_ns
-        if period and self._next_pose_ns is not None and time_ns < self._next_pose_ns:
-            return
         if self.navigator is None:
             return
         pose = self.navigator.pose()
@@ -370,7 +372,29 @@ class Pipeline:
 
 _new_stamp = fast_constructor(Stamp)
 _new_raw_chunk = fast_constructor(RawChunk)
-_RESTAMPERS: dict[type, Callable[[Record, Stamp], Record]] = {}
+
+
+@dataclass(frozen=True, slots=True)
+class _Kind:
+    """How the pipeline handles records of one type: the union isinstance tests, done once."""
+
+    name: str  # type(record).__name__: the key of the counters and smoothers
+    periodic: bool  # an ImuSample or CompassReading: smoothed on "periodic" ports
+    measurement: bool  # a GpsFix or CompassReading: updates the filter
+    restamp: Callable[[Record, Stamp], Record]
+
+
+_KINDS: dict[type, _Kind] = {}
+
+
+def _kind_of(cls: type) -> _Kind:
+    kind = _KINDS[cls] = _Kind(
+        name=cls.__name__,
+        periodic=issubclass(cls, ImuSample | CompassReading),
+        measurement=issubclass(cls, GpsFix | CompassReading),
+        restamp=_restamper(cls),
+    )
+    return kind
 
 
 def _restamper(cls: type) -> Callable[[Record, Stamp], Record]:

@@ -146,6 +146,13 @@ class Timebase:
         self._last_mark_s: int | None = None
         # Leap schedule on the GPS scale: (gps_ns from which it holds, GPS-UTC).
         self._leaps = _table_schedule()
+        # The entry of _leaps found last, as (schedule, from, until, GPS-UTC): stamps come
+        # in time order, so the next one almost always falls in the same span.
+        self._leap_span: tuple[list[tuple[int, int]], int, int, int] = ([], 0, 0, 0)
+        # Config products used on every stamp (the same floats the expressions give).
+        self._lock_timeout_ns = config.lock_timeout_s * 1e9
+        self._holdover_per_ns = config.holdover_drift_ppb * 1e-9
+        self._nmea_sigma_ns = config.nmea_sigma_ms * 1e6
 
     # -- inputs --------------------------------------------------------------
 
@@ -248,8 +255,16 @@ class Timebase:
     def leap_at_gps(self, gps_ns: int) -> int:
         if self.config.leap_seconds is not None:
             return self.config.leap_seconds
-        i = bisect.bisect_right(self._leaps, (gps_ns, 1 << 30)) - 1
-        return self._leaps[max(i, 0)][1]
+        leaps = self._leaps
+        schedule, since, until, leap = self._leap_span
+        if schedule is leaps and since <= gps_ns < until:
+            return leap
+        i = max(bisect.bisect_right(leaps, (gps_ns, 1 << 30)) - 1, 0)
+        # entry i holds from its start (the first one also before it) until the next's
+        since = leaps[i][0] if i else -(2**63)
+        until = leaps[i + 1][0] if i + 1 < len(leaps) else 2**63
+        self._leap_span = (leaps, since, until, leaps[i][1])
+        return leaps[i][1]
 
     def state(self, host_ns: int) -> ClockState:
         """The model as a ClockState record (for the recorder and status)."""
@@ -302,20 +317,20 @@ class Timebase:
     # -- internals -----------------------------------------------------------
 
     def _gps(self, host_ns: int) -> tuple[int, TimeQuality, int] | None:
-        cfg = self.config
         best: tuple[int, TimeQuality, int] | None = None
-        if len(self._pps.points) >= 2 and self._last_edge_host is not None:
+        pps = self._pps
+        if len(pps.points) >= 2 and self._last_edge_host is not None:
             since = host_ns - self._last_edge_host
-            sigma = self._pps.sigma_ns(host_ns, floor_ns=1000.0)
-            if since <= cfg.lock_timeout_s * 1e9:
-                best = (self._pps.gps(host_ns), TimeQuality.PPS_LOCKED, round(sigma))
+            sigma = pps.sigma_ns(host_ns, floor_ns=1000.0)
+            if since <= self._lock_timeout_ns:
+                best = (pps.gps(host_ns), TimeQuality.PPS_LOCKED, round(sigma))
             else:
-                sigma += cfg.holdover_drift_ppb * 1e-9 * max(0, since)
-                best = (self._pps.gps(host_ns), TimeQuality.PPS_HOLDOVER, round(sigma))
-        if self._nmea.points and (best is None or best[2] > cfg.nmea_sigma_ms * 1e6):
-            line = self._nmea
+                sigma += self._holdover_per_ns * max(0, since)
+                best = (pps.gps(host_ns), TimeQuality.PPS_HOLDOVER, round(sigma))
+        line = self._nmea
+        if line.points and (best is None or best[2] > self._nmea_sigma_ns):
             gps_ns = line.gps(host_ns) if len(line.points) >= 2 else _offset_only(line, host_ns)
-            best = (gps_ns, TimeQuality.NMEA_ONLY, round(cfg.nmea_sigma_ms * 1e6))
+            best = (gps_ns, TimeQuality.NMEA_ONLY, round(self._nmea_sigma_ns))
         return best
 
     def _label(self, h: int) -> int | None:

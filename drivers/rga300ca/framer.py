@@ -91,6 +91,11 @@ class Rga300caFramer:
             self._synced = True  # the line was quiet: the device starts something new
         self._last_arrival_ns = arrival_ns
         buf = self._buf + data if self._buf else bytes(data)
+        if len(buf) < self._length and self._header.startswith(buf[: len(self._header)]):
+            # the first part of a packet (a packet often comes in two reads): what
+            # _scan would do (wait for the rest), without scanning
+            self._buf = buf
+            return []
         frames: list[Frame] = []
         pos = self._scan(buf, arrival_ns, frames, final=False)
         self._buf = buf[pos:]
