@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import bisect
 import datetime as dt
 import math
+import random
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from daemon.arrival import PeriodicSmoother
-from daemon.timebase import Timebase, TimebaseConfig
+from daemon.timebase import Timebase, TimebaseConfig, _offset_only
 from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, utc_datetime_to_ns
 from drivers.records import GpsTimeMark, PpsEdge, Stamp, TimeQuality
 from tests.daemon.clocksim import ClockSim
@@ -205,3 +210,95 @@ def test_gpsd_rule_rejects_edges_without_a_current_fix() -> None:
     assert tb.last_edge_utc_ns == utc0 + 2 * NS_PER_S
     # The same second again: rejected.
     assert not tb.pps(PpsEdge(host_ns=h0 + 2_600_000_000, sequence=3, source="t"))
+
+
+# -- stamps against the lookups as they were before the speed-up --------------------------
+
+
+def _old_gps(tb: Timebase, host_ns: int) -> tuple[int, TimeQuality, int] | None:
+    """Timebase._gps before it kept the config's products."""
+    cfg = tb.config
+    best: tuple[int, TimeQuality, int] | None = None
+    if len(tb._pps.points) >= 2 and tb._last_edge_host is not None:
+        since = host_ns - tb._last_edge_host
+        sigma = tb._pps.sigma_ns(host_ns, floor_ns=1000.0)
+        if since <= cfg.lock_timeout_s * 1e9:
+            best = (tb._pps.gps(host_ns), TimeQuality.PPS_LOCKED, round(sigma))
+        else:
+            sigma += cfg.holdover_drift_ppb * 1e-9 * max(0, since)
+            best = (tb._pps.gps(host_ns), TimeQuality.PPS_HOLDOVER, round(sigma))
+    if tb._nmea.points and (best is None or best[2] > cfg.nmea_sigma_ms * 1e6):
+        line = tb._nmea
+        gps_ns = line.gps(host_ns) if len(line.points) >= 2 else _offset_only(line, host_ns)
+        best = (gps_ns, TimeQuality.NMEA_ONLY, round(cfg.nmea_sigma_ms * 1e6))
+    return best
+
+
+def _old_leap_at_gps(tb: Timebase, gps_ns: int) -> int:
+    """Timebase.leap_at_gps before it kept the span it found last."""
+    if tb.config.leap_seconds is not None:
+        return tb.config.leap_seconds
+    i = bisect.bisect_right(tb._leaps, (gps_ns, 1 << 30)) - 1
+    return tb._leaps[max(i, 0)][1]
+
+
+def _old_to_utc(tb: Timebase, host_ns: int) -> tuple[int, TimeQuality, int | None] | None:
+    found = _old_gps(tb, host_ns)
+    if found is None:
+        if tb.free_running_offset_ns is None:
+            return None
+        return host_ns + tb.free_running_offset_ns, TimeQuality.FREE_RUNNING, None
+    gps_ns, quality, sigma = found
+    return GPS_EPOCH_UTC_NS + gps_ns - _old_leap_at_gps(tb, gps_ns) * NS_PER_S, quality, sigma
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    lock_timeout_s=st.sampled_from([0.3, 2.5, 7.1]),
+    holdover_drift_ppb=st.sampled_from([0.0, 1000.0, 333.3]),
+    nmea_sigma_ms=st.sampled_from([0.001, 100.0, 0.7]),
+    leap_seconds=st.sampled_from([None, None, 18]),
+    start=st.sampled_from([(2016, 12, 31, 23, 59), (2026, 12, 31, 23, 59), (2026, 5, 1, 10, 0)]),
+    free_running=st.sampled_from([None, 1_700_000_000 * NS_PER_S]),
+    seed=st.integers(0, 2**32),
+)
+def test_stamps_are_what_the_old_lookups_give(
+    *,
+    lock_timeout_s: float,
+    holdover_drift_ppb: float,
+    nmea_sigma_ms: float,
+    leap_seconds: int | None,
+    start: tuple[int, int, int, int, int],
+    free_running: int | None,
+    seed: int,
+) -> None:
+    config = TimebaseConfig(
+        lock_timeout_s=lock_timeout_s,
+        holdover_drift_ppb=holdover_drift_ppb,
+        nmea_sigma_ms=nmea_sigma_ms,
+        leap_seconds=leap_seconds,
+        window=4,
+    )
+    tb = Timebase(config, free_running)
+    rng = random.Random(seed)
+    utc = utc_datetime_to_ns(dt.datetime(*start, tzinfo=dt.UTC)) + 40 * NS_PER_S
+    host = rng.randrange(10**12, 10**13)
+    for _ in range(250):
+        utc += NS_PER_S
+        host += NS_PER_S + rng.randint(-30_000, 30_000)
+        if rng.random() < 0.8:  # the second's PPS edge (sometimes missed, now and then off)
+            off = rng.choice([0, 0, 0, rng.randint(-(10**9), 10**9)])
+            tb.pps(PpsEdge(host_ns=host + off, sequence=0, source="t"))
+        if rng.random() < 0.9:  # its time mark, a leap count stated now and then
+            stated = rng.choice([None, None, None, 17, 18, 19])
+            mark = GpsTimeMark(Stamp(host), "t", utc - NS_PER_S, leap_seconds=stated)
+            tb.time_mark(mark, host + rng.randint(0, 200_000_000))
+        if rng.random() < 0.05:
+            host += rng.randint(0, 20 * NS_PER_S)  # a gap: holdover, then NMEA only
+        for _ in range(3):
+            at = host + rng.choice([0, rng.randint(-(2 * NS_PER_S), 3 * NS_PER_S)])
+            assert tb.to_utc(at) == _old_to_utc(tb, at)
+        # around the starts of the leap schedule's entries, and anywhere
+        start_ns = rng.choice(tb._leaps)[0]
+        for gps_ns in (start_ns - 1, start_ns, start_ns + 1, rng.randint(-(2**64), 2**64)):
+            assert tb.leap_at_gps(gps_ns) == _old_leap_at_gps(tb, gps_ns)
