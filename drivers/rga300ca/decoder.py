@@ -10,11 +10,11 @@ counting direction).
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 from drivers.base import Frame
+from drivers.fastrecord import fast_constructor
 from drivers.records import DeviceReply, ImuSample, ImuVariant, Record, Stamp
 from drivers.rga300ca import spec
 from drivers.rga300ca.options import Rga300caOptions
@@ -38,81 +38,11 @@ _DMU = ImuVariant.DMU_SCALED
 _TIMER_MASK = spec.TIMER_MODULUS - 1
 
 
-# ImuSample's generated __init__ (frozen: one object.__setattr__ per field) takes about
-# half of the per-packet budget at 200k packets/s, so the hot path fills the slots through
-# their descriptors instead: the same object, field for field.  If records.py ever changes
-# ImuSample's fields (or drops slots), the plain constructor is used: correct, only slower.
-_SAMPLE_FIELDS = (
-    "stamp",
-    "variant",
-    "gyro_x",
-    "gyro_y",
-    "gyro_z",
-    "accel_x",
-    "accel_y",
-    "accel_z",
-    "roll",
-    "pitch",
-    "temperature_c",
-    "timer_raw",
-    "timer_ticks",
-    "status",
-    "part_number",
-)
-
-
-def _sample_constructor() -> Callable[..., ImuSample]:
-    fields = dataclasses.fields(ImuSample)
-    if (
-        tuple(f.name for f in fields) != _SAMPLE_FIELDS
-        or "__slots__" not in vars(ImuSample)
-        or any(f.kw_only for f in fields)
-    ):
-        return ImuSample
-    new = object.__new__
-    setters = [getattr(ImuSample, name).__set__ for name in _SAMPLE_FIELDS]
-    s_stamp, s_var, s_gx, s_gy, s_gz, s_ax, s_ay, s_az = setters[:8]
-    s_roll, s_pitch, s_temp, s_traw, s_tticks, s_status, s_part = setters[8:]
-
-    def fast(  # noqa: PLR0917 (one argument per ImuSample field, in order)
-        stamp: Stamp,
-        variant: ImuVariant,
-        gyro_x: float | None,
-        gyro_y: float | None,
-        gyro_z: float | None,
-        accel_x: float | None,
-        accel_y: float | None,
-        accel_z: float | None,
-        roll: float | None,
-        pitch: float | None,
-        temperature_c: float | None,
-        timer_raw: int | None,
-        timer_ticks: int | None,
-        status: int | None = None,
-        part_number: int | None = None,
-    ) -> ImuSample:
-        sample: ImuSample = new(ImuSample)
-        s_stamp(sample, stamp)
-        s_var(sample, variant)
-        s_gx(sample, gyro_x)
-        s_gy(sample, gyro_y)
-        s_gz(sample, gyro_z)
-        s_ax(sample, accel_x)
-        s_ay(sample, accel_y)
-        s_az(sample, accel_z)
-        s_roll(sample, roll)
-        s_pitch(sample, pitch)
-        s_temp(sample, temperature_c)
-        s_traw(sample, timer_raw)
-        s_tticks(sample, timer_ticks)
-        s_status(sample, status)
-        s_part(sample, part_number)
-        return sample
-
-    return fast
-
-
-new_sample = _sample_constructor()
+# ImuSample's generated __init__ (frozen: one object.__setattr__ per field) would take
+# about half of the per-packet budget at 200k packets/s: the fast twin fills the slots
+# directly (see drivers.fastrecord), the same object field for field.
+new_sample = fast_constructor(ImuSample)
+_new_stamp = fast_constructor(Stamp)
 
 
 def linear_scales(options: Rga300caOptions) -> dict[str, tuple[float, float]]:
@@ -155,7 +85,7 @@ class Rga300caDecoder:
     def _stamp_of(self, frame: Frame) -> Stamp:
         stamp = self._stamp
         if stamp.arrival_ns != frame.arrival_ns:
-            stamp = self._stamp = Stamp(frame.arrival_ns)
+            stamp = self._stamp = _new_stamp(frame.arrival_ns)
         return stamp
 
     def _aa55(self, frame: Frame) -> ImuSample:

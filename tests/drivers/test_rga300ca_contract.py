@@ -11,7 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers import registry
+from drivers.base import Frame
 from drivers.records import DeviceReply, ImuSample, ImuVariant, Stamp
+from drivers.rga300ca.framer import Rga300caFramer
+from drivers.rga300ca.options import load_options
 from tests.drivers.contract import FramerContract, ProtocolCase
 from tests.drivers.rga300ca_strategies import reply_records
 
@@ -140,3 +143,55 @@ def test_packets_and_replies_mixed_any_chunking(variant: str, data: st.DataObjec
         else:
             assert isinstance(g, ImuSample)
             assert same_sample(dataclasses.replace(g, timer_ticks=0), want)
+
+
+class _ScanEveryChunk(Rga300caFramer):
+    """The framer before it buffered a packet's first part without a scan (the oracle)."""
+
+    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
+        self.stats.bytes_in += len(data)
+        if (
+            not self._buf
+            and self._idle_gap_ns
+            and self._last_arrival_ns
+            and arrival_ns - self._last_arrival_ns >= self._idle_gap_ns
+        ):
+            self._synced = True  # the line was quiet: the device starts something new
+        self._last_arrival_ns = arrival_ns
+        buf = self._buf + data if self._buf else bytes(data)
+        frames: list[Frame] = []
+        pos = self._scan(buf, arrival_ns, frames, final=False)
+        self._buf = buf[pos:]
+        return frames
+
+
+@pytest.mark.parametrize("variant", ["aa55", "dmu-scaled"])
+@settings(max_examples=80, deadline=None)
+@given(data=st.data())
+def test_framer_state_is_what_scanning_every_chunk_gives(variant: str, data: st.DataObject) -> None:
+    """Frames, counters and buffered bytes after every chunk, for packets, replies and
+    garbage in any chunking, with and without idle gaps between the chunks."""
+    options = load_options({"variant": variant, "idle_gap_ms": data.draw(st.sampled_from([0, 5]))})
+    samples = aa55_samples() if variant == "aa55" else dmu_samples()
+    pieces = data.draw(
+        st.lists(
+            st.one_of(
+                samples.map(lambda r: registry.encode("rga300ca", r, {"variant": variant})),
+                reply_records.map(lambda r: registry.encode("rga300ca", r, {"variant": variant})),
+                st.binary(max_size=30),
+                st.sampled_from([b"\xaa", b"\xaa\x55", b"\xff", b"\x55"]),
+            ),
+            max_size=10,
+        )
+    )
+    stream = b"".join(pieces)
+    cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=14)))
+    fast, oracle = Rga300caFramer(options), _ScanEveryChunk(options)
+    arrival = 1_000_000_000
+    for a, b in zip([0, *cuts], [*cuts, len(stream)], strict=True):
+        arrival += data.draw(st.sampled_from([1, 1_000_000, 10_000_000]))
+        assert fast.feed(stream[a:b], arrival) == oracle.feed(stream[a:b], arrival)
+        assert (fast._buf, fast._synced) == (oracle._buf, oracle._synced)
+        assert fast.stats == oracle.stats
+    assert fast.flush() == oracle.flush()
+    assert fast.stats == oracle.stats
