@@ -168,14 +168,6 @@ class _WindowHulls:
         self._front_lower: list[Point] = []  # leftmost vertex last
         self._front_upper: list[Point] = []
 
-    @property
-    def lower(self) -> list[Point]:
-        return self._front_lower + self._back_lower
-
-    @property
-    def upper(self) -> list[Point]:
-        return self._front_upper + self._back_upper
-
     def envelope(self, slope: float, newest_x: int) -> tuple[float, float]:
         """(min over the lower hull, max over the upper hull) of y - slope * (x - newest_x).
 
