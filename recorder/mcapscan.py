@@ -217,18 +217,18 @@ class McapScan:
             self.error = f"{type(exc).__name__}: {exc}"
 
     def _channel_filter(self, keep: Callable[[Channel], bool]) -> Callable[[int], bool]:
-        decided: dict[int, bool] = {}
+        """``keep`` as a lookup by channel id, asked once per declared channel."""
+        scan = self
 
-        def wanted(channel_id: int) -> bool:
-            ok = decided.get(channel_id)
-            if ok is None:
-                channel = self.channels.get(channel_id)
+        class Decisions(dict[int, bool]):
+            def __missing__(self, channel_id: int) -> bool:
+                channel = scan.channels.get(channel_id)
                 if channel is None:  # not declared (yet): a damaged file; nothing to decode with
                     return False
-                ok = decided[channel_id] = keep(channel)
-            return ok
+                ok = self[channel_id] = keep(channel)
+                return ok
 
-        return wanted
+        return Decisions().__getitem__  # a hit is one dict lookup, no Python call
 
     def _note(self, record: object) -> None:
         if isinstance(record, Header):
