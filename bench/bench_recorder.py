@@ -29,6 +29,9 @@ from pathlib import Path
 from typing import Any
 
 import psutil
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
@@ -157,8 +160,9 @@ def _call(target: Any, item: Item) -> None:
 
 
 def _peer_messages(items: list[Item]) -> tuple[list[tuple[str, Any, bytes, int]], int]:
-    """(topic, schema, payload, log_time) for every MCAP message ours writes, encoded
-    beforehand, so the peer pays only for the container."""
+    """(topic, record or Foxglove message class (its schema), payload, log_time) for
+    every MCAP message ours writes, encoded beforehand, so the peer pays only for the
+    container."""
     out: list[tuple[str, Any, bytes, int]] = []
     for it in items:
         lt = UTC0 + it.t_ns
@@ -169,18 +173,16 @@ def _peer_messages(items: list[Item]) -> tuple[list[tuple[str, Any, bytes, int]]
             port, rec = a
             out.append((topics.record(port, type(rec)), rec, schemas.encode_record(rec), lt))
             if isinstance(rec, GpsFix):
-                loc = views.gps_location(rec, lt, port)
+                loc = views.gps_location_bytes(rec, lt, port)
                 assert loc is not None
-                out.append((topics.location(port), loc, loc.SerializeToString(), lt))
+                out.append((topics.location(port), LocationFix, loc, lt))
         elif it.method == "write_pose":
             pose = a[0]
             out.append((topics.POSE, pose, schemas.encode_record(pose), lt))
-            for topic, msg in (
-                (topics.POSE_LOCATION, views.pose_location(pose)),
-                (topics.POSE_LOCAL, views.pose_in_frame(pose)),
-                (topics.TF, views.frame_transform(pose)),
-            ):
-                out.append((topic, msg, msg.SerializeToString(), lt))
+            out.append((topics.POSE_LOCATION, LocationFix, views.pose_location_bytes(pose), lt))
+            in_frame, transform = views.pose_frame_bytes(pose)
+            out.append((topics.POSE_LOCAL, PoseInFrame, in_frame, lt))
+            out.append((topics.TF, FrameTransform, transform, lt))
         elif it.method in ("write_pps", "write_clock"):
             topic = topics.PPS if it.method == "write_pps" else topics.CLOCK
             out.append((topic, a[0], schemas.encode_record(a[0]), lt))
@@ -200,8 +202,8 @@ def _peer_write(path: Path, messages: list[tuple[str, Any, bytes, int]], flush_n
             if cid is None:
                 if obj is None:
                     sid = 0
-                elif hasattr(obj, "DESCRIPTOR"):
-                    sch = schemas.foxglove_schema(type(obj))
+                elif isinstance(obj, type):  # a Foxglove view's message class
+                    sch = schemas.foxglove_schema(obj)
                     sid = w.register_schema(sch.name, sch.encoding, sch.data)
                 else:
                     sch = schemas.own_schema(type(obj))

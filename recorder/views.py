@@ -11,10 +11,8 @@ import math
 import operator
 import struct
 
-from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
 from foxglove_schemas_protobuf.Log_pb2 import Log
-from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
 from drivers.records import GpsFix, TruthState
 from fusion.pose import Pose
@@ -26,80 +24,6 @@ VEHICLE_FRAME = "base_link"
 _LOG_LEVELS = ((50, Log.FATAL), (40, Log.ERROR), (30, Log.WARNING), (20, Log.INFO), (10, Log.DEBUG))
 
 
-def _set_time(msg: LocationFix | PoseInFrame | FrameTransform | Log, time_ns: int) -> None:
-    msg.timestamp.seconds, msg.timestamp.nanos = divmod(time_ns, 1_000_000_000)
-
-
-def _location(
-    time_ns: int,
-    frame_id: str,
-    *,
-    lat_rad: float,
-    lon_rad: float,
-    alt_m: float | None,
-    sigma_e_m: float | None,
-    sigma_n_m: float | None,
-) -> LocationFix:
-    msg = LocationFix(
-        frame_id=frame_id,
-        latitude=math.degrees(lat_rad),
-        longitude=math.degrees(lon_rad),
-        altitude=alt_m if alt_m is not None else 0.0,
-    )
-    _set_time(msg, time_ns)
-    if sigma_e_m is not None and sigma_n_m is not None:
-        # ENU, row-major; the vertical is not known to us: leave it 0.
-        msg.position_covariance.extend([sigma_e_m**2, 0, 0, 0, sigma_n_m**2, 0, 0, 0, 0])
-        msg.position_covariance_type = LocationFix.DIAGONAL_KNOWN
-    else:
-        msg.position_covariance.extend([0.0] * 9)
-    return msg
-
-
-def gps_location(fix: GpsFix, time_ns: int, frame_id: str) -> LocationFix | None:
-    """A GPS fix as a LocationFix, or None when it has no position."""
-    if fix.lat_rad is None or fix.lon_rad is None:
-        return None
-    return _location(
-        time_ns,
-        frame_id,
-        lat_rad=fix.lat_rad,
-        lon_rad=fix.lon_rad,
-        alt_m=fix.alt_m,
-        sigma_e_m=fix.sigma_e_m,
-        sigma_n_m=fix.sigma_n_m,
-    )
-
-
-def pose_location(pose: Pose) -> LocationFix:
-    msg = _location(
-        pose.time_ns,
-        VEHICLE_FRAME,
-        lat_rad=pose.lat_rad,
-        lon_rad=pose.lon_rad,
-        alt_m=None,
-        sigma_e_m=pose.sigma_east_m,
-        sigma_n_m=pose.sigma_north_m,
-    )
-    msg.heading = pose.heading_rad
-    return msg
-
-
-def truth_location(truth: TruthState) -> LocationFix:
-    msg = _location(
-        truth.time_ns,
-        "truth",
-        lat_rad=truth.lat_rad,
-        lon_rad=truth.lon_rad,
-        alt_m=truth.alt_m,
-        sigma_e_m=None,
-        sigma_n_m=None,
-    )
-    if truth.heading_rad is not None:
-        msg.heading = truth.heading_rad
-    return msg
-
-
 def _enu_yaw_quaternion(heading_rad: float) -> tuple[float, float, float, float]:
     """(x, y, z, w) of the body yaw in ENU: heading is clockwise from north, ENU yaw
     counter-clockwise from east."""
@@ -107,33 +31,15 @@ def _enu_yaw_quaternion(heading_rad: float) -> tuple[float, float, float, float]
     return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
 
-def pose_in_frame(pose: Pose) -> PoseInFrame:
-    msg = PoseInFrame(frame_id=LOCAL_FRAME)
-    _set_time(msg, pose.time_ns)
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = pose.east_m, pose.north_m, 0.0
-    q = msg.pose.orientation
-    q.x, q.y, q.z, q.w = _enu_yaw_quaternion(pose.heading_rad)
-    return msg
-
-
-def frame_transform(pose: Pose) -> FrameTransform:
-    msg = FrameTransform(parent_frame_id=LOCAL_FRAME, child_frame_id=VEHICLE_FRAME)
-    _set_time(msg, pose.time_ns)
-    msg.translation.x, msg.translation.y, msg.translation.z = pose.east_m, pose.north_m, 0.0
-    q = msg.rotation
-    q.x, q.y, q.z, q.w = _enu_yaw_quaternion(pose.heading_rad)
-    return msg
-
-
-# -- the same messages serialized directly ---------------------------------------------
+# -- the messages serialized directly ---------------------------------------------------
 #
 # The writer makes three views per pose and one per truth state or fix; building a
 # protobuf object for each cost more than encoding the few fields by hand.  These
-# functions return exactly the ``SerializeToString()`` of the objects above (protobuf
-# writes fields in field-number order, leaves out implicit-presence fields that hold
-# +0.0, 0 or "", keeps -0.0 and NaN), and compute the values in the same order, so a
-# bad value fails with the same error; tests/recorder/test_views.py checks both
-# against the objects.
+# functions return exactly the ``SerializeToString()`` of the protobuf objects that
+# tests/recorder/views_reference.py builds (protobuf writes fields in field-number
+# order, leaves out implicit-presence fields that hold +0.0, 0 or "", keeps -0.0 and
+# NaN), and compute the values in the same order, so a bad value fails with the same
+# error; tests/recorder/test_views.py checks both against the objects.
 
 _DOUBLE = struct.Struct("<d")
 _COVARIANCE = struct.Struct("<9d")
@@ -166,7 +72,7 @@ def _double(tag: bytes, value: float) -> bytes:
 
 
 def _timestamp(time_ns: int) -> bytes:
-    """The body of a google.protobuf.Timestamp, as _set_time sets it."""
+    """The body of the google.protobuf.Timestamp (seconds, nanos) = divmod(time_ns, 1e9)."""
     seconds, nanos = divmod(operator.index(time_ns), 1_000_000_000)
     if not _INT64_MIN <= seconds <= _INT64_MAX:
         raise ValueError(f"Value out of range: {seconds}")  # protobuf's error
@@ -205,7 +111,7 @@ def _location_bytes(
 
 
 def _covariance(sigma_e_m: float | None, sigma_n_m: float | None) -> bytes:
-    """position_covariance and position_covariance_type, as _location sets them."""
+    """position_covariance (ENU, row-major, the vertical unknown: 0) and its type."""
     if sigma_e_m is None or sigma_n_m is None:
         return _NO_COVARIANCE
     values = _COVARIANCE.pack(sigma_e_m**2, 0, 0, 0, sigma_n_m**2, 0, 0, 0, 0)
@@ -213,7 +119,7 @@ def _covariance(sigma_e_m: float | None, sigma_n_m: float | None) -> bytes:
 
 
 def gps_location_bytes(fix: GpsFix, time_ns: int, frame_id: str) -> bytes | None:
-    """``gps_location(...).SerializeToString()``, or None when the fix has no position."""
+    """A GPS fix as a serialized LocationFix in ``frame_id``, or None when it has no position."""
     if fix.lat_rad is None or fix.lon_rad is None:
         return None
     latitude, longitude = math.degrees(fix.lat_rad), math.degrees(fix.lon_rad)
@@ -234,7 +140,7 @@ _TRUTH_FRAME_FIELD = _delimited(b"\x3a", b"truth")
 
 
 def truth_location_bytes(truth: TruthState) -> bytes:
-    """``truth_location(truth).SerializeToString()``"""
+    """A truth state as a serialized LocationFix in the frame ``truth``."""
     latitude, longitude = math.degrees(truth.lat_rad), math.degrees(truth.lon_rad)
     return _location_bytes(
         latitude,
@@ -253,7 +159,7 @@ _CHILD_FRAME_FIELD = _delimited(b"\x1a", VEHICLE_FRAME.encode())
 
 
 def pose_location_bytes(pose: Pose) -> bytes:
-    """``pose_location(pose).SerializeToString()``"""
+    """A pose as a serialized LocationFix of the vehicle, with its heading."""
     latitude, longitude = math.degrees(pose.lat_rad), math.degrees(pose.lon_rad)
     timestamp = _timestamp(pose.time_ns)
     return _location_bytes(
@@ -268,8 +174,8 @@ def pose_location_bytes(pose: Pose) -> bytes:
 
 
 def pose_frame_bytes(pose: Pose) -> tuple[bytes, bytes]:
-    """``pose_in_frame(pose)`` and ``frame_transform(pose)`` serialized; they share
-    their timestamp, position and orientation."""
+    """A pose as a serialized PoseInFrame (in ``local_enu``) and FrameTransform
+    (``local_enu`` -> ``base_link``); they share their timestamp, position and orientation."""
     # PoseInFrame: timestamp 1, frame_id 2, pose 3 (position 1, orientation 2);
     # FrameTransform: timestamp 1, parent 2, child 3, translation 4, rotation 5;
     # Vector3: x 1, y 2, z 3 (0: absent); Quaternion: x 1, y 2 (0: absent), z 3, w 4
@@ -293,7 +199,7 @@ def log_message(level: int, name: str, message: str, time_ns: int) -> Log:
     """``level`` is a Python logging level number (logging.INFO, ...)."""
     fox_level = next((fl for lv, fl in _LOG_LEVELS if level >= lv), Log.UNKNOWN)
     msg = Log(level=fox_level, name=name, message=message)
-    _set_time(msg, time_ns)
+    msg.timestamp.seconds, msg.timestamp.nanos = divmod(time_ns, 1_000_000_000)
     return msg
 
 

@@ -1,4 +1,5 @@
-"""The directly serialized Foxglove views are byte for byte the protobuf objects' bytes."""
+"""The directly serialized Foxglove views are byte for byte the protobuf objects' bytes
+(tests/recorder/views_reference.py builds the objects)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from hypothesis import strategies as st
 from drivers.records import FixMode, GpsFix, Stamp, TimeQuality, TruthState
 from fusion.pose import Pose
 from recorder import views
+from tests.recorder import views_reference
 
 # every double protobuf may meet: zeros of both signs, NaN, infinities, subnormals
 _floats = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True)
@@ -66,12 +68,12 @@ _OUT_OF_RANGE_NS = 2**63 * 10**9  # its Timestamp seconds overflow int64
 @example(time_ns=_OUT_OF_RANGE_NS, values=[1.0] * 5 + [1e200] * 2)  # which error first
 def test_pose_views(time_ns: int, values: list[float]) -> None:
     pose = _pose(time_ns, values)
-    expected = _outcome(lambda: views.pose_location(pose).SerializeToString())
+    expected = _outcome(lambda: views_reference.pose_location(pose).SerializeToString())
     assert _outcome(lambda: views.pose_location_bytes(pose)) == expected
     expected = _outcome(
         lambda: (
-            views.pose_in_frame(pose).SerializeToString(),
-            views.frame_transform(pose).SerializeToString(),
+            views_reference.pose_in_frame(pose).SerializeToString(),
+            views_reference.frame_transform(pose).SerializeToString(),
         )
     )
     assert _outcome(lambda: views.pose_frame_bytes(pose)) == expected
@@ -89,7 +91,7 @@ def test_truth_location(
     time_ns: int, lat: float, lon: float, alt: float | None, heading: float | None
 ) -> None:
     truth = TruthState(time_ns, lat, lon, alt_m=alt, heading_rad=heading)
-    expected = _outcome(lambda: views.truth_location(truth).SerializeToString())
+    expected = _outcome(lambda: views_reference.truth_location(truth).SerializeToString())
     assert _outcome(lambda: views.truth_location_bytes(truth)) == expected
 
 
@@ -135,7 +137,7 @@ def test_gps_location(
     )
 
     def reference() -> bytes | None:
-        msg = views.gps_location(fix, time_ns, frame_id)
+        msg = views_reference.gps_location(fix, time_ns, frame_id)
         return None if msg is None else msg.SerializeToString()
 
     assert _outcome(lambda: views.gps_location_bytes(fix, time_ns, frame_id)) == _outcome(reference)

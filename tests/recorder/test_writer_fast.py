@@ -19,7 +19,7 @@ from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, Truth
 from fusion.pose import Pose
 from recorder import schemas, topics, views
 from recorder.writer import _STATUS_SCHEMA, FileWriter, clock_state_utc, write_item
-from tests.recorder import samples
+from tests.recorder import samples, views_reference
 
 
 class _ReferenceWriter(FileWriter):
@@ -78,7 +78,7 @@ class _ReferenceWriter(FileWriter):
         self._ref_own(topics.record(port, type(record)), record, lt, pt, {"port": port})
         if isinstance(record, GpsFix):
             fix_time = record.time_utc_ns if record.time_utc_ns is not None else pt
-            loc = views.gps_location(record, fix_time, port)
+            loc = views_reference.gps_location(record, fix_time, port)
             if loc is not None:
                 self._ref_fox(topics.location(port), loc, lt, pt)
 
@@ -93,14 +93,16 @@ class _ReferenceWriter(FileWriter):
     def write_pose(self, pose: Pose, log_time_ns: int | None = None) -> None:
         lt = pose.time_ns if log_time_ns is None else log_time_ns
         self._ref_own(topics.POSE, pose, lt, pose.time_ns, {})
-        self._ref_fox(topics.POSE_LOCATION, views.pose_location(pose), lt, pose.time_ns)
-        self._ref_fox(topics.POSE_LOCAL, views.pose_in_frame(pose), lt, pose.time_ns)
-        self._ref_fox(topics.TF, views.frame_transform(pose), lt, pose.time_ns)
+        self._ref_fox(topics.POSE_LOCATION, views_reference.pose_location(pose), lt, pose.time_ns)
+        self._ref_fox(topics.POSE_LOCAL, views_reference.pose_in_frame(pose), lt, pose.time_ns)
+        self._ref_fox(topics.TF, views_reference.frame_transform(pose), lt, pose.time_ns)
 
     def write_truth(self, truth: TruthState, log_time_ns: int | None = None) -> None:
         lt = truth.time_ns if log_time_ns is None else log_time_ns
         self._ref_own(topics.TRUTH, truth, lt, truth.time_ns, {})
-        self._ref_fox(topics.TRUTH_LOCATION, views.truth_location(truth), lt, truth.time_ns)
+        self._ref_fox(
+            topics.TRUTH_LOCATION, views_reference.truth_location(truth), lt, truth.time_ns
+        )
 
     def write_status(self, status: Mapping[str, Any], log_time_ns: int | None = None) -> None:
         lt = 0 if log_time_ns is None else log_time_ns
