@@ -332,7 +332,7 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
         unset: dict[str, Any] = {s.name: () for s in specs if s.repeated}
         unset |= {s.name: None for s in specs if s.optional and not s.repeated}
         found = _plans[cls] = _DecodePlan(
-            {s.name: _from_wire(s, _generic_to_record(s)) for s in specs},
+            {s.name: _from_wire(s, _value_from_wire(s)) for s in specs},
             unset,
             fast_constructor(cls),
         )
@@ -342,23 +342,19 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
 _plans: dict[type[Any], _DecodePlan] = {}
 
 
-def _generic_to_record(spec: _FieldSpec) -> Callable[[Any], Any] | None:
-    return functools.partial(_to_record, spec.py_type) if spec.kind == "message" else None
-
-
-def _from_wire(
-    spec: _FieldSpec, to_record: Callable[[Any], Any] | None
-) -> Callable[[Any], Any] | None:
-    """How protobuf's value of a field becomes the record's (None: as it is);
-    ``to_record`` turns a nested message into its record (message fields only)."""
-    one: Callable[[Any], Any] | None
+def _value_from_wire(spec: _FieldSpec) -> Callable[[Any], Any] | None:
+    """How one protobuf value of the field becomes the record's (None: as it is); a
+    nested message's fields are mapped by name (:func:`_by_name_reader`)."""
     if spec.kind == "message":
-        assert to_record is not None
-        one = to_record
-    elif spec.kind in ("int_enum", "str_enum"):
-        one = _enum_member(spec.py_type)
-    else:
-        one = None
+        return _by_name_reader(spec.py_type).to_record
+    if spec.kind in ("int_enum", "str_enum"):
+        return _enum_member(spec.py_type)
+    return None
+
+
+def _from_wire(spec: _FieldSpec, one: Callable[[Any], Any] | None) -> Callable[[Any], Any] | None:
+    """How protobuf's value of the field becomes the record's (None: as it is), given
+    how one value does (``one``, None: as it is): a repeated field's values, each."""
     if not spec.repeated:
         return one
     if one is None:
@@ -379,24 +375,13 @@ def _enum_member(enum_type: Any) -> Callable[[Any], Any]:
     return member
 
 
-def _to_record(cls: type[Any], msg: Any) -> Any:
-    """Fields the message carries (ListFields: one call), by name; unknown ones (a newer
-    writer) are ignored, absent ones are None / () or the dataclass default."""
-    plan = _decode_plan(cls)
-    values = dict(plan.unset)
-    convert = plan.convert
-    for fd, value in msg.ListFields():
-        name = fd.name
-        if name in convert:
-            how = convert[name]
-            values[name] = value if how is None else how(value)
-    return plan.construct(**values)
-
-
 @dataclasses.dataclass(frozen=True, slots=True)
 class _RecordReader:
-    """:func:`_to_record` for the messages of one schema (a file's): the same mapping by
-    name, but looked up once per field of the schema, not once per field decoded."""
+    """Messages of one schema (a file's) as records of ``plan``'s class.  Fields the
+    message carries (ListFields: one call) are mapped to the record's by name; unknown
+    ones (a newer writer) are ignored, absent ones are None / () or the dataclass
+    default.  ``by_field`` holds that mapping looked up once per field of the schema,
+    so a decoded field costs one dict lookup; a field not in it goes by name."""
 
     # the schema's field -> (record field name, conversion or None), fields the record has
     by_field: dict[Any, tuple[str, Callable[[Any], Any] | None]]
@@ -419,6 +404,17 @@ class _RecordReader:
         return plan.construct(**values)
 
 
+def _by_name_reader(cls: type[Any]) -> _RecordReader:
+    """The reader of a message whose schema is not known beforehand: every field by name."""
+    found = _by_name_readers.get(cls)
+    if found is None:
+        found = _by_name_readers[cls] = _RecordReader({}, _decode_plan(cls))
+    return found
+
+
+_by_name_readers: dict[type[Any], _RecordReader] = {}
+
+
 def _record_reader(cls: type[Any], desc: Any) -> _RecordReader:
     specs = {spec.name: spec for spec in _field_specs_cached(cls)}
     plan = _decode_plan(cls)
@@ -429,7 +425,7 @@ def _record_reader(cls: type[Any], desc: Any) -> _RecordReader:
             continue
         if spec.kind == "message" and fd.message_type is not None:
             how = _from_wire(spec, _record_reader(spec.py_type, fd.message_type).to_record)
-        else:  # not a message in this schema: whatever _to_record makes of it
+        else:  # not a message in this schema: whatever the mapping by name makes of it
             how = plan.convert[fd.name]
         by_field[fd] = (fd.name, how)
     return _RecordReader(by_field, plan)

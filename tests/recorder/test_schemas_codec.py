@@ -1,5 +1,5 @@
 """MessageCodec.decode against the reference decode (upb, then the mapping by name of
-``schemas._to_record``): the same records, types, enum members and errors, for random
+``_reference_to_record``): the same records, types, enum members and errors, for random
 records, random and garbled bytes, and files whose schema differs from today's."""
 
 from __future__ import annotations
@@ -46,7 +46,21 @@ def records(cls: type[Any]) -> st.SearchStrategy[Any]:
 
 def _reference_decode(codec: schemas.MessageCodec, data: bytes) -> Any:
     record_type = schemas.TYPE_BY_SCHEMA[codec.schema_name]
-    return schemas._to_record(record_type, codec._message_class.FromString(data))
+    return _reference_to_record(record_type, codec._message_class.FromString(data))
+
+
+def _reference_to_record(cls: type[Any], msg: Any) -> Any:
+    """The plain mapping that schemas._RecordReader replaced: each field the message
+    carries looked up by name in the decode plan."""
+    plan = schemas._decode_plan(cls)
+    values = dict(plan.unset)
+    convert = plan.convert
+    for fd, value in msg.ListFields():
+        name = fd.name
+        if name in convert:
+            how = convert[name]
+            values[name] = value if how is None else how(value)
+    return plan.construct(**values)
 
 
 def _outcome(decode: Callable[[bytes], Any], data: bytes) -> Any:
