@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import struct
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
@@ -84,19 +84,24 @@ def chunk_data(chunk: Chunk) -> bytes:
 
 def chunk_records(
     chunk: Chunk,
-    keep: Callable[[int], bool] | None = None,
-    note: Callable[[Schema | Channel], None] | None = None,
-) -> list[Schema | Channel | Message]:
-    """The records of one chunk, CRC checked (faster than mcap's breakup_chunk, which
-    reads every field through a stream object); raises on any damage.
+    keep: Callable[[Channel], bool] | None = None,
+    channels: Mapping[int, Channel] | None = None,
+) -> tuple[list[Schema | Channel], list[Message]]:
+    """The schemas and channels a chunk declares, and its messages; CRC checked
+    (faster than mcap's breakup_chunk, which reads every field through a stream
+    object).  Pure: raises on any damage, and registers nothing anywhere.
 
-    ``keep(channel_id)``: messages of channels it refuses are left out (cheaply: their
-    payloads are never sliced).  ``note``: schemas and channels go to it as they are
-    read (so ``keep`` can already look at a channel the chunk itself declares) instead
-    of into the list.
+    ``keep(channel)``: only the messages of channels it accepts (asked once per
+    channel and chunk; their payloads are never copied otherwise); a channel is
+    the first declaration of its id, in ``channels`` (those seen before) or in the
+    chunk itself.  Messages of channels not declared by then are left out.
     """
     data = chunk_data(chunk)
-    records: list[Schema | Channel | Message] = []
+    declared: list[Schema | Channel] = []
+    messages: list[Message] = []
+    known = channels if channels is not None else {}
+    in_chunk: dict[int, Channel] = {}
+    decided: dict[int, bool] = {}
     pos, end = 0, len(data)
     head_size, message_head_size = _RECORD_HEAD.size, _MESSAGE_HEAD.size
     unpack_head, unpack_message = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
@@ -108,18 +113,24 @@ def chunk_records(
             raise ValueError("record runs past the end of its chunk")
         if opcode == _OP_MESSAGE:
             channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
-            if keep is None or keep(channel_id):
-                body = data[pos + message_head_size : body_end]
-                records.append(Message(channel_id, log_time, body, publish_time, sequence))
+            if keep is not None:
+                ok = decided.get(channel_id)
+                if ok is None:
+                    channel = known.get(channel_id) or in_chunk.get(channel_id)
+                    ok = decided[channel_id] = channel is not None and keep(channel)
+                if not ok:
+                    pos = body_end
+                    continue
+            body = data[pos + message_head_size : body_end]
+            messages.append(Message(channel_id, log_time, body, publish_time, sequence))
         elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
             stream = ReadDataStream(io.BytesIO(data[pos:body_end]))
-            declared = Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream)
-            if note is None:
-                records.append(declared)
-            else:
-                note(declared)
+            record = Schema.read(stream) if opcode == _OP_SCHEMA else Channel.read(stream)
+            declared.append(record)
+            if isinstance(record, Channel):
+                in_chunk.setdefault(record.id, record)
         pos = body_end
-    return records
+    return declared, messages
 
 
 def is_finished(path: str | Path) -> bool:
@@ -158,15 +169,16 @@ class McapScan:
     def messages(self, keep: Callable[[Channel], bool] | None = None) -> Iterator[Message]:
         """Messages in file order, each with its channel registered before it.
 
-        ``keep(channel)``: only the messages of channels it accepts (asked once per
-        channel); the others are skipped before their payloads are copied.
+        ``keep(channel)``: only the messages of channels it accepts; the others are
+        skipped before their payloads are copied.  It must be a cheap, pure test (it
+        runs inside the chunk walk, where an exception counts as a damaged chunk).
 
         Records are walked here rather than by mcap's StreamReader, which parses
         every message index (a Python call per indexed message): index and summary
         records are skipped, chunk and message headers are unpacked in one call.
         """
         f = self.stream
-        wanted = None if keep is None else self._channel_filter(keep)
+        decided: dict[int, bool] = {}  # keep's answers, for messages outside chunks
         crc = 0  # of the data section so far, for DataEnd's CRC (when the writer set one)
         try:
             magic = f.read(len(MAGIC))
@@ -193,16 +205,25 @@ class McapScan:
                     crc = zlib.crc32(body, zlib.crc32(head, crc))
                 if opcode == _OP_CHUNK:
                     try:
-                        inner = chunk_records(_chunk(body), wanted, self._note)
+                        declared, inner = chunk_records(_chunk(body), keep, self.channels)
                     except Exception:
                         self.skipped_chunks += 1
                         continue
+                    for record in declared:
+                        self._note(record)
                     self.chunks += 1
-                    yield from inner  # type: ignore[misc]  # only messages: note took the rest
+                    yield from inner
                 elif opcode == _OP_MESSAGE:
                     channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(body)
-                    if wanted is not None and not wanted(channel_id):
-                        continue
+                    if keep is not None:
+                        ok = decided.get(channel_id)
+                        if ok is None:
+                            channel = self.channels.get(channel_id)
+                            ok = channel is not None and keep(channel)
+                            if channel is not None:
+                                decided[channel_id] = ok
+                        if not ok:
+                            continue
                     yield Message(
                         channel_id, log_time, body[_MESSAGE_HEAD.size :], publish_time, sequence
                     )
@@ -215,20 +236,6 @@ class McapScan:
                     self._note(_NOTED[opcode].read(ReadDataStream(io.BytesIO(body))))
         except Exception as exc:  # truncation: EOFError, struct.error, ...
             self.error = f"{type(exc).__name__}: {exc}"
-
-    def _channel_filter(self, keep: Callable[[Channel], bool]) -> Callable[[int], bool]:
-        """``keep`` as a lookup by channel id, asked once per declared channel."""
-        scan = self
-
-        class Decisions(dict[int, bool]):
-            def __missing__(self, channel_id: int) -> bool:
-                channel = scan.channels.get(channel_id)
-                if channel is None:  # not declared (yet): a damaged file; nothing to decode with
-                    return False
-                ok = self[channel_id] = keep(channel)
-                return ok
-
-        return Decisions().__getitem__  # a hit is one dict lookup, no Python call
 
     def _note(self, record: object) -> None:
         if isinstance(record, Header):

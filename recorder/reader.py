@@ -77,21 +77,21 @@ def read_messages(
     with open(path, "rb") as f:
         scan = McapScan(f)
         decoders: dict[int, tuple[str, Callable[[bytes], Any]]] = {}
-
-        def keep(channel: Channel) -> bool:
-            if wanted is not None and channel.topic not in wanted:
-                return False
-            decode = decoder_for(channel, scan.schemas.get(channel.schema_id))
-            decoders[channel.id] = (channel.topic, decode)
-            return True
-
+        keep = None if wanted is None else (lambda channel: channel.topic in wanted)
         for message in scan.messages(keep):
             log_time = message.log_time
             if start_ns is not None and log_time < start_ns:
                 continue
             if end_ns is not None and log_time >= end_ns:
                 continue
-            topic, decode = decoders[message.channel_id]
+            found = decoders.get(message.channel_id)
+            if found is None:
+                channel = scan.channels.get(message.channel_id)
+                if channel is None:  # not declared (a damaged file): nothing to decode with
+                    continue
+                decode = decoder_for(channel, scan.schemas.get(channel.schema_id))
+                found = decoders[message.channel_id] = (channel.topic, decode)
+            topic, decode = found
             yield RecordedMessage(topic, log_time, message.publish_time, decode(message.data))
 
 

@@ -245,11 +245,11 @@ def _run(
     if recording is None:
         period = 0
     next_status: int | None = None
-    wait = None if pacer.speed.factor is None else pacer.wait  # max speed: nothing to wait for
+    wait = None if pacer.speed.factor is None else pacer.wait  # max speed: no call per event
     feed, pps = pipeline.feed, pipeline.pps
     write_truth = None if recording is None else recording.writer.write_truth
     raw_chunks = pps_edges = records = imu_samples = truth = 0
-    for log_time_ns, item, port in stream:
+    for log_time_ns, item, port in stream:  # each kind's host time as host_time() has it
         if wait is not None:
             wait(log_time_ns)
         if isinstance(item, RawChunk):

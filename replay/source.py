@@ -58,18 +58,15 @@ def events(
         wanted = [*device, topics.PPS, topics.TRUTH]
     for message in read_messages(path, topics=wanted):
         item = message.record
-        if not decoded and type(item) is RawChunk:  # most of a raw replay: checked first
+        if not decoded and isinstance(item, RawChunk | PpsEdge):  # most of a raw replay
             yield Event(message.log_time_ns, item)
         elif isinstance(item, TruthState):
             if message.topic == topics.TRUTH:
                 yield Event(message.log_time_ns, item)
-        elif decoded:
-            if isinstance(item, RECORD_TYPES):
-                port = topics.port_of(message.topic)
-                if port is not None:
-                    yield Event(message.log_time_ns, item, port)
-        elif isinstance(item, RawChunk | PpsEdge):
-            yield Event(message.log_time_ns, item)
+        elif decoded and isinstance(item, RECORD_TYPES):
+            port = topics.port_of(message.topic)
+            if port is not None:
+                yield Event(message.log_time_ns, item, port)
 
 
 def metadata(path: Path) -> dict[str, dict[str, str]]:

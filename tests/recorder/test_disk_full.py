@@ -152,10 +152,11 @@ def test_no_drops_at_design_rates(tmp_path: Path) -> None:
         i += 1
         time.sleep(0.01)
     summary = rec.close()
-    # The writer keeps up: nothing dropped, and the queue stays a small fraction of its
-    # capacity (a loaded CI machine can hold the writer thread off for a few 100 ms).
+    # The writer keeps up: nothing dropped, and the queue never held half of the run's
+    # input (a loaded CI machine holds the writer thread off for a few 100 ms, ~150
+    # items of ~470; a writer slower than half the input rate ends above half).
     assert summary["dropped"] == 0
-    assert summary["queue_high_water"] < RecorderConfig().queue_size // 20
+    assert summary["queue_high_water"] < summary["items_written"] // 2
 
 
 def test_malformed_item_is_rejected_and_recording_goes_on(tmp_path: Path) -> None:
