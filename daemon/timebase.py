@@ -37,6 +37,8 @@ from drivers.records import ClockState, GpsTimeMark, PpsEdge, TimeQuality
 MAX_RATE_ERROR = 500e-6  # a host clock is never off by more than this (crystal + NTP slew)
 NMEA_STEP_SIGMAS = 5.0  # a time mark this many nmea_sigma off the NMEA line is held out
 
+LeapSchedule = tuple[tuple[int, int], ...]  # (GPS ns from which it holds, GPS-UTC), by start
+
 
 @dataclass(frozen=True, slots=True)
 class TimebaseConfig:
@@ -144,15 +146,25 @@ class Timebase:
         # Recent marks as (host_ns of first arrival, gps second): the latch of gpsd.
         self._marks: deque[tuple[int, int, int]] = deque(maxlen=8)  # (host, gps_s, frac_ns)
         self._last_mark_s: int | None = None
-        # Leap schedule on the GPS scale: (gps_ns from which it holds, GPS-UTC).
-        self._leaps = _table_schedule()
+        # Leap schedule on the GPS scale: (gps_ns from which it holds, GPS-UTC).  A tuple,
+        # replaced whole and never changed in place: the recorder's thread reads it
+        # (to_utc) while the pipeline's thread may replace it, and _leap_span is keyed
+        # on its identity.
+        self._leaps: LeapSchedule = _table_schedule()
         # The entry of _leaps found last, as (schedule, from, until, GPS-UTC): stamps come
-        # in time order, so the next one almost always falls in the same span.
-        self._leap_span: tuple[list[tuple[int, int]], int, int, int] = ([], 0, 0, 0)
-        # Config products used on every stamp (the same floats the expressions give).
+        # in time order, so the next one almost always falls in the same span (~100 ns
+        # a lookup instead of ~270 for the bisection).  The span holds for the schedule
+        # it names, which cannot change; a replaced schedule is simply a miss.
+        self._leap_span: tuple[LeapSchedule, int, int, int] = ((), 0, 0, 0)
+        # Config products, worked out once (the same floats and ints the expressions give).
+        self._pps_latency_ns = round(config.pps_latency_us * 1e3)
+        self._max_fix_age_ns = config.max_fix_age_s * 1e9
         self._lock_timeout_ns = config.lock_timeout_s * 1e9
         self._holdover_per_ns = config.holdover_drift_ppb * 1e-9
+        self._pps_tolerance_ns = config.pps_tolerance_us * 1e3
+        self._nmea_delay_ns = round(config.nmea_delay_ms * 1e6)
         self._nmea_sigma_ns = config.nmea_sigma_ms * 1e6
+        self._nmea_step_ns = NMEA_STEP_SIGMAS * config.nmea_sigma_ms * 1e6
 
     # -- inputs --------------------------------------------------------------
 
@@ -169,8 +181,7 @@ class Timebase:
         self._marks.append((host_ns, sec, frac))
         if frac == 0 or mark.pps_aligned:
             # A whole-second epoch time: its message started nmea_delay after that second.
-            delay = round(self.config.nmea_delay_ms * 1e6)
-            self._nmea_add(host_ns, sec * NS_PER_S + delay)
+            self._nmea_add(host_ns, sec * NS_PER_S + self._nmea_delay_ns)
 
     def _nmea_add(self, host_ns: int, gps_ns: int) -> None:
         """A whole-second mark into the NMEA line, unless it is far off the line.
@@ -180,8 +191,7 @@ class Timebase:
         stamps are right again at once instead of after a whole window.
         """
         line = self._nmea
-        tolerance = NMEA_STEP_SIGMAS * self.config.nmea_sigma_ms * 1e6
-        if len(line.points) >= 2 and abs(line.gps(host_ns) - gps_ns) > tolerance:
+        if len(line.points) >= 2 and abs(line.gps(host_ns) - gps_ns) > self._nmea_step_ns:
             held, self._nmea_held = self._nmea_held, (host_ns, gps_ns)
             if held is None:
                 self.stats.nmea_outliers += 1
@@ -195,7 +205,7 @@ class Timebase:
     def pps(self, edge: PpsEdge) -> bool:
         """One PPS assert edge; True when it was accepted into the line."""
         self.stats.pps_edges += 1
-        h = edge.host_ns - round(self.config.pps_latency_us * 1e3)
+        h = edge.host_ns - self._pps_latency_ns
         if self._last_edge_host is not None and h <= self._last_edge_host:
             self.stats.reject("not-after-previous")
             return False
@@ -255,7 +265,7 @@ class Timebase:
     def leap_at_gps(self, gps_ns: int) -> int:
         if self.config.leap_seconds is not None:
             return self.config.leap_seconds
-        leaps = self._leaps
+        leaps = self._leaps  # read once: all below comes from this one (unchangeable) schedule
         schedule, since, until, leap = self._leap_span
         if schedule is leaps and since <= gps_ns < until:
             return leap
@@ -342,8 +352,8 @@ class Timebase:
             sec = (predicted + NS_PER_S // 2) // NS_PER_S
             off = abs(predicted - sec * NS_PER_S)
             since = max(0, h - self._last_edge_host)
-            sigma = line.sigma_ns(h, 1000.0) + self.config.holdover_drift_ppb * 1e-9 * since
-            tolerance = max(self.config.pps_tolerance_us * 1e3, 6 * sigma)
+            sigma = line.sigma_ns(h, 1000.0) + self._holdover_per_ns * since
+            tolerance = max(self._pps_tolerance_ns, 6 * sigma)
             if off <= tolerance:
                 self._off_line = 0
                 if from_fix is not None and from_fix != sec:
@@ -386,7 +396,7 @@ class Timebase:
         if last is None:
             return None, "no-fix"
         host, sec, frac = last
-        if h - host > self.config.max_fix_age_s * 1e9:
+        if h - host > self._max_fix_age_ns:
             return None, "fix-too-old"
         return sec + (2 if frac > 0.9 * NS_PER_S else 1), ""
 
@@ -408,11 +418,11 @@ class Timebase:
         # The receiver knows better than the table: its count holds from this second on.
         self.stats.leap_changes += 1
         start = gps_ns - gps_ns % NS_PER_S
-        self._leaps = [entry for entry in self._leaps if entry[0] < start]
-        self._leaps.append((start, mark.leap_seconds))
+        kept = [entry for entry in self._leaps if entry[0] < start]
+        self._leaps = (*kept, (start, mark.leap_seconds))  # published whole, in one step
 
 
-def _table_schedule() -> list[tuple[int, int]]:
+def _table_schedule() -> LeapSchedule:
     """The built-in leap second table as (GPS ns from which it holds, GPS-UTC)."""
     schedule = [(-(2**62), 0)]
     for year in range(1980, dt.datetime.now(dt.UTC).year + 2):
@@ -421,7 +431,7 @@ def _table_schedule() -> list[tuple[int, int]]:
             leap = leap_seconds_at_utc(utc_ns)
             if leap != schedule[-1][1]:
                 schedule.append((utc_ns - GPS_EPOCH_UTC_NS + leap * NS_PER_S, leap))
-    return schedule
+    return tuple(schedule)
 
 
 def _offset_only(line: _Line, host_ns: int) -> int:

@@ -302,3 +302,50 @@ def test_stamps_are_what_the_old_lookups_give(
         start_ns = rng.choice(tb._leaps)[0]
         for gps_ns in (start_ns - 1, start_ns, start_ns + 1, rng.randint(-(2**64), 2**64)):
             assert tb.leap_at_gps(gps_ns) == _old_leap_at_gps(tb, gps_ns)
+
+
+class _LookupOnPublish(Timebase):
+    """A Timebase whose leap schedule is looked up the moment it is bound to ``_leaps``.
+
+    That is what the recorder's thread (``to_utc`` when a file opens) may do while the
+    pipeline's thread replaces the schedule.  Each bound schedule is noted with what it
+    held when bound, to check that none is changed afterwards.
+    """
+
+    def __init__(self, config: TimebaseConfig, probe_gps_ns: list[int]) -> None:
+        self.published: list[tuple[object, list[tuple[int, int]]]] = []
+        self.probe_gps_ns: list[int] = []
+        super().__init__(config)
+        self.probe_gps_ns = probe_gps_ns
+
+    @property  # type: ignore[override]
+    def _leaps(self) -> tuple[tuple[int, int], ...]:
+        return self.__dict__["_bound_leaps"]  # type: ignore[no-any-return]
+
+    @_leaps.setter
+    def _leaps(self, schedule: tuple[tuple[int, int], ...]) -> None:
+        self.__dict__["_bound_leaps"] = schedule
+        self.published.append((schedule, list(schedule)))
+        for gps_ns in self.probe_gps_ns:
+            self.leap_at_gps(gps_ns)
+
+
+def test_a_lookup_while_the_receiver_states_a_new_leap_count_is_not_kept_stale() -> None:
+    # The receiver states GPS-UTC = 19 from 2027-01-01 on (the table says 18); a lookup
+    # lands right as the new schedule is bound.  Before the fix the schedule was bound
+    # without its new entry, then appended to: the span found (18 until the end of time)
+    # stayed cached for that same list, and every later stamp was 1 s off.
+    utc = utc_datetime_to_ns(dt.datetime(2027, 1, 1, 0, 0, 30, tzinfo=dt.UTC))
+    stated_gps_ns = utc - GPS_EPOCH_UTC_NS + 19 * NS_PER_S
+    later = stated_gps_ns + 3600 * NS_PER_S
+    before = stated_gps_ns - 3600 * NS_PER_S
+    tb = _LookupOnPublish(TimebaseConfig(), probe_gps_ns=[later, before])
+    assert tb.leap_at_gps(later) == 18
+    tb.time_mark(GpsTimeMark(Stamp(10**12), "t", utc, leap_seconds=19), 10**12)
+    assert tb.stats.leap_changes == 1
+    assert len(tb.published) == 2  # the table, then the receiver's schedule
+    assert tb.leap_at_gps(later) == 19 == _old_leap_at_gps(tb, later)
+    assert tb.leap_at_gps(before) == 18 == _old_leap_at_gps(tb, before)
+    assert tb.gps_to_utc(later) == utc + 3600 * NS_PER_S
+    for schedule, held in tb.published:
+        assert list(schedule) == held  # a bound schedule is never changed in place
