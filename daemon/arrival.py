@@ -184,24 +184,8 @@ class _WindowHulls:
     def append(self, x: int, y: int) -> None:
         point = (x, y)
         self._back.append(point)
-        # Andrew's monotone chain, written out for both hulls (the hot path of the
-        # smoother): a vertex strictly on the wrong side of its neighbour -> point goes.
-        lower = self._back_lower
-        while len(lower) >= 2:
-            (ox, oy), (ax, ay) = lower[-2], lower[-1]
-            if (ax - ox) * (y - oy) - (ay - oy) * (x - ox) < 0:
-                lower.pop()
-            else:
-                break
-        lower.append(point)
-        upper = self._back_upper
-        while len(upper) >= 2:
-            (ox, oy), (ax, ay) = upper[-2], upper[-1]
-            if (ax - ox) * (y - oy) - (ay - oy) * (x - ox) > 0:
-                upper.pop()
-            else:
-                break
-        upper.append(point)
+        _push_right(self._back_lower, point, 1)
+        _push_right(self._back_upper, point, -1)
         self.count += 1
         if self.count > self.size:
             self._drop_oldest()
@@ -225,6 +209,23 @@ class _WindowHulls:
         if upper_displaced:
             self._front_upper.extend(reversed(upper_displaced))
         self.count -= 1
+
+
+def _push_right(hull: list[Point], point: Point, sign: int) -> None:
+    """Append ``point`` (right of all) to a lower (sign 1) or upper (sign -1) hull.
+
+    Andrew's monotone chain: while the last vertex lies strictly above (lower hull)
+    or below (upper hull) the line from the vertex before it to ``point``, it is no
+    longer a vertex and is popped; collinear vertices stay.
+    """
+    px, py = point
+    while len(hull) >= 2:
+        (ox, oy), (ax, ay) = hull[-2], hull[-1]
+        if sign * ((ax - ox) * (py - oy) - (ay - oy) * (px - ox)) < 0:
+            hull.pop()
+        else:
+            break
+    hull.append(point)
 
 
 def _push_left(hull: list[Point], point: Point, sign: int) -> list[Point]:

@@ -29,7 +29,7 @@ from daemon.arrival import PeriodicSmoother, first_byte_host_ns, frame_end_offse
 from daemon.config import Config, DeviceConfig
 from daemon.timebase import Timebase
 from drivers import registry
-from drivers.base import Decoder, Framer
+from drivers.base import Decoder, Frame, Framer
 from drivers.fastrecord import fast_constructor
 from drivers.records import (
     ClockState,
@@ -179,17 +179,10 @@ class Pipeline:
         frames = state.framer.feed(data, arrival_ns)
         if not frames:
             return
-        baud, latency_ns, decode = state.device.baud, state.latency_ns, state.decoder.decode
+        baud, latency_ns = state.device.baud, state.latency_ns
         for frame, after in zip(frames, frame_end_offsets(data, frames), strict=True):
             first_byte = first_byte_host_ns(arrival_ns, after, len(frame.data), baud, latency_ns)
-            try:
-                records = decode(frame)
-                if type(records) is not tuple:  # a generator must finish inside the try
-                    records = list(records)
-            except Exception:  # a decoder bug must not stop the vehicle: count it
-                state.decode_errors += 1
-                continue
-            for record in records:
+            for record in _decode(state, frame):
                 self._record(state, record, first_byte)
 
     def pps(self, edge: PpsEdge) -> None:
@@ -255,12 +248,7 @@ class Pipeline:
             for state in self.ports.values():
                 for frame in state.framer.flush():
                     arrival = state.last_arrival_ns or 0
-                    try:
-                        records = list(state.decoder.decode(frame))
-                    except Exception:
-                        state.decode_errors += 1
-                        continue
-                    for record in records:
+                    for record in _decode(state, frame):
                         self._record(state, record, arrival)
         host = max((s.last_arrival_ns or 0 for s in self.ports.values()), default=0)
         summary = self.status_dict(host)
@@ -355,13 +343,13 @@ class Pipeline:
             self.filter.rejected_updates[kind] += 1
 
     def _pose(self, time_ns: int) -> None:
-        """The filter's pose at ``time_ns``, when one is due, to the outputs."""
-        period = self._pose_period_ns
+        """The filter's pose (the caller knows one is due at ``time_ns``) to the outputs."""
         if self.navigator is None:
             return
         pose = self.navigator.pose()
         if pose is None:
             return
+        period = self._pose_period_ns
         if period:
             self._next_pose_ns = (time_ns // period + 1) * period
         self.last_pose = pose
@@ -372,6 +360,20 @@ class Pipeline:
 
 _new_stamp = fast_constructor(Stamp)
 _new_raw_chunk = fast_constructor(RawChunk)
+
+
+def _decode(state: PortState, frame: Frame) -> Sequence[Record]:
+    """The records of one frame; none when the decoder fails on it (counted).
+
+    A decoder bug must not stop the vehicle: the whole frame is dropped.  A decoder
+    that returns a generator is run to the end here, inside the ``try``.
+    """
+    try:
+        records = state.decoder.decode(frame)
+        return records if type(records) is tuple else list(records)
+    except Exception:
+        state.decode_errors += 1
+        return ()
 
 
 @dataclass(frozen=True, slots=True)

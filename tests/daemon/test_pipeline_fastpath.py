@@ -1,10 +1,12 @@
 """The pipeline's per-chunk and per-record path against the one before its speed-up.
 
-``_OldPipeline`` keeps ``feed``, ``_record``, ``_stamp`` and ``_predict`` as they were
-(isinstance chains, a restamper cache by type, the port's latency read per frame); both
-run the same framers, decoders, smoothers and timebase, so any difference is the fast
-path's.  Inputs: the simulator's device bytes, re-chunked, with garbage, and a fake
-filter that rejects, fails and withholds poses now and then.
+``_OldPipeline`` keeps ``feed``, ``_record``, ``_stamp``, ``_predict`` and the flush of
+``close`` as they were (isinstance chains, a restamper cache by type, the port's latency
+read per frame, a decoder's records always put in a list); both run the same framers,
+decoders, smoothers and timebase, so any difference is the fast path's.  Inputs: the
+simulator's device bytes, re-chunked, with garbage; a fake filter that rejects, fails
+and withholds poses now and then; decoders that give tuples, lists or generators and
+fail now and then.
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import random
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import cache
 from types import SimpleNamespace
@@ -30,6 +33,7 @@ from daemon.pipeline import (
     _new_stamp,
     _restamper,
 )
+from drivers.base import Decoder, Frame, Framer
 from drivers.records import (
     ClockState,
     CompassReading,
@@ -69,13 +73,18 @@ class _OldPipeline(Pipeline):
             first_byte = first_byte_host_ns(
                 arrival_ns, after, len(frame.data), device.baud, device.latency_ns
             )
-            try:
-                records = list(state.decoder.decode(frame))
-            except Exception:
-                state.decode_errors += 1
-                continue
-            for record in records:
+            for record in _old_records(state, frame):
                 self._record(state, record, first_byte)
+
+    def close(self) -> dict[str, object]:
+        if not self.closed:  # the framers flushed as before; the summary is close's own
+            self.closed = True
+            for state in self.ports.values():
+                for frame in state.framer.flush():
+                    arrival = state.last_arrival_ns or 0
+                    for record in _old_records(state, frame):
+                        self._record(state, record, arrival)
+        return super().close()
 
     def _record(self, state: PortState, record: Record, first_byte_ns: int) -> None:
         stamped = self._old_stamp(state, record, first_byte_ns)
@@ -137,6 +146,16 @@ class _OldPipeline(Pipeline):
         if period and self._next_pose_ns is not None and time_ns < self._next_pose_ns:
             return
         self._pose(time_ns)
+
+
+def _old_records(state: PortState, frame: Frame) -> list[Record]:
+    """What feed and close did with a frame: its records always put in a list, none
+    (and a decode error counted) when the decoder failed."""
+    try:
+        return list(state.decoder.decode(frame))
+    except Exception:
+        state.decode_errors += 1
+        return []
 
 
 class _FakeNavigator:
@@ -284,3 +303,74 @@ def test_poses_on_the_grid_lines_as_before(
             pipe._predict(ImuSample(stamp, ImuVariant.AA55, gyro_z=0.0))
         runs.append((out.seen, navigator.calls, pipe.status_dict(time_ns)))
     assert runs[0] == runs[1]
+
+
+class _FlakyDecoder:
+    """A port's decoder whose records come as a tuple, a list or a generator, and which
+    now and then fails on a frame, before its first record or after some of them."""
+
+    def __init__(self, decoder: Decoder, rng: random.Random) -> None:
+        self.decoder, self.rng = decoder, rng
+
+    def decode(self, frame: Frame) -> Iterable[Record]:
+        records = list(self.decoder.decode(frame))
+        how = self.rng.choice(["tuple", "list", "generator", "fails", "fails midway"])
+        if how == "tuple":
+            return tuple(records)
+        if how == "list":
+            return records
+        if how == "fails":
+            raise ValueError("a decoder bug")
+        return _generate(records, fail_after=len(records) // 2 if how == "fails midway" else None)
+
+
+def _generate(records: list[Record], fail_after: int | None) -> Iterator[Record]:
+    for i, record in enumerate(records):
+        if i == fail_after:
+            raise ValueError("a decoder bug, records already given")
+        yield record
+    if fail_after is not None:
+        raise ValueError("a decoder bug after the last record")
+
+
+class _FlushesLastFrames:
+    """A port's framer whose flush also gives back the last frames it completed."""
+
+    def __init__(self, framer: Framer) -> None:
+        self.framer, self.stats = framer, framer.stats
+        self.last: deque[Frame] = deque(maxlen=5)
+
+    def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
+        frames = self.framer.feed(data, arrival_ns)
+        self.last.extend(frames)
+        return frames
+
+    def flush(self) -> list[Frame]:
+        return [*self.framer.flush(), *self.last]
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2**32), pps=st.booleans())
+def test_decoder_failures_drop_the_frame_and_are_counted_as_before(seed: int, pps: bool) -> None:
+    config = _config(pps, "periodic", 10.0)
+    inputs = _inputs(seed, pps)
+    runs = []
+    for cls in (Pipeline, _OldPipeline):
+        out, navigator = _Collect(), _FakeNavigator(seed)
+        pipe = cls(config, [out], navigator=navigator)  # type: ignore[arg-type]
+        for i, state in enumerate(pipe.ports.values()):
+            state.decoder = _FlakyDecoder(state.decoder, random.Random(seed + i))
+            state.framer = _FlushesLastFrames(state.framer)
+        for item in inputs:
+            if isinstance(item, PpsEdge):
+                pipe.pps(item)
+            else:
+                pipe.feed(item.port, item.arrival_ns, item.data)
+        in_feed = {name: state.decode_errors for name, state in pipe.ports.items()}
+        runs.append((out.seen, navigator.calls, pipe.close(), in_feed))
+    new, old = runs
+    assert repr(new) == repr(old)
+    assert new[0] == old[0] and new[1] == old[1] and new[2:] == old[2:]
+    errors_in_feed = sum(new[3].values())
+    errors = sum(p["decode_errors"] for p in new[2]["ports"].values())  # type: ignore[attr-defined]
+    assert 0 < errors_in_feed < errors  # failures in feed and in close's flush
