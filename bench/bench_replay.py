@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.report import write_section
-from bench.timing import best_of
+from bench.timing import best_of_interleaved
 from daemon.config import Config
 from daemon.pipeline import NullOutput, Pipeline
 from drivers.records import ClockState, PpsEdge, RawChunk, Record, TruthState
@@ -79,14 +79,17 @@ def stages(path: Path, repeat: int) -> dict[str, float]:
                 getattr(writer, name)(*args)
             writer.finish()
 
-    return {
-        "MCAP record walk alone": best_of(repeat, walk),
-        "read": best_of(repeat, read),
-        "decode + timebase": best_of(repeat, lambda: through(no_filter)),
-        "+ filter": best_of(repeat, lambda: through(config)),
-        "MCAP write alone": best_of(repeat, write),
-        "end to end (memsnav replay)": best_of(repeat, lambda: replay(path, out, config)),
-    }
+    return best_of_interleaved(
+        repeat,
+        {
+            "MCAP record walk alone": walk,
+            "read": read,
+            "decode + timebase": lambda: through(no_filter),
+            "+ filter": lambda: through(config),
+            "MCAP write alone": write,
+            "end to end (memsnav replay)": lambda: replay(path, out, config),
+        },
+    )
 
 
 class _CallLog(NullOutput):
@@ -180,7 +183,8 @@ def main(argv: list[str]) -> int:
             "A simulated drive (`memsnav simulate --duration "
             f"{args.duration:g}`, IMU + SiRF NMEA GPS + compass + PPS) replayed from its raw "
             "channels; CPU seconds of one process (best of "
-            f"{args.repeat}). Each row adds a stage; the last is `memsnav replay` itself.",
+            f"{args.repeat}, the stages run in turn). Each row adds a stage; the last is "
+            "`memsnav replay` itself.",
             "",
             "| IMU rate | stage | IMU samples | CPU s | IMU samples/s | x real time |",
             "|---|---|---|---|---|---|",

@@ -15,3 +15,13 @@ def best_of(repeat: int, fn: Callable[[], object]) -> float:
         fn()
         best = min(best, time.process_time() - t0)
     return best
+
+
+def best_of_interleaved(repeat: int, fns: dict[str, Callable[[], object]]) -> dict[str, float]:
+    """``best_of`` for several functions, run in turn ``repeat`` times: a slow spell of
+    the shared machine then hits every one of them, not one stage's whole series."""
+    best = dict.fromkeys(fns, math.inf)
+    for _ in range(repeat):
+        for name, fn in fns.items():
+            best[name] = min(best[name], best_of(1, fn))
+    return best
