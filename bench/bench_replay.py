@@ -204,7 +204,8 @@ def main(argv: list[str]) -> int:
             "'read' is the MCAP scan and payload decoding, 'decode + timebase' the daemon's "
             "framers, decoders and timebase (daemon.pipeline), 'filter' the Kalman filter's "
             "share (fusion), 'write' the recorder's FileWriter alone (protobuf payloads, MCAP "
-            "records, zstd chunks).",
+            "records, zstd chunks; raw chunks encoded, where the replay copies their recorded "
+            "payloads).",
         ]
     )
     write_section("replay", markdown)

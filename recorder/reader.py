@@ -30,6 +30,8 @@ class RecordedMessage(NamedTuple):
     log_time_ns: int  # arrival, UTC ns
     publish_time_ns: int  # measurement time, UTC ns
     record: Any
+    payload: bytes = b""  # the message's data as stored (``record`` decoded from it)
+    schema: Schema | None = None  # its channel's schema record as stored
 
 
 def decoder_for(channel: Channel, schema: Schema | None) -> Callable[[bytes], Any]:
@@ -76,7 +78,7 @@ def read_messages(
         return
     with open(path, "rb") as f:
         scan = McapScan(f)
-        decoders: dict[int, tuple[str, Callable[[bytes], Any]]] = {}
+        decoders: dict[int, tuple[str, Callable[[bytes], Any], Schema | None]] = {}
         keep = None if wanted is None else (lambda channel: channel.topic in wanted)
         for message in scan.messages(keep):
             log_time = message.log_time
@@ -89,10 +91,13 @@ def read_messages(
                 channel = scan.channels.get(message.channel_id)
                 if channel is None:  # not declared (a damaged file): nothing to decode with
                     continue
-                decode = decoder_for(channel, scan.schemas.get(channel.schema_id))
-                found = decoders[message.channel_id] = (channel.topic, decode)
-            topic, decode = found
-            yield RecordedMessage(topic, log_time, message.publish_time, decode(message.data))
+                schema = scan.schemas.get(channel.schema_id)
+                found = decoders[message.channel_id] = (
+                    channel.topic, decoder_for(channel, schema), schema
+                )  # fmt: skip
+            topic, decode, schema = found
+            data = message.data
+            yield RecordedMessage(topic, log_time, message.publish_time, decode(data), data, schema)
 
 
 def _read_indexed(
@@ -111,8 +116,9 @@ def _read_indexed(
             decode = decoders.get(channel.id)
             if decode is None:
                 decode = decoders[channel.id] = decoder_for(channel, schema)
+            data = message.data
             yield RecordedMessage(
-                channel.topic, message.log_time, message.publish_time, decode(message.data)
+                channel.topic, message.log_time, message.publish_time, decode(data), data, schema
             )
 
 

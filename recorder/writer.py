@@ -198,7 +198,11 @@ class FileWriter:
 
     # -- the write_* API (same names as Recorder) ------------------------------------
 
-    def write_raw(self, chunk: RawChunk, log_time_ns: int | None = None) -> None:
+    def write_raw(
+        self, chunk: RawChunk, log_time_ns: int | None = None, payload: bytes | None = None
+    ) -> None:
+        """``payload``: the chunk's encoding as another file holds it with this schema
+        (a replay copies raw chunks through instead of encoding them again)."""
         port = chunk.port
         channel_id = self._raw_channel_ids.get(port)
         if channel_id is None:  # a new port: checked before to_utc, registered after it
@@ -208,7 +212,8 @@ class FileWriter:
             schema = schemas.own_schema(type(chunk))
             channel_id = self._channel(topics.raw(port), schema, {"port": port})
             self._raw_channel_ids[port] = channel_id
-        self._add_message(channel_id, lt, schemas.encode_record(chunk), lt)
+        data = schemas.encode_record(chunk) if payload is None else payload
+        self._add_message(channel_id, lt, data, lt)
 
     def write_record(self, port: str, record: Record, log_time_ns: int | None = None) -> None:
         record_type = type(record)

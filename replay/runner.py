@@ -63,9 +63,13 @@ class RecordingOutput:
         self.writer = writer
         self.status_log_time_ns = 0  # set by the runner before it asks for a status
         self.poses = 0
+        # The input's payload of the chunk being fed, set by the runner: the pipeline
+        # hands that very chunk to on_raw first, which copies it instead of encoding it.
+        self.raw_payload: bytes | None = None
 
     def on_raw(self, chunk: RawChunk) -> None:
-        self.writer.write_raw(chunk)
+        payload, self.raw_payload = self.raw_payload, None
+        self.writer.write_raw(chunk, payload=payload)
 
     def on_record(self, port: str, record: Record) -> None:
         self.writer.write_record(port, record)
@@ -249,13 +253,15 @@ def _run(
     feed, pps = pipeline.feed, pipeline.pps
     write_truth = None if recording is None else recording.writer.write_truth
     raw_chunks = pps_edges = records = imu_samples = truth = 0
-    for log_time_ns, item, port in stream:  # each kind's host time as host_time() has it
+    for log_time_ns, item, port, payload in stream:  # host time of each kind as host_time()
         if wait is not None:
             wait(log_time_ns)
         if isinstance(item, RawChunk):
             host = item.arrival_ns
             to_log.offset_ns = log_time_ns - host
             raw_chunks += 1
+            if recording is not None:
+                recording.raw_payload = payload
             feed(item.port, host, item.data)
         elif isinstance(item, TruthState):
             truth += 1

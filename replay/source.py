@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from drivers.records import PpsEdge, RawChunk, Record, TruthState
-from recorder import topics
+from recorder import schemas, topics
 from recorder.mcapscan import McapScan
 from recorder.reader import read_messages
 
@@ -37,6 +37,9 @@ class Event(NamedTuple):
     log_time_ns: int
     item: RawChunk | PpsEdge | Record | TruthState
     port: str | None = None
+    # a RawChunk's payload as recorded, when it is exactly what the recorder writes for
+    # that chunk today (same schema): a replay copies it instead of encoding it again
+    payload: bytes | None = None
 
 
 def events(
@@ -56,9 +59,17 @@ def events(
             else [topics.raw(p) for p in names]
         )
         wanted = [*device, topics.PPS, topics.TRUTH]
+    ours = schemas.own_schema(RawChunk)
+    checked, same = None, False  # the last raw channel schema compared with ours
     for message in read_messages(path, topics=wanted):
         item = message.record
-        if not decoded and isinstance(item, RawChunk | PpsEdge):  # most of a raw replay
+        if not decoded and isinstance(item, RawChunk):  # most of a raw replay
+            schema = message.schema
+            if schema is not checked:
+                checked = schema
+                same = schema is not None and (schema.name, schema.data) == (ours.name, ours.data)
+            yield Event(message.log_time_ns, item, None, message.payload if same else None)
+        elif not decoded and isinstance(item, PpsEdge):
             yield Event(message.log_time_ns, item)
         elif isinstance(item, TruthState):
             if message.topic == topics.TRUTH:

@@ -12,6 +12,9 @@ import json
 from pathlib import Path
 
 import pytest
+from google.protobuf import descriptor_pb2
+from mcap.reader import make_reader
+from mcap.writer import Writer
 
 from daemon.config import parse_config
 from daemon.pipeline import Pipeline
@@ -20,6 +23,7 @@ from fusion.pose import Pose
 from memsnav.cli import main
 from recorder.reader import read_messages
 from recorder.writer import FileWriter
+from replay import source
 from replay.pacer import ManualClock, parse_speed
 from replay.runner import CONFIG_METADATA, RecordingOutput, recording_config, replay
 from replay.sim.devices import DEFAULT_PORTS, device_streams
@@ -179,3 +183,64 @@ def test_evaluate_from_raw_bytes_equals_from_decoded_channels(
     assert raw == decoded
     rows = json.loads(raw)["results"]
     assert [r["interval_s"] for r in rows] == [1, 10] and all(r["runs"] == 1 for r in rows)
+
+
+def _with_other_raw_schema(src: Path, dst: Path) -> None:
+    """``src`` rewritten with a RawChunk schema that has one more (appended) field."""
+    with open(src, "rb") as f_in, open(dst, "wb") as f_out:
+        reader = make_reader(f_in)
+        writer = Writer(f_out)
+        writer.start()
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.id not in channel_ids:
+                assert schema is not None
+                if schema.id not in schema_ids:
+                    data = schema.data
+                    if schema.name == "memsnav.RawChunk":
+                        files = descriptor_pb2.FileDescriptorSet.FromString(data)
+                        for file in files.file:
+                            for msg in file.message_type:
+                                if msg.name == "RawChunk":
+                                    extra = msg.field.add()
+                                    extra.name, extra.number = "note", 99
+                                    extra.type = extra.TYPE_STRING
+                                    extra.label = extra.LABEL_OPTIONAL
+                        data = files.SerializeToString()
+                    schema_ids[schema.id] = writer.register_schema(
+                        schema.name, schema.encoding, data
+                    )
+                channel_ids[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schema_ids[schema.id],
+                    dict(channel.metadata),
+                )  # fmt: skip
+            writer.add_message(
+                channel_ids[channel.id], message.log_time, message.data, message.publish_time
+            )
+        for metadata in reader.iter_metadata():
+            writer.add_metadata(metadata.name, dict(metadata.metadata))
+        writer.finish()
+
+
+def test_raw_chunks_are_copied_through_only_under_the_same_schema(
+    recording: Path, tmp_path: Path
+) -> None:
+    stored = [m.payload for m in read_messages(recording, topics=[f"/{p}/raw" for p in PORTS])]
+    raw = [e for e in source.events(recording, ports=PORTS) if isinstance(e.item, RawChunk)]
+    assert len(raw) == len(stored) > 100
+    assert [e.payload for e in raw] == stored  # handed on as recorded, to be copied
+    # another schema for the same record: nothing is copied, the chunks are encoded anew
+    other = tmp_path / "other-schema.mcap"
+    _with_other_raw_schema(recording, other)
+    raw_other = [e for e in source.events(other, ports=PORTS) if isinstance(e.item, RawChunk)]
+    assert [e.item for e in raw_other] == [e.item for e in raw]
+    assert all(e.payload is None for e in raw_other)
+    out_a, out_b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    config = recording_config(recording)
+    replay(recording, out_a, config)
+    replay(other, out_b, config)
+    topics = [f"/{p}/raw" for p in PORTS] + ["/pose"]
+    a = [(m.topic, m.log_time_ns, m.payload) for m in read_messages(out_a, topics=topics)]
+    b = [(m.topic, m.log_time_ns, m.payload) for m in read_messages(out_b, topics=topics)]
+    assert a == b  # the same bytes either way: the copy is what encoding gives
