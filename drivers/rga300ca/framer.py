@@ -248,7 +248,8 @@ class Rga300caFramer:
         serial or version reply.  Rare (1 in 256), so only then look one frame further:
         a reading not followed by a valid frame loses; a packet followed by a packet
         wins; otherwise replies win when a reply follows them (commands are answered
-        together, e.g. ``RSv``), the packet in any other case.
+        together, e.g. ``RSv``) and the frame after that is valid too, the packet in
+        any other case.
         1: the packet, 0: the reply, -1: wait for more bytes."""
         _, reply_length = self._match_reply(buf, pos, n, final)
         if reply_length == 0:
@@ -261,9 +262,18 @@ class Rga300caFramer:
             return 1
         if after_reply is None or after_packet is None:
             return -1
-        if after_packet == "":
-            return 0
-        return 0 if after_reply == "reply" else 1
+        if after_reply == "reply":
+            # the reply reading must hold one frame further: a packet whose first bytes
+            # read as a version text and a one-byte reply leaves garbage after them
+            _, second = self._match_reply(buf, pos + reply_length, n, final)
+            if second <= 0:  # (0 cannot be: _next_frame found a reply there)
+                return -1 if second < 0 else 1
+            beyond = self._next_frame(buf, pos + reply_length + second, n, final)
+            if beyond is None:
+                return -1
+            return 1 if beyond == "" else 0
+        return 0 if after_packet == "" else 1
+
 
     def _next_frame(self, buf: bytes, at: int, n: int, final: bool) -> str | None:
         """What starts at ``at``: "packet", "reply", "end" (of the stream, at flush),

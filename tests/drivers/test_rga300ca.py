@@ -359,6 +359,19 @@ def test_back_to_back_serial_replies_are_not_read_as_a_packet() -> None:
     assert kinds == ["sample", "serial", "serial", "serial"]
 
 
+def test_a_packet_that_begins_like_a_version_reply_stays_a_packet() -> None:
+    # found by hypothesis: FF 'n' '$' reads as a version reply and the 'C' after it as
+    # the scaled-mode reply, but then comes garbage; the 18 bytes check out as a packet
+    options = {"variant": "dmu-scaled"}
+    packet = bytes.fromhex("ff6e24433a0000000000000000046600 0079".replace(" ", ""))
+    assert packet[:4] == b"\xffn$C"
+    for stream in (packet, packet + b"C", packet + b"R", packet + packet):
+        for cut in range(len(stream) + 1):
+            framer = rga300ca.make_framer(options)
+            frames = framer.feed(stream[:cut]) + framer.feed(stream[cut:]) + framer.flush()
+            assert frames[0].data == packet, (stream, cut)
+
+
 def test_chance_match_after_garbage_does_not_eat_the_next_packet() -> None:
     # found by hypothesis: after a byte of garbage inside the first packet, an FF in it
     # starts a false 18-byte match (8-bit sum) overlapping the second, intact packet
