@@ -274,7 +274,6 @@ class Rga300caFramer:
             return 1 if beyond == "" else 0
         return 0 if after_packet == "" else 1
 
-
     def _next_frame(self, buf: bytes, at: int, n: int, final: bool) -> str | None:
         """What starts at ``at``: "packet", "reply", "end" (of the stream, at flush),
         "" (nothing valid), or None (the bytes are not there yet).  A version text
