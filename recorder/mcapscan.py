@@ -96,10 +96,10 @@ def chunk_records(
     the first declaration of its id, in ``channels`` (those seen before) or in the
     chunk itself.  Messages of channels not declared by then are left out.
     """
+    known = channels if channels is not None else {}
     data = chunk_data(chunk)
     declared: list[Schema | Channel] = []
     messages: list[Message] = []
-    known = channels if channels is not None else {}
     in_chunk: dict[int, Channel] = {}
     decided: dict[int, bool] = {}
     pos, end = 0, len(data)
@@ -116,8 +116,7 @@ def chunk_records(
             if keep is not None:
                 ok = decided.get(channel_id)
                 if ok is None:
-                    channel = known.get(channel_id) or in_chunk.get(channel_id)
-                    ok = decided[channel_id] = channel is not None and keep(channel)
+                    ok = _decide(keep, decided, channel_id, known, in_chunk)
                 if not ok:
                     pos = body_end
                     continue
@@ -131,6 +130,23 @@ def chunk_records(
                 in_chunk.setdefault(record.id, record)
         pos = body_end
     return declared, messages
+
+
+def _decide(
+    keep: Callable[[Channel], bool],
+    decided: dict[int, bool],
+    channel_id: int,
+    *declared: Mapping[int, Channel],
+) -> bool:
+    """``keep``'s answer for a channel, in ``decided`` from then on; the first of
+    ``declared`` that has the id declares it.  An id not declared yet is refused
+    without a note: its declaration may still come."""
+    for channels in declared:
+        channel = channels.get(channel_id)
+        if channel is not None:
+            ok = decided[channel_id] = keep(channel)
+            return ok
+    return False
 
 
 def is_finished(path: str | Path) -> bool:
@@ -218,10 +234,7 @@ class McapScan:
                     if keep is not None:
                         ok = decided.get(channel_id)
                         if ok is None:
-                            channel = self.channels.get(channel_id)
-                            ok = channel is not None and keep(channel)
-                            if channel is not None:
-                                decided[channel_id] = ok
+                            ok = _decide(keep, decided, channel_id, self.channels)
                         if not ok:
                             continue
                     yield Message(
