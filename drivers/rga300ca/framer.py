@@ -81,16 +81,7 @@ class Rga300caFramer:
         self._synced = True
 
     def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
-        self.stats.bytes_in += len(data)
-        if (
-            not self._buf
-            and self._idle_gap_ns
-            and self._last_arrival_ns
-            and arrival_ns - self._last_arrival_ns >= self._idle_gap_ns
-        ):
-            self._synced = True  # the line was quiet: the device starts something new
-        self._last_arrival_ns = arrival_ns
-        buf = self._buf + data if self._buf else bytes(data)
+        buf = self._take(data, arrival_ns)
         if len(buf) < self._length and self._header.startswith(buf[: len(self._header)]):
             # the first part of a packet (a packet often comes in two reads): what
             # _scan would do (wait for the rest), without scanning
@@ -100,6 +91,19 @@ class Rga300caFramer:
         pos = self._scan(buf, arrival_ns, frames, final=False)
         self._buf = buf[pos:]
         return frames
+
+    def _take(self, data: bytes, arrival_ns: int) -> bytes:
+        """A chunk in: counted, an idle gap noted; the buffered bytes with it appended."""
+        self.stats.bytes_in += len(data)
+        if (
+            not self._buf
+            and self._idle_gap_ns
+            and self._last_arrival_ns
+            and arrival_ns - self._last_arrival_ns >= self._idle_gap_ns
+        ):
+            self._synced = True  # the line was quiet: the device starts something new
+        self._last_arrival_ns = arrival_ns
+        return self._buf + data if self._buf else bytes(data)
 
     def flush(self) -> list[Frame]:
         frames: list[Frame] = []

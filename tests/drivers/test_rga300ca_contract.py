@@ -149,16 +149,7 @@ class _ScanEveryChunk(Rga300caFramer):
     """The framer before it buffered a packet's first part without a scan (the oracle)."""
 
     def feed(self, data: bytes, arrival_ns: int = 0) -> list[Frame]:
-        self.stats.bytes_in += len(data)
-        if (
-            not self._buf
-            and self._idle_gap_ns
-            and self._last_arrival_ns
-            and arrival_ns - self._last_arrival_ns >= self._idle_gap_ns
-        ):
-            self._synced = True  # the line was quiet: the device starts something new
-        self._last_arrival_ns = arrival_ns
-        buf = self._buf + data if self._buf else bytes(data)
+        buf = self._take(data, arrival_ns)
         frames: list[Frame] = []
         pos = self._scan(buf, arrival_ns, frames, final=False)
         self._buf = buf[pos:]
