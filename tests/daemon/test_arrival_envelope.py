@@ -10,7 +10,7 @@ import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-from daemon.arrival import PeriodicSmoother
+from daemon.arrival import PeriodicSmoother, _push_left, _push_right
 from daemon.pipeline import _restamper
 from drivers.records import CompassReading, ImuSample, ImuVariant, Stamp, TimeQuality
 
@@ -111,7 +111,8 @@ def test_smoother_gives_what_the_old_implementation_gives(
 
 
 class OldSmoother:
-    """daemon.arrival.PeriodicSmoother before its hot path was written out (the oracle)."""
+    """daemon.arrival.PeriodicSmoother before its hot path was written out (the oracle;
+    the hull insertions are daemon.arrival's own, which came back unchanged)."""
 
     def __init__(self, slope_window: int = 512, offset_window: int = 64, min_points: int = 8):
         self.slope_window = slope_window
@@ -209,8 +210,8 @@ class _OldHulls:
     def append(self, x: int, y: int) -> None:
         point = (x, y)
         self._back.append(point)
-        _old_push_right(self._back_lower, point, 1)
-        _old_push_right(self._back_upper, point, -1)
+        _push_right(self._back_lower, point, 1)
+        _push_right(self._back_upper, point, -1)
         self.count += 1
         if self.count > self.size:
             self._drop_oldest()
@@ -220,8 +221,8 @@ class _OldHulls:
             for point in reversed(self._back):
                 self._front.append(
                     (
-                        _old_push_left(self._front_lower, point, 1),
-                        _old_push_left(self._front_upper, point, -1),
+                        _push_left(self._front_lower, point, 1),
+                        _push_left(self._front_upper, point, -1),
                     )
                 )
             self._back.clear()
@@ -235,30 +236,3 @@ class _OldHulls:
         if upper_displaced:
             self._front_upper.extend(reversed(upper_displaced))
         self.count -= 1
-
-
-def _old_push_right(hull: list[Point], point: Point, sign: int) -> None:
-    """Append ``point`` (right of all) to a lower (sign 1) or upper (sign -1) hull."""
-    px, py = point
-    while len(hull) >= 2:
-        (ox, oy), (ax, ay) = hull[-2], hull[-1]
-        # a lies strictly on the wrong side of o -> point: no longer a vertex.
-        if sign * ((ax - ox) * (py - oy) - (ay - oy) * (px - ox)) < 0:
-            hull.pop()
-        else:
-            break
-    hull.append(point)
-
-
-def _old_push_left(hull: list[Point], point: Point, sign: int) -> list[Point]:
-    """Add ``point`` (left of all) to a hull stored leftmost last; the vertices it displaced."""
-    px, py = point
-    displaced: list[Point] = []
-    while len(hull) >= 2:
-        (ox, oy), (ax, ay) = hull[-2], hull[-1]
-        if sign * ((ax - px) * (oy - py) - (ay - py) * (ox - px)) < 0:
-            displaced.append(hull.pop())
-        else:
-            break
-    hull.append(point)
-    return displaced
