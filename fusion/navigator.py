@@ -179,6 +179,7 @@ class Navigator:
         self._gyro_spreads: list[float] = []
         self._accel_spreads: list[float] = []
         self._compass_sum = [0.0, 0.0]
+        self._moving_from: tuple[int, float, float] | None = None  # (time, v_n, v_e) at start
         # covariance window
         self._win = [0.0] * 9  # T, an, ae, c, s, dvn/dth, dve/dth, dvn/dph, dve/dph (x dt)
         self._win_count = 0
@@ -209,14 +210,14 @@ class Navigator:
         self._bias_at = [block_at - nav for block_at in self._block_at]  # element 0 of each in _xb
         self._index_layout()
 
-    def _initial_covariance(self) -> Matrix:
+    def _initial_covariance(self, tilt_sigma_rad: float = math.radians(0.3)) -> Matrix:
         c = self.config
         P = np.zeros((self.dim, self.dim))
         P[N, N] = P[E, E] = c.initial_position_sigma_m**2
         P[VN, VN] = P[VE, VE] = c.initial_velocity_sigma_mps**2
         P[PSI, PSI] = math.radians(c.initial_heading_sigma_deg) ** 2
         if self.tilt:
-            P[5, 5] = P[6, 6] = math.radians(0.3) ** 2
+            P[5, 5] = P[6, 6] = tilt_sigma_rad**2
             P[7, 7] = P[8, 8] = math.radians(0.05) ** 2
         for at, (_, block) in zip(self._block_at, self.blocks, strict=True):
             P[at : at + block.size, at : at + block.size] = block.initial_covariance()
@@ -577,7 +578,11 @@ class Navigator:
         self._detector.gps(fix.stamp.time_ns, fix.speed_mps)
         if self.phase is STATIC_INIT:
             self.n, self.e = north, east
-            if (fix.speed_mps or 0.0) > 2.0 * self.config.standstill.max_gps_speed_mps:
+            if self._moving_start(fix):
+                return self._try_gps_heading(fix, north, east)
+            if self._moving_from is None and (
+                (fix.speed_mps or 0.0) > 2.0 * self.config.standstill.max_gps_speed_mps
+            ):
                 self._restart_static()  # moving: the average would not be a levelling
             return True
         if self.phase is WAIT_HEADING:
@@ -712,10 +717,63 @@ class Navigator:
         self._init_count = 0
         self._compass_sum = [0.0, 0.0]
         self._gyro_spreads, self._accel_spreads = [], []
+        self._moving_from = None
 
-    def _finish_static(self, t: int) -> None:
+    def _moving_start(self, fix: GpsFix) -> bool:
+        """A start while driving: True once ``init_static_s`` of driving has been averaged.
+
+        The window opens at a fix faster than ``heading_init_speed_mps`` (the IMU sums start
+        again there) and closes at the first such fix ``init_static_s`` later; a slower fix
+        in between, or one without velocity, abandons it."""
+        c = self.config
+        if not c.init_in_motion or self.time_ns is None:
+            return False
+        assert fix.stamp.time_ns is not None
+        moving = (
+            fix.vel_n is not None
+            and fix.vel_e is not None
+            and math.hypot(fix.vel_n, fix.vel_e) >= c.heading_init_speed_mps
+        )
+        if not moving:
+            if self._moving_from is not None:
+                self._restart_static()
+            return False
+        assert fix.vel_n is not None and fix.vel_e is not None
+        if self._moving_from is None:
+            self._restart_static()
+            self._moving_from = (fix.stamp.time_ns, fix.vel_n, fix.vel_e)
+            return False
+        t0, vn0, ve0 = self._moving_from
+        span_s = (fix.stamp.time_ns - t0) * 1e-9
+        if span_s < c.init_static_s or self._init_count == 0:
+            return False
+        self._finish_moving(span_s, (vn0, ve0), (fix.vel_n, fix.vel_e))
+        return True
+
+    def _finish_moving(
+        self, span_s: float, v0: tuple[float, float], v1: tuple[float, float]
+    ) -> None:
+        """Level from a window of driving: the mean specific force less the mean
+        acceleration (the GPS velocity's change, in the body frame at the mean course) is
+        gravity.  The gyro biases stay at the sensor model's (0 after its nominal
+        calibration): the mean rate less the GPS course's rate was tried and is worse, a few
+        degrees of course noise over the window outweigh a MEMS gyro's turn-on bias."""
         k = 1.0 / self._init_count
-        fx, fy, fz, wx, wy, wz = (s * k for s in self._init_sum)
+        fx, fy, fz = (s * k for s in self._init_sum[:3])
+        a_n, a_e = (v1[0] - v0[0]) / span_s, (v1[1] - v0[1]) / span_s
+        course = math.atan2(v0[1] + v1[1], v0[0] + v1[0])
+        forward = a_n * math.cos(course) + a_e * math.sin(course)
+        right = -a_n * math.sin(course) + a_e * math.cos(course)
+        self._level((fx - forward, fy - right, fz), (0.0, 0.0, 0.0))
+        tilt_sigma = math.radians(self.config.init_in_motion_tilt_sigma_deg)
+        self.P = self._initial_covariance(tilt_sigma)
+        self._ar_t0_ns = self.time_ns if self.time_ns is not None else 0
+        self.phase = WAIT_HEADING
+
+    def _level(self, force: tuple[float, float, float], rates: tuple[float, float, float]) -> None:
+        """Roll and pitch from gravity's specific force; the rates' means as the gyro biases."""
+        fx, fy, fz = force
+        wx, wy, wz = rates
         self.pitch = math.atan2(fx, math.hypot(fy, fz))
         self.roll = math.atan2(-fy, -fz)
         self.b_gz0 = wz  # turn-on yaw-rate bias (includes the earth rate component)
@@ -723,6 +781,11 @@ class Navigator:
         self._level_trig = (math.cos(r), math.sin(r), math.cos(p), math.sin(p))
         if self.tilt:
             self.b_gx, self.b_gy = wx, wy
+
+    def _finish_static(self, t: int) -> None:
+        k = 1.0 / self._init_count
+        fx, fy, fz, wx, wy, wz = (s * k for s in self._init_sum)
+        self._level((fx, fy, fz), (wx, wy, wz))
         if self._gyro_spreads:
             self._detector.calibrate(
                 float(np.median(self._gyro_spreads)), float(np.median(self._accel_spreads))

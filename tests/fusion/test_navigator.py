@@ -133,13 +133,35 @@ def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDriv
         Navigator(cfg, SM)
 
 
-def test_static_initialisation_waits_while_gps_shows_motion() -> None:
-    moving = simulate_drive(
-        paper_drive(6, duration_s=60, static_start_s=2, static_end_s=2), SM, seed=6
+def _moving_start(seed: int) -> SimulatedDrive:
+    """A drive that starts moving: 2 s standstill, shorter than any static period."""
+    return simulate_drive(
+        paper_drive(seed, duration_s=60, static_start_s=2, static_end_s=2), SM, seed=seed
     )
-    cfg = FilterConfig(model_set="paper-ar", init_static_s=10.0,
+
+
+def test_static_initialisation_waits_while_gps_shows_motion() -> None:
+    moving = _moving_start(6)
+    cfg = FilterConfig(model_set="paper-ar", init_static_s=10.0, init_in_motion=False,
                        declination_deg=math.degrees(moving.declination_rad))  # fmt: skip
     nav = Navigator(cfg, SM)
     poses = offline.run(offline.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
                         navigator=nav)  # fmt: skip
     assert nav.phase is Phase.STATIC_INIT and poses == []
+
+
+@pytest.mark.parametrize(("seed", "model_set"), [(6, "paper-ar"), (7, "full"), (8, "full")])
+def test_a_drive_that_starts_moving_is_initialised_on_the_move(seed: int, model_set: str) -> None:
+    moving = _moving_start(seed)
+    cfg = FilterConfig(model_set=model_set, declination_deg=math.degrees(moving.declination_rad))
+    nav = Navigator(cfg, SM)
+    poses = offline.run(offline.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
+                        navigator=nav)  # fmt: skip
+    fast = [g for g in moving.gps if math.hypot(g.vel_n or 0.0, g.vel_e or 0.0) >= 3.0]
+    assert fast[0].stamp.time_ns is not None
+    # init_static_s of driving averaged, then the course of the next fast fix: running
+    assert nav.phase is Phase.RUNNING and poses
+    assert 0 < (poses[0].time_ns - fast[0].stamp.time_ns) * 1e-9 < cfg.init_static_s + 1.0
+    # the parking lot is flat: the level, the GPS velocity's change taken out, within 1 deg
+    assert abs(nav.roll) < math.radians(1.0) and abs(nav.pitch) < math.radians(1.0)
+    assert horizontal_rms(poses, moving) < 10.0  # a static start gives 3-8 m on these drives

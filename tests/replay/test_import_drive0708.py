@@ -13,6 +13,7 @@ import pytest
 from daemon.config import parse_config
 from drivers.records import GpsFix, ImuSample, TruthState
 from drivers.tables import ConfigError
+from fusion.pose import Pose
 from memsnav.cli import main
 from recorder.reader import read_messages
 from replay.importer import ImportConfig, compose_rpy, load_import_config, recorded_config_text
@@ -113,3 +114,32 @@ def test_compose_rpy() -> None:
     roll, pitch, yaw = compose_rpy((180.0, 0.0, 180.0), (0.0, -6.79, 5.35))
     assert abs(roll) == pytest.approx(180.0) and pitch == pytest.approx(6.79)
     assert yaw == pytest.approx(-174.65)
+
+
+def test_a_drive_cut_while_moving_is_navigated_from_its_start(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """drive0708 from 60 s on (moving, the first stop 140 s later): the filter starts on
+    the move, not at that stop, and `full` keeps its accuracy."""
+    data = drive0708()
+    cut: dict[str, Path] = {}
+    for name in ("imu.csv", "gnss_rtk.csv"):
+        lines = (data / name).read_text().splitlines()
+        start = float(lines[1].split(",")[1]) + 60.0
+        kept = [row for row in lines[1:] if float(row.split(",")[1]) >= start]
+        cut[name] = tmp_path / name
+        cut[name].write_text("\n".join([lines[0], *kept]) + "\n")
+    drive, replayed = tmp_path / "moving.mcap", tmp_path / "replayed.mcap"
+    args = ["--imu-csv", str(cut["imu.csv"]), "--gnss-csv", str(cut["gnss_rtk.csv"])]
+    assert main(["import", *args, "-o", str(drive)]) == 0
+    assert main(["replay", str(drive), "--decoded", "-o", str(replayed)]) == 0
+    messages = _messages(replayed)
+    first_fix = messages["/gps/fix"][0]
+    first_pose = messages["/pose"][0]
+    assert isinstance(first_fix, GpsFix) and first_fix.time_utc_ns is not None
+    assert isinstance(first_pose, Pose)
+    assert (first_pose.time_ns - first_fix.time_utc_ns) * 1e-9 < 15.0
+    capsys.readouterr()
+    assert main(["evaluate", str(drive), "--models", "full", "--intervals", "1,10", "--json"]) == 0
+    results = {r["interval_s"]: r for r in json.loads(capsys.readouterr().out)["results"]}
+    assert results[1]["rms_h_m"] < 0.5 and results[10]["rms_h_m"] < 3.0
