@@ -10,6 +10,8 @@ from pathlib import Path
 from replay.evaluate import evaluate
 from replay.metrics import format_table4, parse_intervals
 
+LOW_COVERAGE = 0.9  # below this share of the truth epochs, say so under the table
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -90,6 +92,13 @@ def run(args: argparse.Namespace) -> int:
             "paper: Park & Gao (2008) Table 4"
         )
         print(format_table4(result.rows))
+        for row in result.rows:
+            if row.coverage < LOW_COVERAGE:
+                print(
+                    f"note: {row.model} at {row.interval_s} s has an estimate at "
+                    f"{row.coverage:.0%} of the truth epochs (the filter started late or "
+                    "stopped); its RMS is over those only"
+                )
     if not args.quiet:
         rate = result.imu_samples / result.filter_seconds if result.filter_seconds else 0.0
         print(

@@ -47,6 +47,9 @@ def local_ne(
     return (lat_rad - lat0) * per_rad_lat, (lon_rad - lon0) * per_rad_lon
 
 
+MOVED_M = 3.0  # the truth this far from where it starts: the drive has begun (coverage)
+
+
 @dataclass(frozen=True, slots=True)
 class ErrorSeries:
     """North/east position error (estimate - truth) at truth epochs."""
@@ -54,6 +57,16 @@ class ErrorSeries:
     time_s: NDArray[np.float64]  # seconds since the drive's first truth epoch
     north_m: NDArray[np.float64]
     east_m: NDArray[np.float64]
+    # of the truth epochs from the vehicle's first move on, how many there are and how many
+    # have an estimate (0, 0: not counted; see coverage)
+    truth_epochs: int = 0
+    covered_epochs: int = 0
+
+    @property
+    def coverage(self) -> float:
+        """Share of the truth epochs from the first move on with an estimate (a filter that
+        started late covers less; the standstill before the drive does not count)."""
+        return self.covered_epochs / self.truth_epochs if self.truth_epochs else 1.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,17 +126,21 @@ def position_errors(estimate: Track, truth: Track, max_gap_s: float = 1.0) -> Er
     tt = (truth.time_ns - t0) / 1e9
     lat0, lon0 = float(truth.lat_rad[0]), float(truth.lon_rad[0])
     tn, te = local_ne(truth.lat_rad, truth.lon_rad, lat0, lon0)
+    away = np.flatnonzero(np.hypot(tn, te) > MOVED_M)
+    moving_from = int(away[0]) if len(away) else len(tt)  # the first epoch after the first move
     if len(estimate) < 2:
         empty = np.zeros(0)
-        return ErrorSeries(empty, empty, empty)
+        return ErrorSeries(empty, empty, empty, len(tt) - moving_from, 0)
     et = (estimate.time_ns - t0) / 1e9
     en, ee = local_ne(estimate.lat_rad, estimate.lon_rad, lat0, lon0)
     inside = (tt >= et[0]) & (tt <= et[-1])
     right = np.clip(np.searchsorted(et, tt, side="left"), 1, len(et) - 1)
     gap = et[right] - et[right - 1]
     keep = inside & (gap <= max_gap_s)
+    covered = int(np.count_nonzero(keep[moving_from:]))
     tt, tn, te = tt[keep], tn[keep], te[keep]
-    return ErrorSeries(tt, np.interp(tt, et, en) - tn, np.interp(tt, et, ee) - te)
+    north, east = np.interp(tt, et, en) - tn, np.interp(tt, et, ee) - te
+    return ErrorSeries(tt, north, east, len(keep) - moving_from, covered)
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,6 +152,7 @@ class RmsRow:
     rms_h_m: float
     runs: int
     samples: int
+    coverage: float = 1.0  # share of the truth epochs from the first move on with an estimate
 
     def as_json(self) -> dict[str, object]:
         return {
@@ -144,25 +162,29 @@ class RmsRow:
             "rms_east_m": self.rms_east_m,
             "rms_h_m": self.rms_h_m,
             "runs": self.runs,
+            "coverage": self.coverage,
         }
 
 
 def rms_row(model: str, interval_s: int, series: Iterable[ErrorSeries]) -> RmsRow:
     """RMS pooled over every error sample of every run (runs with no samples do not count)."""
     sum_n = sum_e = 0.0
-    samples = runs = 0
+    samples = runs = epochs = covered = 0
     for s in series:
+        epochs += s.truth_epochs
+        covered += s.covered_epochs
         if len(s.time_s) == 0:
             continue
         sum_n += float(np.sum(s.north_m**2))
         sum_e += float(np.sum(s.east_m**2))
         samples += len(s.time_s)
         runs += 1
+    coverage = covered / epochs if epochs else 1.0
     if samples == 0:
         nan = float("nan")
-        return RmsRow(model, interval_s, nan, nan, nan, 0, 0)
+        return RmsRow(model, interval_s, nan, nan, nan, 0, 0, coverage)
     rn, re = math.sqrt(sum_n / samples), math.sqrt(sum_e / samples)
-    return RmsRow(model, interval_s, rn, re, math.hypot(rn, re), runs, samples)
+    return RmsRow(model, interval_s, rn, re, math.hypot(rn, re), runs, samples, coverage)
 
 
 def format_table4(rows: Sequence[RmsRow], with_paper: bool = True) -> str:

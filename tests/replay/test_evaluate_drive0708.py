@@ -42,7 +42,8 @@ def test_import_then_evaluate_gives_the_table(
     rows = {(r["model"], r["interval_s"]): r for r in results}
     assert set(rows) == {("paper-ar", 1), ("paper-ar", 60), ("full", 1), ("full", 60)}
     for row in results:
-        assert set(row) == {"model", "interval_s", "rms_north_m", "rms_east_m", "rms_h_m", "runs"}
+        spelled = {"model", "interval_s", "rms_north_m", "rms_east_m", "rms_h_m", "runs"}
+        assert set(row) == spelled | {"coverage"}
         assert row["runs"] == 1
         assert row["rms_h_m"] == pytest.approx(
             (row["rms_north_m"] ** 2 + row["rms_east_m"] ** 2) ** 0.5

@@ -76,9 +76,28 @@ def test_rms_is_pooled_over_runs() -> None:
     assert row.rms_east_m == pytest.approx(math.sqrt(48 / 4))
     assert row.rms_h_m == pytest.approx(math.sqrt(75 / 4))
     assert set(row.as_json()) == {
-        "model", "interval_s", "rms_north_m", "rms_east_m", "rms_h_m", "runs",
+        "model", "interval_s", "rms_north_m", "rms_east_m", "rms_h_m", "runs", "coverage",
     }  # fmt: skip
+    assert row.coverage == 1.0  # no truth_epochs given: each covers what it has
     assert math.isnan(rms_row("full", 1, [empty]).rms_h_m)
+
+
+def test_coverage_counts_the_truth_epochs_without_an_estimate() -> None:
+    # 20 s standing, then driving north at 2 m/s for 80 s
+    t_truth = np.arange(0, 100, dtype=np.int64) * 1_000_000_000
+    north_m = 2.0 * np.maximum(np.arange(100.0) - 20.0, 0.0)
+    lat, lon = _track(north_m, np.zeros(100))
+    truth = Track.of(t_truth, lat, lon)
+    # a filter that started after the standstill (init) covers everything that counts
+    from_10 = position_errors(Track.of(t_truth[10:], lat[10:], lon[10:]), truth)
+    assert from_10.coverage == 1.0 and from_10.truth_epochs == 100 - 22  # 4 m away at 22 s
+    late = position_errors(Track.of(t_truth[62:], lat[62:], lon[62:]), truth)  # from 62 s
+    assert late.covered_epochs == 38 and late.coverage == pytest.approx(38 / 78)
+    never = position_errors(Track.of(t_truth[:1], lat[:1], lon[:1]), truth)  # one pose: none
+    assert never.coverage == 0.0
+    row = rms_row("full", 1, [late, never, from_10])
+    assert row.runs == 2 and row.coverage == pytest.approx((38 + 78) / (3 * 78))
+    assert row.as_json()["coverage"] == pytest.approx(row.coverage)
 
 
 def test_paper_table_is_consistent() -> None:

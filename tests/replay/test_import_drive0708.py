@@ -143,3 +143,14 @@ def test_a_drive_cut_while_moving_is_navigated_from_its_start(
     assert main(["evaluate", str(drive), "--models", "full", "--intervals", "1,10", "--json"]) == 0
     results = {r["interval_s"]: r for r in json.loads(capsys.readouterr().out)["results"]}
     assert results[1]["rms_h_m"] < 0.5 and results[10]["rms_h_m"] < 3.0
+    assert results[1]["coverage"] > 0.9
+    # waiting for the first stop instead (as before init_in_motion): the table says so
+    waiting = tmp_path / "import.toml"
+    waiting.write_text("[filter]\ninit_in_motion = false\n")
+    late = tmp_path / "late.mcap"
+    assert main(["import", *args, "--config", str(waiting), "-o", str(late)]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(late), "--models", "full", "--intervals", "1", "--quiet"]) == 0
+    note = capsys.readouterr().out.splitlines()[-1]
+    assert note.startswith("note: full at 1 s has an estimate at ") and "started late" in note
+    assert int(note.split("at ")[2].split("%")[0]) < 50
