@@ -169,6 +169,50 @@ def simulated_fit_effect(lines: list[str]) -> None:
     lines.append("")
 
 
+def moving_start(
+    imu: list[ImuSample],
+    fixes: list[GpsFix],
+    truth_records: list[TruthState],
+    *,
+    config: FilterConfig,
+    sm: SensorModel,
+    lines: list[str],
+    cut_s: float = 60.0,
+) -> None:
+    """The drive cut at ``cut_s`` (moving; the first stop comes 140 s later): started on
+    the move (init_in_motion) against waiting for that stop, scored on the same epochs as
+    the whole drive's run."""
+    start = (imu[0].stamp.time_ns or 0) + round(cut_s * 1e9)
+    cut = offline.merge(
+        [s for s in imu if (s.stamp.time_ns or 0) >= start],
+        [f for f in fixes if (f.stamp.time_ns or 0) >= start],
+    )
+    whole = offline.merge(imu, fixes)
+    truth = truth_track([t for t in truth_records if t.time_ns >= start])
+    lines += [
+        f"### Started while driving (the drive from {cut_s:g} s on)",
+        "",
+        "Scored on the truth epochs after the cut, from the vehicle's first move on; "
+        "'coverage' is the share of them with an estimate (see docs/filter.md, "
+        "Initialisation).",
+        "",
+        "| model set | update | whole drive (static start) | cut, on the move | "
+        "cut, waiting for a stop |",
+        "|---|---|---|---|---|",
+    ]
+    for model_set in ("paper-ar", "full"):
+        for interval in (1, 10, 60):
+            cells = []
+            for records, in_motion in ((whole, True), (cut, True), (cut, False)):
+                cfg = replace(config, model_set=model_set, init_in_motion=in_motion)  # type: ignore[arg-type]
+                poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
+                row = rms_row(model_set, interval, [position_errors(pose_track(poses), truth)])
+                rms = "no pose" if math.isnan(row.rms_h_m) else f"{row.rms_h_m:.2f} m"
+                cells.append(f"{rms} ({row.coverage:.0%})")
+            lines.append(f"| {model_set} | {interval} s | " + " | ".join(cells) + " |")
+    lines.append("")
+
+
 def table(
     records: list[object],
     truth: Track,
@@ -276,6 +320,7 @@ def main(argv: list[str]) -> int:
         "tilt observable.",
         "",
     ]
+    moving_start(imu, fixes, truth_records, config=config, sm=sm, lines=lines)
     simulated_fit_effect(lines)
     lines += [
         "Only the first 300 s of the drive are in the repository; the rest is kept apart "

@@ -82,10 +82,11 @@ class FilterConfig:
     covariance_every_n: int = 10  # 1 = every sample (the paper's / FilterPy's discretisation)
     # initialisation
     init_static_s: float = 5.0
-    # a start while driving: level, biases and heading from init_static_s of driving
-    # faster than heading_init_speed_mps, the GPS velocity's change taken out (False:
-    # wait for the next stop)
+    # a start while driving: level and heading from init_in_motion_s of driving faster
+    # than heading_init_speed_mps, the GPS velocity's change taken out (False: wait for a
+    # standstill of init_static_s)
     init_in_motion: bool = True
+    init_in_motion_s: float = 5.0
     init_in_motion_tilt_sigma_deg: float = 1.0
     heading_init: Literal["auto", "compass", "gps-course"] = "auto"
     heading_init_speed_mps: float = 3.0

@@ -720,7 +720,7 @@ class Navigator:
         self._moving_from = None
 
     def _moving_start(self, fix: GpsFix) -> bool:
-        """A start while driving: True once ``init_static_s`` of driving has been averaged.
+        """A start while driving: True once ``init_in_motion_s`` of driving has been averaged.
 
         The window opens at a fix faster than ``heading_init_speed_mps`` (the IMU sums start
         again there) and closes at the first such fix ``init_static_s`` later; a slower fix
@@ -745,7 +745,7 @@ class Navigator:
             return False
         t0, vn0, ve0 = self._moving_from
         span_s = (fix.stamp.time_ns - t0) * 1e-9
-        if span_s < c.init_static_s or self._init_count == 0:
+        if span_s < c.init_in_motion_s or self._init_count == 0:
             return False
         self._finish_moving(span_s, (vn0, ve0), (fix.vel_n, fix.vel_e))
         return True

@@ -159,9 +159,9 @@ def test_a_drive_that_starts_moving_is_initialised_on_the_move(seed: int, model_
                         navigator=nav)  # fmt: skip
     fast = [g for g in moving.gps if math.hypot(g.vel_n or 0.0, g.vel_e or 0.0) >= 3.0]
     assert fast[0].stamp.time_ns is not None
-    # init_static_s of driving averaged, then the course of the next fast fix: running
+    # init_in_motion_s of driving averaged, then the course of the next fast fix: running
     assert nav.phase is Phase.RUNNING and poses
-    assert 0 < (poses[0].time_ns - fast[0].stamp.time_ns) * 1e-9 < cfg.init_static_s + 1.0
+    assert 0 < (poses[0].time_ns - fast[0].stamp.time_ns) * 1e-9 < cfg.init_in_motion_s + 1.0
     # the parking lot is flat: the level, the GPS velocity's change taken out, within 1 deg
     assert abs(nav.roll) < math.radians(1.0) and abs(nav.pitch) < math.radians(1.0)
     assert horizontal_rms(poses, moving) < 10.0  # a static start gives 3-8 m on these drives
