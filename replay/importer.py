@@ -68,7 +68,7 @@ class ImportConfig:
     # sensor -> body (forward-right-down) rotation, roll/pitch/yaw in deg, Z-Y-X; [] = as logged
     mounting_rpy_deg: tuple[float, ...] = DRIVE0708_MOUNTING_RPY_DEG
     imu_time_offset_s: float = -0.065  # added to every IMU time (drive0708: rows ~65 ms late)
-    max_quality: int = 6  # RTKLIB Q above this is left out (1 fix .. 6 ppp)
+    max_quality: int = 6  # GNSS Q above this is left out (RTKLIB's: 1 fix .. 6 ppp)
     imu_port: str = "imu"
     gps_port: str = "gps"
     # the sensor model recorded with the drive (a shipped name, or a path to a model TOML)
@@ -198,7 +198,9 @@ def import_dataset(
         )
         gnss: Iterator[GpsFix | TruthState]
         if gnss_csv is not None:
-            gnss = drive_csv.parse_gnss(gnss_file, stats=summary.gnss_stats)
+            gnss = drive_csv.parse_gnss(
+                gnss_file, max_quality=config.max_quality, stats=summary.gnss_stats
+            )
         else:
             gnss = parse_pos(gnss_file, max_quality=config.max_quality, stats=summary.gnss_stats)
         counts = write_file(

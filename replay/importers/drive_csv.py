@@ -148,9 +148,14 @@ def parse_imu(
 
 
 def parse_gnss(
-    lines: Iterable[str], *, source: str = "import:rtk", stats: ParseStats | None = None
+    lines: Iterable[str],
+    *,
+    source: str = "import:rtk",
+    max_quality: int = 6,
+    stats: ParseStats | None = None,
 ) -> Iterator[GpsFix | TruthState]:
-    """GNSS rows -> for each epoch a GpsFix then a TruthState of the same time."""
+    """GNSS rows -> for each epoch a GpsFix then a TruthState of the same time; Q (RTKLIB's
+    1 fix, 2 float, ...) above ``max_quality``, and Q 0 (no solution), left out."""
     stats = stats if stats is not None else ParseStats()
     for line_no, cells in _rows(lines, GNSS_COLUMNS, stats):
         try:
@@ -160,6 +165,11 @@ def parse_gnss(
             sd_n, sd_e, _sd_u, vn, ve, vd, sd_vn, sd_ve, _sd_vu = (float(x) for x in cells[7:16])
         except ValueError as exc:
             stats.reject(line_no, str(exc))
+            continue
+        if not all(math.isfinite(v) for v in (sow, lat, lon, h)):
+            stats.reject(line_no, "non-finite time or position")
+            continue
+        if quality == 0 or quality > max_quality:
             continue
         time_ns = gps_to_utc_ns(week, sow)
         stats.records += 1

@@ -64,3 +64,19 @@ def test_real_drive_csv_and_pos_agree() -> None:
     assert imu[0].stamp.time_ns is not None
     assert 0 < (imu[0].stamp.time_ns - csv_fixes[0].stamp.arrival_ns) / 1e9 < 5
     assert math.isfinite(csv_fixes[500].speed_mps or math.nan)
+
+
+def test_gnss_rows_quality_filter_and_bad_rows() -> None:
+    header = ",".join(drive_csv.GNSS_COLUMNS)
+    row = "2374,243261.0,40.1,-105.1,1600.0,{q},20,0.01,0.01,0.02,1.0,2.0,0.0,0.05,0.05,0.05"
+    lines = [
+        header,
+        *(row.format(q=q) for q in (1, 2, 5, 0)),
+        row.format(q=1).replace("40.1", "nan"),
+    ]
+    stats = drive_csv.ParseStats()
+    fixes = [r for r in drive_csv.parse_gnss(lines, stats=stats) if isinstance(r, GpsFix)]
+    assert len(fixes) == 3 and stats.bad == 1  # Q 0 (no solution) left out, nan refused
+    assert "non-finite" in stats.errors[0]
+    fixed = [r for r in drive_csv.parse_gnss(lines, max_quality=1) if isinstance(r, GpsFix)]
+    assert len(fixed) == 1
