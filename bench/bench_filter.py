@@ -189,6 +189,30 @@ def consistency(lines: list[str], seeds: int) -> None:
         "is for a real car, the simulated one is on rails.",
         "",
     ]
+    correlated_gps(lines, max(seeds // 2, 2))
+
+
+def correlated_gps(lines: list[str], seeds: int) -> None:
+    """The simulator's own GPS (3.5 m / 60 s Gauss-Markov + 1 m white per axis): taken as
+    white (3 m), then with the GPS error states (gps_error_sigma_m)."""
+    states = {"gps_error_sigma_m": 3.5, "gps_error_tau_s": 60.0, "gps_position_sigma_m": 1.0}
+    lines += [
+        f"### Time-correlated GPS error ({seeds} seeded drives each)",
+        "",
+        "The same drives with the simulator's default low-cost GPS: 3.5 m / 60 s "
+        "Gauss-Markov + 1 m white per axis (and its compass), GPS every 1 s.  'white' takes "
+        "the fixes as independent 3 m errors; 'GM states' adds the north/east GPS error "
+        "states (`gps_error_sigma_m = 3.5`, `gps_error_tau_s = 60`, the fix's white part "
+        "`gps_position_sigma_m = 1`).",
+        "",
+        "| model set | GPS model | NEES north | NEES east | horiz. RMS (m) |",
+        "|---|---|---|---|---|",
+    ]
+    for model_set in ("paper-ar", "full"):
+        for label, overrides in (("white", {}), ("GM states", states)):
+            nees, _, rms = run_seeds(model_set, range(seeds), correlated=True, **overrides)
+            lines.append(f"| {model_set} | {label} | {nees[0]:.2f} | {nees[1]:.2f} | {rms:.2f} |")
+    lines.append("")
 
 
 def main(argv: list[str]) -> int:

@@ -54,6 +54,13 @@ class FilterConfig:
     # measurement noise
     gps_position_sigma_m: float | None = None  # None: the fix's sigma, else 5 m
     gps_position_sigma_floor_m: float = 0.05
+    # time-correlated GPS position error (a low-cost receiver's multipath, atmosphere and
+    # orbit errors wander for minutes): first-order Gauss-Markov states for north and east
+    # with this stationary sigma and correlation time; the fix's sigma (or
+    # gps_position_sigma_m) is then only its white part.  None: the fixes' errors are
+    # taken as independent (the paper's model; right for RTK)
+    gps_error_sigma_m: float | None = None
+    gps_error_tau_s: float = 60.0
     gps_velocity_sigma_mps: float | None = None  # None: the fix's sigma, else 0.2 m/s
     gps_velocity_sigma_floor_mps: float = 0.05
     gps_velocity_min_speed_mps: float = 0.0
@@ -100,6 +107,10 @@ class FilterConfig:
             raise ValueError("mounting_rpy_deg must have 3 angles (roll, pitch, yaw)")
         if self.covariance_every_n < 1:
             raise ValueError("covariance_every_n must be >= 1")
+        if self.gps_error_sigma_m is not None and not (
+            self.gps_error_sigma_m > 0 and self.gps_error_tau_s > 0
+        ):
+            raise ValueError("gps_error_sigma_m and gps_error_tau_s must be > 0")
         if not (0.5 < self.gate_probability < 1.0 and 0.5 < self.gps_gate_probability < 1.0):
             raise ValueError("gate probabilities must be in (0.5, 1)")
 

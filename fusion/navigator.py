@@ -131,6 +131,10 @@ class Navigator:
             ("accel_y", modelsets.accel_block(config.model_set, ay, "accel_y")),
             ("gyro_z", modelsets.gyro_block(config.model_set, gz)),
         ]
+        self._gps_error = config.gps_error_sigma_m is not None
+        if config.gps_error_sigma_m is not None:
+            error = GaussMarkov(config.gps_error_sigma_m, 1.0 / config.gps_error_tau_s)
+            self.blocks += [("gps_north", error), ("gps_east", error)]
         self._vrw2 = 0.5 * (ax.noise_density**2 + ay.noise_density**2)
         self._vrw2 += config.velocity_noise_floor**2
         self._arw2 = gz.noise_density**2
@@ -260,7 +264,7 @@ class Navigator:
 
     def _refresh_biases(self) -> None:
         xb = self._xb.tolist()
-        ax, ay, gz = self._bias_at
+        ax, ay, gz = self._bias_at[:3]  # the sensor blocks (then the GPS error's, if any)
         self._bax, self._bay, self._bgz = xb[ax], xb[ay], xb[gz]
 
     # ------------------------------------------------------------------ IMU
@@ -451,7 +455,7 @@ class Navigator:
     def _index_layout(self) -> None:
         """Flat indices of the entries of Phi and Q that change from window to window."""
         d = self.dim
-        ax, ay, gz = self._block_at
+        ax, ay, gz = self._block_at[:3]  # the GPS error's blocks, if any, couple to nothing
         pairs = [(N, VN), (E, VE), (VN, PSI), (VE, PSI), (VN, ax), (VN, ay), (VE, ax), (VE, ay)]
         pairs.append((PSI, gz))
         q_pairs = [(VN, VN), (VE, VE), (PSI, PSI)]
@@ -599,6 +603,10 @@ class Navigator:
             z = np.array([north - (self.n + self.vn * lead), east - (self.e + self.ve * lead)])
             H = np.zeros((2, self.dim))
             H[0, N] = H[1, E] = 1.0
+            if self._gps_error:  # the fix = truth + its correlated error + white noise
+                gn, ge = self._bias_at[3:5]
+                z -= self._xb[[gn, ge]]
+                H[0, self._block_at[3]] = H[1, self._block_at[4]] = 1.0
             if self._apply("gps-position", z, H, np.diag([sn * sn, se * se])):
                 used = True
                 self.last_gps_ns = fix.stamp.time_ns

@@ -165,3 +165,30 @@ def test_a_drive_that_starts_moving_is_initialised_on_the_move(seed: int, model_
     # the parking lot is flat: the level, the GPS velocity's change taken out, within 1 deg
     assert abs(nav.roll) < math.radians(1.0) and abs(nav.pitch) < math.radians(1.0)
     assert horizontal_rms(poses, moving) < 10.0  # a static start gives 3-8 m on these drives
+
+
+def test_gps_error_states_make_paper_ar_consistent_with_correlated_gps() -> None:
+    """The simulator's low-cost GPS (3.5 m / 60 s GM + 1 m white): taken as white the
+    position is over-confident; with the GPS error states it is consistent."""
+    white = filter_consistency.run_seeds("paper-ar", range(2), correlated=True)
+    states = filter_consistency.run_seeds(
+        "paper-ar", range(2), correlated=True,
+        gps_error_sigma_m=3.5, gps_error_tau_s=60.0, gps_position_sigma_m=1.0,
+    )  # fmt: skip
+    assert min(white[0][:2]) > 4.0  # NEES north, east
+    assert max(states[0][:2]) < 2.5
+    assert states[2] < white[2] * 1.1  # and no less accurate
+
+
+def test_gps_error_states_layout_and_config() -> None:
+    cfg = FilterConfig(model_set="paper-ar", declination_deg=0.0, gps_error_sigma_m=3.5)
+    nav = Navigator(cfg, SM)
+    nav._layout(three_axis=False)
+    assert nav.state_names()[-2:] == ["b_gps_north", "b_gps_east"]
+    plain = Navigator(replace(cfg, gps_error_sigma_m=None), SM)
+    plain._layout(three_axis=False)
+    assert nav.dim == plain.dim + 2
+    P = nav._initial_covariance()
+    assert P[-1, -1] == P[-2, -2] == pytest.approx(3.5**2)
+    with pytest.raises(ValueError, match="gps_error"):
+        FilterConfig(gps_error_sigma_m=0.0)
