@@ -716,7 +716,8 @@ class Navigator:
             self._gyro_spreads.append(self._init_gyro.std)
             self._accel_spreads.append(self._init_accel.std)
         self.time_ns = t
-        if t - self._init_start_ns >= self.config.init_static_s * 1e9:
+        # a window of driving (see _moving_start) is not a static period, however long
+        if self._moving_from is None and t - self._init_start_ns >= self.config.init_static_s * 1e9:
             self._finish_static(t)
 
     def _restart_static(self) -> None:
