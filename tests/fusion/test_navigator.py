@@ -192,3 +192,17 @@ def test_gps_error_states_layout_and_config() -> None:
     assert P[-1, -1] == P[-2, -2] == pytest.approx(3.5**2)
     with pytest.raises(ValueError, match="gps_error"):
         FilterConfig(gps_error_sigma_m=0.0)
+
+
+def test_a_window_of_driving_is_never_taken_for_a_static_period() -> None:
+    moving = simulate_drive(paper_drive(7, duration_s=60, static_start_s=0.2), SM, seed=7)
+    # a static period shorter than the window of driving: the window still decides
+    cfg = FilterConfig(model_set="full", init_static_s=1.0, init_in_motion_s=5.0,
+                       declination_deg=math.degrees(moving.declination_rad))  # fmt: skip
+    nav = Navigator(cfg, SM)
+    poses = offline.run(offline.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
+                        navigator=nav)  # fmt: skip
+    fast = next(g for g in moving.gps if math.hypot(g.vel_n or 0.0, g.vel_e or 0.0) >= 3.0)
+    assert fast.stamp.time_ns is not None and poses
+    assert nav.b_gz0 == 0.0  # levelled by the window (a static levelling sets the mean rate)
+    assert (poses[0].time_ns - fast.stamp.time_ns) * 1e-9 >= 5.0
