@@ -189,29 +189,45 @@ def consistency(lines: list[str], seeds: int) -> None:
         "is for a real car, the simulated one is on rails.",
         "",
     ]
-    correlated_gps(lines, max(seeds // 2, 2))
+    correlated_errors(lines, max(seeds // 2, 2))
 
 
-def correlated_gps(lines: list[str], seeds: int) -> None:
-    """The simulator's own GPS (3.5 m / 60 s Gauss-Markov + 1 m white per axis): taken as
-    white (3 m), then with the GPS error states (gps_error_sigma_m)."""
-    states = {"gps_error_sigma_m": 3.5, "gps_error_tau_s": 60.0, "gps_position_sigma_m": 1.0}
+def correlated_errors(lines: list[str], seeds: int) -> None:
+    """The simulator's own GPS and compass (time-correlated errors): taken as white, then
+    with the error states for them (gps_error_sigma_m, compass_error_sigma_deg)."""
+    gps: dict[str, object] = {
+        "gps_error_sigma_m": 3.5, "gps_error_tau_s": 60.0, "gps_position_sigma_m": 1.0,
+    }  # fmt: skip
+    both = {**gps, "compass_error_sigma_deg": 0.8, "compass_error_tau_s": 30.0,
+            "compass_sigma_deg": 0.4}  # fmt: skip
     lines += [
-        f"### Time-correlated GPS error ({seeds} seeded drives each)",
+        f"### Time-correlated GPS and compass errors ({seeds} seeded drives each)",
         "",
-        "The same drives with the simulator's default low-cost GPS: 3.5 m / 60 s "
-        "Gauss-Markov + 1 m white per axis (and its compass), GPS every 1 s.  'white' takes "
-        "the fixes as independent 3 m errors; 'GM states' adds the north/east GPS error "
-        "states (`gps_error_sigma_m = 3.5`, `gps_error_tau_s = 60`, the fix's white part "
-        "`gps_position_sigma_m = 1`).",
+        "The same drives with the simulator's default low-cost GPS (3.5 m / 60 s "
+        "Gauss-Markov + 1 m white per axis) and compass (residual deviation up to ~1 deg, "
+        "which changes only with the heading, + 0.3 deg / 30 s Gauss-Markov + 0.4 deg "
+        "white), GPS every 1 s.  'white': fixes and readings taken as independent (3 m, "
+        "0.5 deg); 'GPS states': north/east GPS error states (`gps_error_sigma_m = 3.5`, "
+        "`gps_error_tau_s = 60`, white part `gps_position_sigma_m = 1`); '+ compass "
+        "state': a heading-error state too (`compass_error_sigma_deg = 0.8`, "
+        "`compass_error_tau_s = 30`, white part `compass_sigma_deg = 0.4`).  paper-ar "
+        "does not use the compass after its initial heading.",
         "",
-        "| model set | GPS model | NEES north | NEES east | horiz. RMS (m) |",
-        "|---|---|---|---|---|",
+        "| model set | error model | NEES north | NEES east | NEES v_n | NEES v_e | "
+        "NEES heading | horiz. RMS (m) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for model_set in ("paper-ar", "full"):
-        for label, overrides in (("white", {}), ("GM states", states)):
-            nees, _, rms = run_seeds(model_set, range(seeds), correlated=True, **overrides)
-            lines.append(f"| {model_set} | {label} | {nees[0]:.2f} | {nees[1]:.2f} | {rms:.2f} |")
+    runs: tuple[tuple[str, str, dict[str, object]], ...] = (
+        ("paper-ar", "white", {}),
+        ("paper-ar", "GPS states", gps),
+        ("full", "white", {}),
+        ("full", "GPS states", gps),
+        ("full", "GPS states + compass state", both),
+    )
+    for model_set, label, overrides in runs:
+        nees, _, rms = run_seeds(model_set, range(seeds), correlated=True, **overrides)
+        cells = " | ".join(f"{v:.2f}" for v in nees)
+        lines.append(f"| {model_set} | {label} | {cells} | {rms:.2f} |")
     lines.append("")
 
 

@@ -66,6 +66,11 @@ class FilterConfig:
     gps_velocity_min_speed_mps: float = 0.0
     gps_velocity_latency_s: float = 0.0  # the fix's velocity describes time - latency
     compass_sigma_deg: float = 1.0
+    # time-correlated compass error (residual deviation, which changes only as the heading
+    # does, and slow magnetic disturbances): a Gauss-Markov heading-error state;
+    # compass_sigma_deg is then its white part.  None: readings taken as independent
+    compass_error_sigma_deg: float | None = None
+    compass_error_tau_s: float = 30.0
     nhc_sigma_mps: float = 0.1
     nhc_interval_s: float = 0.1
     zupt_sigma_mps: float = 0.01
@@ -111,6 +116,10 @@ class FilterConfig:
             self.gps_error_sigma_m > 0 and self.gps_error_tau_s > 0
         ):
             raise ValueError("gps_error_sigma_m and gps_error_tau_s must be > 0")
+        if self.compass_error_sigma_deg is not None and not (
+            self.compass_error_sigma_deg > 0 and self.compass_error_tau_s > 0
+        ):
+            raise ValueError("compass_error_sigma_deg and compass_error_tau_s must be > 0")
         if not (0.5 < self.gate_probability < 1.0 and 0.5 < self.gps_gate_probability < 1.0):
             raise ValueError("gate probabilities must be in (0.5, 1)")
 

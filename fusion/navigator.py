@@ -131,10 +131,15 @@ class Navigator:
             ("accel_y", modelsets.accel_block(config.model_set, ay, "accel_y")),
             ("gyro_z", modelsets.gyro_block(config.model_set, gz)),
         ]
-        self._gps_error = config.gps_error_sigma_m is not None
+        # error states of the aiding sensors' time-correlated errors, after the sensor blocks
+        # (their positions in the state and in the block estimates: _measurement_error)
         if config.gps_error_sigma_m is not None:
             error = GaussMarkov(config.gps_error_sigma_m, 1.0 / config.gps_error_tau_s)
             self.blocks += [("gps_north", error), ("gps_east", error)]
+        if config.compass_error_sigma_deg is not None:
+            sigma = math.radians(config.compass_error_sigma_deg)
+            self.blocks.append(("compass", GaussMarkov(sigma, 1.0 / config.compass_error_tau_s)))
+        self._error_blocks = {name: i for i, (name, _) in enumerate(self.blocks) if i >= 3}
         self._vrw2 = 0.5 * (ax.noise_density**2 + ay.noise_density**2)
         self._vrw2 += config.velocity_noise_floor**2
         self._arw2 = gz.noise_density**2
@@ -225,6 +230,14 @@ class Navigator:
             P[7, 7] = P[8, 8] = math.radians(0.05) ** 2
         for at, (_, block) in zip(self._block_at, self.blocks, strict=True):
             P[at : at + block.size, at : at + block.size] = block.initial_covariance()
+        for axis, name in ((N, "gps_north"), (E, "gps_east")):
+            i = self._error_blocks.get(name)
+            if i is not None:
+                # the position was taken from a fix, correlated error and all: its error is
+                # minus that error (dx = truth - estimate), which no later fix can observe
+                at = self._block_at[i]
+                P[axis, axis] += P[at, at]
+                P[axis, at] = P[at, axis] = -P[at, at]
         return P
 
     # ------------------------------------------------------------------ state access
@@ -603,10 +616,8 @@ class Navigator:
             z = np.array([north - (self.n + self.vn * lead), east - (self.e + self.ve * lead)])
             H = np.zeros((2, self.dim))
             H[0, N] = H[1, E] = 1.0
-            if self._gps_error:  # the fix = truth + its correlated error + white noise
-                gn, ge = self._bias_at[3:5]
-                z -= self._xb[[gn, ge]]
-                H[0, self._block_at[3]] = H[1, self._block_at[4]] = 1.0
+            # the fix = truth + its correlated error (if modelled) + white noise
+            self._measurement_error(z, H, ("gps_north", "gps_east"))
             if self._apply("gps-position", z, H, np.diag([sn * sn, se * se])):
                 used = True
                 self.last_gps_ns = fix.stamp.time_ns
@@ -651,8 +662,18 @@ class Navigator:
         z = np.array([wrap(heading - (self.psi + self._yaw_rate * lead))])
         H = np.zeros((1, self.dim))
         H[0, PSI] = 1.0
+        self._measurement_error(z, H, ("compass",))
         R = np.array([[math.radians(self.config.compass_sigma_deg) ** 2]])
         return self._apply("compass", z, H, R)
+
+    def _measurement_error(self, z: Matrix, H: Matrix, names: tuple[str, ...]) -> None:
+        """Rows of z and H for a measurement whose error has states (``names``, one per
+        row): its estimate comes off the innovation and the state enters H."""
+        for row, name in enumerate(names):
+            i = self._error_blocks.get(name)
+            if i is not None:
+                z[row] -= self._xb[self._bias_at[i]]
+                H[row, self._block_at[i]] = 1.0
 
     def _aids_after_sample(
         self, t: int, fb: tuple[float, ...], horizontal: tuple[float, float], yaw_rate: float

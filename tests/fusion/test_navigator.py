@@ -180,18 +180,41 @@ def test_gps_error_states_make_paper_ar_consistent_with_correlated_gps() -> None
     assert states[2] < white[2] * 1.1  # and no less accurate
 
 
-def test_gps_error_states_layout_and_config() -> None:
-    cfg = FilterConfig(model_set="paper-ar", declination_deg=0.0, gps_error_sigma_m=3.5)
+def test_full_is_consistent_with_gps_and_compass_error_states() -> None:
+    """full takes the compass's slowly wandering error as white too: heading and position
+    over-confident; with both error states every state's NEES is about 1."""
+    both = {"gps_error_sigma_m": 3.5, "gps_error_tau_s": 60.0, "gps_position_sigma_m": 1.0,
+            "compass_error_sigma_deg": 0.8, "compass_error_tau_s": 30.0,
+            "compass_sigma_deg": 0.4}  # fmt: skip
+    white = filter_consistency.run_seeds("full", range(4), correlated=True)
+    states = filter_consistency.run_seeds("full", range(4), correlated=True, **both)
+    assert white[0][4] > 5.0 and max(white[0][:2]) > 5.0  # heading, position
+    # a 60 s correlation over 4 x 240 s leaves few independent errors: a loose band
+    assert all(0.25 < v < 2.0 for v in states[0])
+    assert states[2] < white[2]  # and more accurate
+
+
+def test_error_states_layout_and_config() -> None:
+    cfg = FilterConfig(model_set="full", declination_deg=0.0, gps_error_sigma_m=3.5,
+                       compass_error_sigma_deg=0.8)  # fmt: skip
     nav = Navigator(cfg, SM)
     nav._layout(three_axis=False)
-    assert nav.state_names()[-2:] == ["b_gps_north", "b_gps_east"]
-    plain = Navigator(replace(cfg, gps_error_sigma_m=None), SM)
+    assert nav.state_names()[-3:] == ["b_gps_north", "b_gps_east", "b_compass"]
+    plain = Navigator(replace(cfg, gps_error_sigma_m=None, compass_error_sigma_deg=None), SM)
     plain._layout(three_axis=False)
-    assert nav.dim == plain.dim + 2
+    assert nav.dim == plain.dim + 3
     P = nav._initial_covariance()
-    assert P[-1, -1] == P[-2, -2] == pytest.approx(3.5**2)
+    gn, ge, c = nav.dim - 3, nav.dim - 2, nav.dim - 1
+    assert P[gn, gn] == P[ge, ge] == pytest.approx(3.5**2)
+    assert P[c, c] == pytest.approx(math.radians(0.8) ** 2)
+    # the position came from a fix: its error is minus the fix's correlated error
+    assert P[0, gn] == P[gn, 0] == pytest.approx(-(3.5**2))
+    assert P[0, 0] == pytest.approx(plain._initial_covariance()[0, 0] + 3.5**2)
+    np.linalg.cholesky(P)  # still a covariance
     with pytest.raises(ValueError, match="gps_error"):
         FilterConfig(gps_error_sigma_m=0.0)
+    with pytest.raises(ValueError, match="compass_error"):
+        FilterConfig(compass_error_sigma_deg=-1.0)
 
 
 def test_a_window_of_driving_is_never_taken_for_a_static_period() -> None:
