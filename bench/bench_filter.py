@@ -197,6 +197,7 @@ def correlated_errors(lines: list[str], seeds: int) -> None:
     with the error states for them (gps_error_sigma_m, compass_error_sigma_deg)."""
     gps: dict[str, object] = {
         "gps_error_sigma_m": 3.5, "gps_error_tau_s": 60.0, "gps_position_sigma_m": 1.0,
+        "error_states": True,  # paper-ar too (by default only full uses them)
     }  # fmt: skip
     both = {**gps, "compass_error_sigma_deg": 0.8, "compass_error_tau_s": 30.0,
             "compass_sigma_deg": 0.4}  # fmt: skip

@@ -61,6 +61,9 @@ class FilterConfig:
     # taken as independent (the paper's model; right for RTK)
     gps_error_sigma_m: float | None = None
     gps_error_tau_s: float = 60.0
+    # use the GPS / compass error states (where their sigma is set): None = the model
+    # set's default (full: yes; the paper's sets: no, the paper takes both as white)
+    error_states: bool | None = None
     gps_velocity_sigma_mps: float | None = None  # None: the fix's sigma, else 0.2 m/s
     gps_velocity_sigma_floor_mps: float = 0.05
     gps_velocity_min_speed_mps: float = 0.0

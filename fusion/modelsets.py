@@ -7,7 +7,8 @@ paper-rc   random constant        random const  GPS position (eq. 13-15, 8 state
 paper-gm   1st-order GM           white         GPS position (8 states)
 paper-ar   AR(p) (p=4: 14 states) white         GPS position (eq. 16-17)
 full       axis ``kind`` (AR/GM)  GM or RC      GPS position + velocity, compass, NHC, ZUPT/ZARU,
-                                                roll/pitch tracking with x/y gyros (3-axis IMUs)
+                                                roll/pitch tracking with x/y gyros (3-axis IMUs),
+                                                GPS/compass error states (where configured)
 =========  =====================  ============  =================================================
 """
 
@@ -29,18 +30,19 @@ class Aids:
     zupt: bool
     zaru: bool
     tilt: bool
+    error_states: bool  # the GPS / compass error states, where their values are configured
 
 
 _DEFAULT_AIDS = {
-    "paper-rc": (False, False, False, False, False, False),
-    "paper-gm": (False, False, False, False, False, False),
-    "paper-ar": (False, False, False, False, False, False),
-    "full": (True, True, True, True, True, True),
+    "paper-rc": (False, False, False, False, False, False, False),
+    "paper-gm": (False, False, False, False, False, False, False),
+    "paper-ar": (False, False, False, False, False, False, False),
+    "full": (True, True, True, True, True, True, True),
 }
 
 
 def aids(config: FilterConfig) -> Aids:
-    vel, compass, nhc, zupt, zaru, tilt = _DEFAULT_AIDS[config.model_set]
+    vel, compass, nhc, zupt, zaru, tilt, error_states = _DEFAULT_AIDS[config.model_set]
 
     def pick(value: bool | None, default: bool) -> bool:
         return default if value is None else value
@@ -53,6 +55,7 @@ def aids(config: FilterConfig) -> Aids:
         zupt=pick(config.zupt, zupt),
         zaru=pick(config.zaru, zaru),
         tilt=pick(config.tilt, tilt),
+        error_states=pick(config.error_states, error_states),
     )
 
 

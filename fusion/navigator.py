@@ -133,10 +133,10 @@ class Navigator:
         ]
         # error states of the aiding sensors' time-correlated errors, after the sensor blocks
         # (their positions in the state and in the block estimates: _measurement_error)
-        if config.gps_error_sigma_m is not None:
+        if self.aids.error_states and config.gps_error_sigma_m is not None:
             error = GaussMarkov(config.gps_error_sigma_m, 1.0 / config.gps_error_tau_s)
             self.blocks += [("gps_north", error), ("gps_east", error)]
-        if config.compass_error_sigma_deg is not None:
+        if self.aids.error_states and config.compass_error_sigma_deg is not None:
             sigma = math.radians(config.compass_error_sigma_deg)
             self.blocks.append(("compass", GaussMarkov(sigma, 1.0 / config.compass_error_tau_s)))
         self._error_blocks = {name: i for i, (name, _) in enumerate(self.blocks) if i >= 3}

@@ -4,7 +4,8 @@
 replay need to read the simulated devices: each port's protocol, baud and
 options, its fixed latency (device output latency + the minimum serial read
 latency, what ``[devices.<name>] latency_us`` means), the PPS source, and the
-filter's magnetic declination (the one the compass was simulated with).
+filter's magnetic declination (the one the compass was simulated with) and the
+GPS's and compass's correlated errors (the ones they were simulated with).
 ``memsnav simulate`` stores it in each MCAP file (metadata ``config``), as the
 daemon stores its own; ``memsnav demo`` and the end-to-end test append their
 ``[mqtt]`` and ``[recorder]`` tables (``extra``).
@@ -16,6 +17,7 @@ import math
 from collections.abc import Mapping
 
 from replay.sim.devices import DeviceStreams, PortSpec
+from replay.sim.sensors import SimulatedDrive
 
 _DEVICE_PATHS = {"imu": "/dev/imu", "gps": "/dev/gps", "compass": "/dev/compass"}
 
@@ -26,6 +28,14 @@ def port_latency_us(spec: PortSpec) -> float:
     The read jitter (uniform 0..read_jitter_ns) comes on top; the daemon's periodic
     smoothing (a lower envelope of the arrival times) takes it out."""
     return spec.output_latency_s * 1e6 + spec.read_latency_ns / 1e3
+
+
+def compass_error_sigma_deg(drive: SimulatedDrive) -> float:
+    """The simulated compass's slowly changing error as one sigma: its residual deviation
+    (RMS over the heading: a1 sin h + b1 cos h + a2 sin 2h + b2 cos 2h) and its GM."""
+    cm = drive.compass_model
+    deviation2 = sum(a * a for a in cm.deviation_deg) / 2.0
+    return math.sqrt(deviation2 + cm.gm_sigma_deg**2)
 
 
 def _toml(value: object) -> str:
@@ -86,11 +96,25 @@ def daemon_config_text(
     ]
     if pps_path:
         lines.append(f"path = {_toml(pps_path)}")
+    drive = streams.drive
+    gps, compass = drive.gps_model, compass_error_sigma_deg(drive)
     lines += [
         "",
         "[filter]",
-        f"declination_deg = {_toml(round(math.degrees(streams.drive.declination_rad), 6))}",
-        "",
+        f"declination_deg = {_toml(round(math.degrees(drive.declination_rad), 6))}",
     ]
+    # the GPS's and compass's time-correlated errors, as simulated (model set full gives
+    # them states; the paper's sets take both as white)
+    if gps.horizontal_sigma_m > 0 and gps.correlation_time_s > 0:
+        lines += [
+            f"gps_error_sigma_m = {_toml(gps.horizontal_sigma_m)}",
+            f"gps_error_tau_s = {_toml(gps.correlation_time_s)}",
+        ]
+    if compass > 0 and drive.compass_model.gm_correlation_time_s > 0:
+        lines += [
+            f"compass_error_sigma_deg = {_toml(round(compass, 3))}",
+            f"compass_error_tau_s = {_toml(drive.compass_model.gm_correlation_time_s)}",
+        ]
+    lines.append("")
     text = "\n".join(lines)
     return text + ("\n" + extra.strip() + "\n" if extra.strip() else "")

@@ -155,6 +155,8 @@ class SimulatedDrive:
     # per axis: measured - true at each IMU sample (bias + turn-on + correlated + white +
     # scale-factor x true, before quantisation)
     gps_errors_ne_m: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    gps_model: GpsModel = GpsModel()  # the error models the GPS and compass were drawn with
+    compass_model: CompassModel = CompassModel()
 
 
 def simulate_drive(
@@ -395,6 +397,8 @@ def simulate_drive(
         turn_on_bias=turn_on,
         imu_errors=errors,
         gps_errors_ne_m=err_ne,
+        gps_model=gps_model,
+        compass_model=compass_model,
     )
 
 

@@ -174,6 +174,7 @@ def test_gps_error_states_make_paper_ar_consistent_with_correlated_gps() -> None
     states = filter_consistency.run_seeds(
         "paper-ar", range(2), correlated=True,
         gps_error_sigma_m=3.5, gps_error_tau_s=60.0, gps_position_sigma_m=1.0,
+        error_states=True,  # the paper's sets take the GPS as white unless told
     )  # fmt: skip
     assert min(white[0][:2]) > 4.0  # NEES north, east
     assert max(states[0][:2]) < 2.5
@@ -203,6 +204,13 @@ def test_error_states_layout_and_config() -> None:
     plain = Navigator(replace(cfg, gps_error_sigma_m=None, compass_error_sigma_deg=None), SM)
     plain._layout(three_axis=False)
     assert nav.dim == plain.dim + 3
+    for off in (replace(cfg, error_states=False), replace(cfg, model_set="paper-ar")):
+        unused = Navigator(off, SM)  # values configured, states not used
+        unused._layout(three_axis=False)
+        assert "b_compass" not in unused.state_names()
+    told = Navigator(replace(cfg, model_set="paper-ar", error_states=True), SM)
+    told._layout(three_axis=False)
+    assert "b_gps_north" in told.state_names()
     P = nav._initial_covariance()
     gn, ge, c = nav.dim - 3, nav.dim - 2, nav.dim - 1
     assert P[gn, gn] == P[ge, ge] == pytest.approx(3.5**2)

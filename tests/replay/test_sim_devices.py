@@ -8,9 +8,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from daemon.config import parse_config
 from drivers import registry
 from drivers.records import CompassReading, GpsFix, GpsTimeMark, ImuSample, Record, SatelliteView
 from replay.sim.clock import NS
+from replay.sim.config import compass_error_sigma_deg, daemon_config_text
 from replay.sim.devices import (
     DEFAULT_PORTS,
     SIRF_GPS_PORT,
@@ -19,7 +21,7 @@ from replay.sim.devices import (
     device_streams,
     misread_at_baud,
 )
-from replay.sim.sensors import SimulatedDrive, simulate_drive
+from replay.sim.sensors import CompassModel, GpsModel, SimulatedDrive, simulate_drive
 from replay.sim.trajectory import paper_drive
 
 
@@ -156,3 +158,19 @@ def test_gps_sirf_binary_cycles_decode_back(drive: SimulatedDrive) -> None:
         assert got.lat_rad == pytest.approx(sim.lat_rad, abs=2 * metre)  # ECEF in whole metres
         assert got.lon_rad == pytest.approx(sim.lon_rad, abs=3 * metre)
     assert any(isinstance(r, SatelliteView) for r in records)
+
+
+def test_the_recorded_config_carries_the_simulated_gps_and_compass_errors() -> None:
+    drive = simulate_drive(paper_drive(1, duration_s=20), seed=1)
+    config = parse_config(daemon_config_text(device_streams(drive)))
+    assert config.filter.gps_error_sigma_m == GpsModel().horizontal_sigma_m
+    assert config.filter.gps_error_tau_s == GpsModel().correlation_time_s
+    assert config.filter.compass_error_sigma_deg == pytest.approx(0.644, abs=1e-3)
+    assert compass_error_sigma_deg(drive) == pytest.approx(math.sqrt(0.65 / 2 + 0.3**2))
+    exact = simulate_drive(
+        paper_drive(1, duration_s=20), seed=1,
+        gps_model=GpsModel(horizontal_sigma_m=0.0),
+        compass_model=CompassModel(deviation_deg=(0.0, 0.0, 0.0, 0.0), gm_sigma_deg=0.0),
+    )  # fmt: skip
+    config = parse_config(daemon_config_text(device_streams(exact)))
+    assert config.filter.gps_error_sigma_m is None and config.filter.compass_error_sigma_deg is None
