@@ -93,7 +93,10 @@ def run(args: argparse.Namespace) -> int:
         )
         print(format_table4(result.rows))
         for row in result.rows:
-            if row.coverage < LOW_COVERAGE:
+            if row.runs == 0:
+                print(f"note: {row.model} at {row.interval_s} s: no estimate at all (the filter "
+                      "never started on any drive)")  # fmt: skip
+            elif row.coverage < LOW_COVERAGE:
                 print(
                     f"note: {row.model} at {row.interval_s} s has an estimate at "
                     f"{row.coverage:.0%} of the truth epochs (the filter started late or "

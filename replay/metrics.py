@@ -155,15 +155,20 @@ class RmsRow:
     coverage: float = 1.0  # share of the truth epochs from the first move on with an estimate
 
     def as_json(self) -> dict[str, object]:
+        """The row for JSON output; an RMS without any estimate is null (JSON has no NaN)."""
         return {
             "model": self.model,
             "interval_s": self.interval_s,
-            "rms_north_m": self.rms_north_m,
-            "rms_east_m": self.rms_east_m,
-            "rms_h_m": self.rms_h_m,
+            "rms_north_m": _finite_or_none(self.rms_north_m),
+            "rms_east_m": _finite_or_none(self.rms_east_m),
+            "rms_h_m": _finite_or_none(self.rms_h_m),
             "runs": self.runs,
             "coverage": self.coverage,
         }
+
+
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
 
 
 def rms_row(model: str, interval_s: int, series: Iterable[ErrorSeries]) -> RmsRow:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -80,6 +81,10 @@ def test_rms_is_pooled_over_runs() -> None:
     }  # fmt: skip
     assert row.coverage == 1.0  # no truth_epochs given: each covers what it has
     assert math.isnan(rms_row("full", 1, [empty]).rms_h_m)
+    # no estimate at all: null in JSON (which has no NaN), strict encoders accept it
+    nothing = rms_row("full", 1, [empty]).as_json()
+    assert nothing["rms_h_m"] is None and nothing["runs"] == 0
+    json.dumps(nothing, allow_nan=False)
 
 
 def test_coverage_counts_the_truth_epochs_without_an_estimate() -> None:
