@@ -277,7 +277,7 @@ class Navigator:
 
     def _refresh_biases(self) -> None:
         xb = self._xb.tolist()
-        ax, ay, gz = self._bias_at[:3]  # the sensor blocks (then the GPS error's, if any)
+        ax, ay, gz = self._bias_at[:3]  # the sensor blocks (then the error states', if any)
         self._bax, self._bay, self._bgz = xb[ax], xb[ay], xb[gz]
 
     # ------------------------------------------------------------------ IMU
@@ -468,7 +468,7 @@ class Navigator:
     def _index_layout(self) -> None:
         """Flat indices of the entries of Phi and Q that change from window to window."""
         d = self.dim
-        ax, ay, gz = self._block_at[:3]  # the GPS error's blocks, if any, couple to nothing
+        ax, ay, gz = self._block_at[:3]  # the error states' blocks couple to nothing
         pairs = [(N, VN), (E, VE), (VN, PSI), (VE, PSI), (VN, ax), (VN, ay), (VE, ax), (VE, ay)]
         pairs.append((PSI, gz))
         q_pairs = [(VN, VN), (VE, VE), (PSI, PSI)]
@@ -753,7 +753,7 @@ class Navigator:
         """A start while driving: True once ``init_in_motion_s`` of driving has been averaged.
 
         The window opens at a fix faster than ``heading_init_speed_mps`` (the IMU sums start
-        again there) and closes at the first such fix ``init_static_s`` later; a slower fix
+        again there) and closes at the first such fix ``init_in_motion_s`` later; a slower fix
         in between, or one without velocity, abandons it."""
         c = self.config
         if not c.init_in_motion or self.time_ns is None:
