@@ -8,9 +8,7 @@ import sys
 from pathlib import Path
 
 from replay.evaluate import evaluate
-from replay.metrics import format_table4, parse_intervals
-
-LOW_COVERAGE = 0.9  # below this share of the truth epochs, say so under the table
+from replay.metrics import coverage_notes, format_table4, parse_intervals
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -92,16 +90,8 @@ def run(args: argparse.Namespace) -> int:
             "paper: Park & Gao (2008) Table 4"
         )
         print(format_table4(result.rows))
-        for row in result.rows:
-            if row.runs == 0:
-                print(f"note: {row.model} at {row.interval_s} s: no estimate at all (the filter "
-                      "never started on any drive)")  # fmt: skip
-            elif row.coverage < LOW_COVERAGE:
-                print(
-                    f"note: {row.model} at {row.interval_s} s has an estimate at "
-                    f"{row.coverage:.0%} of the truth epochs (the filter started late or "
-                    "stopped); its RMS is over those only"
-                )
+        for note in coverage_notes(result.rows):
+            print(note)
     if not args.quiet:
         rate = result.imu_samples / result.filter_seconds if result.filter_seconds else 0.0
         print(

@@ -40,6 +40,7 @@ from replay.metrics import (
     ErrorSeries,
     RmsRow,
     Track,
+    coverage_notes,
     format_table4,
     markdown_table4,
     pose_track,
@@ -311,7 +312,8 @@ def write_report(
     report_dir: Path, evaluation: Evaluation, results: Sequence[JobResult], first: DriveSummary
 ) -> None:
     report_dir.mkdir(parents=True, exist_ok=True)
-    (report_dir / "table4.txt").write_text(format_table4(evaluation.rows) + "\n")
+    notes = "".join(f"{note}\n" for note in coverage_notes(evaluation.rows))
+    (report_dir / "table4.txt").write_text(format_table4(evaluation.rows) + "\n" + notes)
     (report_dir / "table4.md").write_text(markdown_table4(evaluation.rows) + "\n")
     (report_dir / "results.json").write_text(json.dumps(evaluation.as_json(), indent=2) + "\n")
     figures: list[Path] = []

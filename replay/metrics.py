@@ -192,6 +192,25 @@ def rms_row(model: str, interval_s: int, series: Iterable[ErrorSeries]) -> RmsRo
     return RmsRow(model, interval_s, rn, re, math.hypot(rn, re), runs, samples, coverage)
 
 
+LOW_COVERAGE = 0.9  # below this share of the truth epochs, a table says so under it
+
+
+def coverage_notes(rows: Sequence[RmsRow]) -> list[str]:
+    """``note:`` lines for the rows whose RMS covers too little of the drives to compare."""
+    notes = []
+    for row in rows:
+        if row.runs == 0:
+            notes.append(f"note: {row.model} at {row.interval_s} s: no estimate at all (the "
+                         "filter never started on any drive)")  # fmt: skip
+        elif row.coverage < LOW_COVERAGE:
+            notes.append(
+                f"note: {row.model} at {row.interval_s} s has an estimate at "
+                f"{row.coverage:.0%} of the truth epochs (the filter started late or "
+                "stopped); its RMS is over those only"
+            )
+    return notes
+
+
 def format_table4(rows: Sequence[RmsRow], with_paper: bool = True) -> str:
     """Plain-text Table 4: one block per interval, one line per model set."""
     head = f"{'update':>8}  {'model':<9} {'north RMS':>10} {'east RMS':>10} {'horiz RMS':>10}"

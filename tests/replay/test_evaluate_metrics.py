@@ -12,6 +12,7 @@ from replay.metrics import (
     PAPER_TABLE4,
     ErrorSeries,
     Track,
+    coverage_notes,
     format_table4,
     local_ne,
     markdown_table4,
@@ -103,6 +104,11 @@ def test_coverage_counts_the_truth_epochs_without_an_estimate() -> None:
     row = rms_row("full", 1, [late, never, from_10])
     assert row.runs == 2 and row.coverage == pytest.approx((38 + 78) / (3 * 78))
     assert row.as_json()["coverage"] == pytest.approx(row.coverage)
+    notes = coverage_notes([row, rms_row("full", 60, [never]), rms_row("full", 5, [from_10])])
+    assert len(notes) == 2  # full coverage: no note
+    assert notes[0].startswith("note: full at 1 s has an estimate at 50% ")
+    assert notes[1] == ("note: full at 60 s: no estimate at all (the filter never started "
+                        "on any drive)")  # fmt: skip
 
 
 def test_paper_table_is_consistent() -> None:
