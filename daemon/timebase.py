@@ -30,6 +30,7 @@ import datetime as dt
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, leap_seconds_at_utc
 from drivers.records import ClockState, GpsTimeMark, PpsEdge, TimeQuality
@@ -66,17 +67,31 @@ class TimebaseConfig:
             raise ValueError("nmea_sigma_ms and pps_tolerance_us must be > 0")
 
 
+class _Fit(NamedTuple):
+    """gps = g0 + slope * (host - h0), with what the line's sigma needs."""
+
+    h0: int
+    g0: int
+    slope: float
+    mean_x: float
+    sxx: float
+    rms_ns: float
+    n: int
+
+
+_NO_FIT = _Fit(0, 0, 1.0, 0.0, 0.0, 0.0, 0)
+
+
 @dataclass(slots=True)
 class _Line:
-    """Least-squares line gps = g0 + slope * (host - h0) over a window of points."""
+    """Least-squares line gps = g0 + slope * (host - h0) over a window of points.
+
+    The fit is published as one immutable tuple: the recorder's thread reads the line
+    (``to_utc``, when a file opens) while the pipeline's thread refits it, and must see
+    the old fit or the new one, never half of each."""
 
     points: deque[tuple[int, int]]
-    h0: int = 0
-    g0: int = 0
-    slope: float = 1.0
-    mean_x: float = 0.0
-    sxx: float = 0.0
-    rms_ns: float = 0.0
+    fit: _Fit = _NO_FIT
 
     def add(self, host_ns: int, gps_ns: int) -> None:
         self.points.append((host_ns, gps_ns))
@@ -84,10 +99,10 @@ class _Line:
 
     def _fit(self) -> None:
         pts = self.points
-        self.h0, self.g0 = pts[-1]
+        h0, g0 = pts[-1]
         n = len(pts)
-        xs = [float(h - self.h0) for h, _ in pts]
-        ys = [float(g - self.g0) for _, g in pts]
+        xs = [float(h - h0) for h, _ in pts]
+        ys = [float(g - g0) for _, g in pts]
         mx, my = sum(xs) / n, sum(ys) / n
         sxx = sum((x - mx) ** 2 for x in xs)
         if n >= 2 and sxx > 0:
@@ -96,22 +111,25 @@ class _Line:
             slope = 1.0
         # The offset through the centroid, re-expressed at the newest point.
         offset = my - slope * mx
-        self.g0 += round(offset)
-        self.slope = slope
-        self.mean_x, self.sxx = mx, sxx
         res = [y - offset - slope * x for x, y in zip(xs, ys, strict=True)]
-        self.rms_ns = math.sqrt(sum(r * r for r in res) / max(1, n - 2)) if n > 2 else 0.0
+        rms_ns = math.sqrt(sum(r * r for r in res) / max(1, n - 2)) if n > 2 else 0.0
+        self.fit = _Fit(h0, g0 + round(offset), slope, mx, sxx, rms_ns, n)
+
+    @property
+    def slope(self) -> float:
+        return self.fit.slope
 
     def gps(self, host_ns: int) -> int:
-        return self.g0 + round((host_ns - self.h0) * self.slope)
+        f = self.fit
+        return f.g0 + round((host_ns - f.h0) * f.slope)
 
     def sigma_ns(self, host_ns: int, floor_ns: float) -> float:
         """1-sigma of the line at host_ns (fit residuals, floored)."""
-        n = len(self.points)
-        s = max(self.rms_ns, floor_ns)
-        x = float(host_ns - self.h0)
-        lever = (x - self.mean_x) ** 2 / self.sxx if self.sxx > 0 else 0.0
-        return s * math.sqrt(1.0 / n + lever)
+        f = self.fit
+        s = max(f.rms_ns, floor_ns)
+        x = float(host_ns - f.h0)
+        lever = (x - f.mean_x) ** 2 / f.sxx if f.sxx > 0 else 0.0
+        return s * math.sqrt(1.0 / f.n + lever)
 
 
 @dataclass(slots=True)

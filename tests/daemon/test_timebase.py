@@ -6,12 +6,15 @@ import bisect
 import datetime as dt
 import math
 import random
+import sys
+import threading
+from collections import deque
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from daemon.arrival import PeriodicSmoother
-from daemon.timebase import Timebase, TimebaseConfig, _offset_only
+from daemon.timebase import Timebase, TimebaseConfig, _Line, _offset_only
 from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, utc_datetime_to_ns
 from drivers.records import GpsTimeMark, PpsEdge, Stamp, TimeQuality
 from tests.daemon.clocksim import ClockSim
@@ -349,3 +352,40 @@ def test_a_lookup_while_the_receiver_states_a_new_leap_count_is_not_kept_stale()
     assert tb.gps_to_utc(later) == utc + 3600 * NS_PER_S
     for schedule, held in tb.published:
         assert list(schedule) == held  # a bound schedule is never changed in place
+
+
+def test_a_reader_thread_sees_one_fit_or_the_next_never_half() -> None:
+    """The recorder's thread maps host times (to_utc) while the pipeline's refits the line:
+    every answer it gets must be one some whole fit gives."""
+    rng = random.Random(7)
+    points = [(i * NS_PER_S + rng.randint(0, 200_000), i * NS_PER_S + 10**15) for i in range(400)]
+    probe = 200 * NS_PER_S
+    valid = set()
+    replica = _Line(deque(maxlen=8))
+    for h, g in points:
+        replica.add(h, g)
+        valid.add(replica.gps(probe))
+    line = _Line(deque(maxlen=8))
+    line.add(*points[0])
+    valid.add(line.gps(probe))
+    torn: list[int] = []
+    done = threading.Event()
+
+    def read() -> None:
+        while not done.is_set():
+            value = line.gps(probe)
+            if value not in valid:
+                torn.append(value)
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows
+    reader = threading.Thread(target=read)
+    reader.start()
+    try:
+        for h, g in points[1:]:
+            line.add(h, g)
+    finally:
+        done.set()
+        reader.join()
+        sys.setswitchinterval(interval)
+    assert torn == []
