@@ -29,9 +29,11 @@ from typing import TextIO, cast, get_args
 
 import numpy as np
 
+from calibration.declination import declination_deg_at
 from daemon.pipeline import load_sensor_model
 from fusion import offline
 from fusion.config import FilterConfig, ModelSet
+from fusion.navigator import Navigator
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
 from replay import plots
@@ -142,8 +144,11 @@ def _run_job(job: Job) -> JobResult:
 def run_filter(
     drive: DriveData, config: FilterConfig, sensor_model: SensorModel, interval_s: int
 ) -> list[Pose]:
-    """The filter over one drive with GPS position updates every ``interval_s``."""
-    return list(offline.run(drive.records, config, sensor_model, float(interval_s)))
+    """The filter over one drive with GPS position updates every ``interval_s``; a config
+    with ``declination_deg = "wmm"`` gets the declination at the first fix, as in the
+    daemon and the replay."""
+    navigator = Navigator(config, sensor_model, magnetic_model=declination_deg_at)
+    return list(offline.run(drive.records, config, sensor_model, float(interval_s), navigator))
 
 
 # --- helpers -------------------------------------------------------------------

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
 import pytest
@@ -9,6 +11,7 @@ import pytest
 from drivers.records import ImuSample, ImuVariant, Stamp, TimeQuality
 from memsnav.cli import main
 from recorder.writer import write_file
+from replay.source import metadata
 
 
 def _no_truth(path: Path) -> Path:
@@ -37,3 +40,24 @@ def test_errors(
 def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["evaluate", str(tmp_path / "none.mcap")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_a_config_asking_for_the_magnetic_model_is_evaluated(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`declination_deg = "wmm"` (the example vehicle config's): evaluate asks the magnetic
+    model at the first fix, as the daemon and the replay do (it used to stop with "no
+    magnetic model"); the simulator drew its compass with that same declination."""
+    drive = tmp_path / "drive.mcap"
+    assert main(["simulate", "-o", str(drive), "--duration", "40", "--seed", "2"]) == 0
+    text = metadata(drive)["config"]["text"]
+    config = tmp_path / "wmm.toml"
+    config.write_text(re.sub(r"declination_deg = .*", 'declination_deg = "wmm"', text))
+    results = []
+    for extra in ([], ["--config", str(config)]):
+        capsys.readouterr()
+        args = ["evaluate", str(drive), "--models", "full", "--intervals", "1", "--json"]
+        assert main([*args, "--workers", "1", "--quiet", *extra]) == 0
+        results.append(json.loads(capsys.readouterr().out)["results"][0]["rms_h_m"])
+    # the recorded declination is WMM's rounded to 1e-6 deg: the same filter, nearly
+    assert results[0] is not None and results[1] == pytest.approx(results[0], rel=1e-4)
