@@ -174,6 +174,7 @@ def moving_start(
     fixes: list[GpsFix],
     truth_records: list[TruthState],
     *,
+    whole: list[object],
     config: FilterConfig,
     sm: SensorModel,
     lines: list[str],
@@ -181,13 +182,12 @@ def moving_start(
 ) -> None:
     """The drive cut at ``cut_s`` (moving; the first stop comes 140 s later): started on
     the move (init_in_motion) against waiting for that stop, scored on the same epochs as
-    the whole drive's run."""
+    the whole drive's run (``whole``: its merged records)."""
     start = (imu[0].stamp.time_ns or 0) + round(cut_s * 1e9)
     cut = offline.merge(
         [s for s in imu if (s.stamp.time_ns or 0) >= start],
         [f for f in fixes if (f.stamp.time_ns or 0) >= start],
     )
-    whole = offline.merge(imu, fixes)
     truth = truth_track([t for t in truth_records if t.time_ns >= start])
     lines += [
         f"### Started while driving (the drive from {cut_s:g} s on)",
@@ -320,7 +320,7 @@ def main(argv: list[str]) -> int:
         "tilt observable.",
         "",
     ]
-    moving_start(imu, fixes, truth_records, config=config, sm=sm, lines=lines)
+    moving_start(imu, fixes, truth_records, whole=records, config=config, sm=sm, lines=lines)
     simulated_fit_effect(lines)
     lines += [
         "Only the first 300 s of the drive are in the repository; the rest is kept apart "

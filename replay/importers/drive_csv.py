@@ -31,7 +31,7 @@ from fusion.mounting import Rotation, rotation_rpy, rotation_rpy_deg
 
 # rotation_rpy is re-exported for replay.importer
 __all__ = ["GNSS_COLUMNS", "IMU_COLUMNS", "ParseStats", "make_fix", "parse_gnss", "parse_imu",
-           "rotation_rpy"]  # fmt: skip
+           "rotation_rpy", "solution_kept"]  # fmt: skip
 
 IMU_COLUMNS = (
     "gps_week",
@@ -147,6 +147,11 @@ def parse_imu(
         )
 
 
+def solution_kept(quality: int, max_quality: int) -> bool:
+    """RTKLIB's Q (1 fix, 2 float, ... 6 ppp): 0 is no solution, above max_quality too poor."""
+    return 0 < quality <= max_quality
+
+
 def parse_gnss(
     lines: Iterable[str],
     *,
@@ -169,7 +174,7 @@ def parse_gnss(
         if not all(math.isfinite(v) for v in (sow, lat, lon, h)):
             stats.reject(line_no, "non-finite time or position")
             continue
-        if quality == 0 or quality > max_quality:
+        if not solution_kept(quality, max_quality):
             continue
         time_ns = gps_to_utc_ns(week, sow)
         stats.records += 1

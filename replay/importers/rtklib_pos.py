@@ -31,15 +31,14 @@ import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
-from drivers.gpstime import gps_to_utc_ns, utc_to_gps
+from drivers.gpstime import gps_to_utc_ns, utc_datetime_to_ns, utc_to_gps
 from drivers.records import GpsFix, TruthState
 from drivers.sirf.ecef import ecef_to_ned, ned_to_ecef, to_ecef, to_geodetic
-from replay.importers.drive_csv import ParseStats, make_fix
+from replay.importers.drive_csv import ParseStats, make_fix, solution_kept
 
 NS_PER_S = 1_000_000_000
 JST_OFFSET_NS = 9 * 3600 * NS_PER_S
 SECONDS_PER_WEEK = 604_800
-_UNIX_EPOCH_DAY = dt.date(1970, 1, 1).toordinal()
 
 # column titles that name the position layout, as RTKLIB writes (and reads) them
 _POSITION_TITLES = (
@@ -98,11 +97,11 @@ def _header_line(line: str, layout: PosLayout) -> PosLayout:
 def _reference_position(text: str, layout: PosLayout) -> tuple[float, float, float] | None:
     """``% ref pos : ...``: ECEF in the ECEF layout, else lat/lon/height (deg or d m s)."""
     try:
-        values = [float(v) for v in _fields(text, layout.separator)]
+        cells = _fields(text, layout.separator)
+        values = [float(v) for v in cells]
         if layout.position == "xyz" and len(values) >= 3:
             return values[0], values[1], values[2]
         if layout.position == "llh-dms" and len(values) >= 7:
-            cells = _fields(text, layout.separator)
             lat, lon = _dms(cells[0:3]), _dms(cells[3:6])
             return to_ecef(math.radians(lat), math.radians(lon), values[6])
         if len(values) >= 3:
@@ -140,7 +139,7 @@ def parse_pos(
         except ValueError as exc:  # PosFormatError included
             stats.reject(line_no, str(exc))
             continue
-        if quality == 0 or quality > max_quality:
+        if not solution_kept(quality, max_quality):
             continue
         stats.records += 1
         yield fix
@@ -196,13 +195,13 @@ def _epoch_time(text: str, layout: PosLayout) -> tuple[int, int, float, str]:
         year, month, day, hour, minute, second = (int(g) for g in calendar.groups()[:6])
         if year < 100:
             year += 2000 if year < 80 else 1900
-        fraction = calendar.group(7) or ""
+        fraction_ns = int(((calendar.group(7) or "") + "000000000")[:9])
         try:
-            days = dt.date(year, month, day).toordinal() - _UNIX_EPOCH_DAY
+            midnight = dt.datetime(year, month, day, tzinfo=dt.UTC)
         except ValueError:
             raise PosFormatError(f"no such date {year}/{month}/{day}") from None
-        written_ns = ((days * 24 + hour) * 60 + minute) * 60 + second
-        written_ns = written_ns * NS_PER_S + int((fraction + "000000000")[:9])
+        seconds = (hour * 60 + minute) * 60 + second  # added as written (23:59:60 too)
+        written_ns = utc_datetime_to_ns(midnight) + seconds * NS_PER_S + fraction_ns
         rest = text[calendar.end() :].lstrip()
         if layout.separator != " " and rest.startswith(layout.separator):
             rest = rest[1:]

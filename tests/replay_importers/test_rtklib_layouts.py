@@ -175,8 +175,8 @@ def enu_file(with_ref: bool = True) -> list[str]:
     return lines
 
 
-def _fixes(lines: list[str], stats: ParseStats | None = None) -> list[GpsFix]:
-    out = list(rtklib_pos.parse_pos(lines, stats=stats))
+def _fixes(lines: list[str], stats: ParseStats | None = None, max_quality: int = 6) -> list[GpsFix]:
+    out = list(rtklib_pos.parse_pos(lines, stats=stats, max_quality=max_quality))
     assert all(isinstance(r, GpsFix | TruthState) for r in out)
     return [r for r in out if isinstance(r, GpsFix)]
 
@@ -272,14 +272,9 @@ def test_no_header_reads_as_gpst_lat_lon_and_bad_lines_are_counted() -> None:
 def test_quality_filter_and_no_solution_lines() -> None:
     lines = llh_file("GPST")
     assert len(_fixes(lines)) == 3
-    assert [f.num_sats for f in rtklib_pos_fixes(lines, max_quality=2)] == [21, 18]
+    assert [f.num_sats for f in _fixes(lines, max_quality=2)] == [21, 18]
     no_solution = lines[-1].replace("  5   7", "  0   7")
     assert len(_fixes([*lines[:-1], no_solution])) == 2
-
-
-def rtklib_pos_fixes(lines: list[str], max_quality: int) -> list[GpsFix]:
-    out = rtklib_pos.parse_pos(lines, max_quality=max_quality)
-    return [r for r in out if isinstance(r, GpsFix)]
 
 
 def test_a_header_line_further_down_changes_the_layout() -> None:
