@@ -127,10 +127,11 @@ def position_errors(estimate: Track, truth: Track, max_gap_s: float = 1.0) -> Er
     lat0, lon0 = float(truth.lat_rad[0]), float(truth.lon_rad[0])
     tn, te = local_ne(truth.lat_rad, truth.lon_rad, lat0, lon0)
     away = np.flatnonzero(np.hypot(tn, te) > MOVED_M)
-    moving_from = int(away[0]) if len(away) else len(tt)  # the first epoch after the first move
+    moving_from = int(away[0]) if len(away) else len(tt)  # the first epoch away from the start
+    counted = len(tt) - moving_from  # the truth epochs coverage is measured against
     if len(estimate) < 2:
         empty = np.zeros(0)
-        return ErrorSeries(empty, empty, empty, len(tt) - moving_from, 0)
+        return ErrorSeries(empty, empty, empty, counted, 0)
     et = (estimate.time_ns - t0) / 1e9
     en, ee = local_ne(estimate.lat_rad, estimate.lon_rad, lat0, lon0)
     inside = (tt >= et[0]) & (tt <= et[-1])
@@ -140,7 +141,7 @@ def position_errors(estimate: Track, truth: Track, max_gap_s: float = 1.0) -> Er
     covered = int(np.count_nonzero(keep[moving_from:]))
     tt, tn, te = tt[keep], tn[keep], te[keep]
     north, east = np.interp(tt, et, en) - tn, np.interp(tt, et, ee) - te
-    return ErrorSeries(tt, north, east, len(keep) - moving_from, covered)
+    return ErrorSeries(tt, north, east, counted, covered)
 
 
 @dataclass(frozen=True, slots=True)
