@@ -235,10 +235,21 @@ class Pipeline:
                 "errors": self.filter.errors,
                 "poses": self.filter.poses,
                 "gps_age_s": None if pose is None else pose.gps_age_s,
+                **self._declination(),
             },
             "imu_age_s": None
             if self.last_imu_host_ns is None
             else round((host_ns - self.last_imu_host_ns) / 1e9, 3),
+        }
+
+    def _declination(self) -> dict[str, object]:
+        navigator = self.navigator
+        if navigator is None:
+            return {"declination_deg": None, "declination_error": None}
+        degrees = navigator.declination_deg
+        return {
+            "declination_deg": None if degrees is None else round(degrees, 3),
+            "declination_error": navigator.declination_error,
         }
 
     def close(self) -> dict[str, object]:

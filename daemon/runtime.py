@@ -173,6 +173,7 @@ class Daemon:
         self._pps_missing = False
         self._last_edge_ns: int | None = None
         self._mqtt_was_connected = False
+        self._told_declination = False
         self.summary: dict[str, Any] = {}
 
     # -- events and status --------------------------------------------------------
@@ -301,6 +302,10 @@ class Daemon:
             if connected != self._mqtt_was_connected:
                 self._mqtt_was_connected = connected
                 self.event("mqtt", "broker-connected" if connected else "broker-lost")
+        navigator = self.pipeline.navigator
+        if navigator is not None and navigator.declination_error and not self._told_declination:
+            self._told_declination = True  # the navigator asks its model once: one event
+            self.event("filter", "no-declination", navigator.declination_error)
 
     async def _pps_loop(self) -> None:
         cfg = self.config.pps

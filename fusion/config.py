@@ -38,9 +38,10 @@ class StandstillConfig:
 @dataclass(frozen=True)
 class FilterConfig:
     model_set: ModelSet = "paper-ar"
-    # magnetic declination, east positive (paper: 17.183); "wmm" (or None): from the
-    # magnetic model the Navigator is given, at the first GPS fix
-    declination_deg: float | Literal["wmm"] | None = 0.0
+    # magnetic declination, east positive (paper: 17.183); "wmm" (or None): the World
+    # Magnetic Model's at the first GPS fix (fusion.magnetic; a date outside its life span
+    # leaves the compass unused: configure the declination for such drives)
+    declination_deg: float | Literal["wmm"] | None = "wmm"
     mounting_rpy_deg: tuple[float, ...] = (0.0, 0.0, 0.0)  # sensor -> body, Z-Y-X
     imu_time_offset_s: float = 0.0  # added to IMU times (negative: IMU stamps are late)
     # measurement switches (None: model-set default)

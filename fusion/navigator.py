@@ -34,6 +34,7 @@ from fusion import kalman, modelsets
 from fusion.blocks import AutoRegressive, Block, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
+from fusion.magnetic import declination_deg_at
 from fusion.mounting import rotation_rpy_deg
 from fusion.pose import Pose, new_pose
 from fusion.sensor_model import AxisModel, SensorModel
@@ -103,8 +104,10 @@ class Navigator:
         magnetic_model: MagneticModel | None = None,
     ):
         """``magnetic_model(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg`` (east
-        positive) is asked once, at the first GPS fix, when ``declination_deg`` is unset
-        (e.g. calibration.declination.from_model, given by the daemon)."""
+        positive; default the WMM, ``fusion.magnetic``) is asked once, at the first GPS
+        fix, when ``declination_deg`` is ``"wmm"`` (or None).  Where it has no answer (a
+        date outside its life span), ``declination_error`` says why and the compass goes
+        unused: the heading then comes from the GPS course."""
         self.config = config
         self.sensor_model = sensor_model
         self.aids = modelsets.aids(config)
@@ -114,14 +117,13 @@ class Navigator:
         self._corr = {name: _Correction(axes.get(name)) for name in
                       ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")}  # fmt: skip
         self._mount = rotation_rpy_deg(config.mounting_rpy_deg)
-        self._magnetic_model = magnetic_model
+        self._magnetic_model = magnetic_model or declination_deg_at
         self._declination: float | None = (
             None
             if config.declination_deg is None or config.declination_deg == "wmm"
             else math.radians(config.declination_deg)
         )
-        if self._declination is None and magnetic_model is None:
-            raise ValueError("declination_deg is unset and no magnetic model was given")
+        self.declination_error: str | None = None  # why the magnetic model gave none
         self._offset_ns = round(config.imu_time_offset_s * 1e9)
         self._calibration()
         ax, ay = sensor_model.axis("accel_x"), sensor_model.axis("accel_y")
@@ -586,11 +588,8 @@ class Navigator:
         assert fix.stamp.time_ns is not None
         if self.origin is None:
             self.origin = (fix.lat_rad, fix.lon_rad)
-        if self._declination is None and self._magnetic_model is not None:
-            self._declination = math.radians(
-                self._magnetic_model(math.degrees(fix.lat_rad), math.degrees(fix.lon_rad),
-                                     fix.alt_m or 0.0, fix.stamp.time_ns)
-            )  # fmt: skip
+        if self._declination is None and self.declination_error is None:
+            self._ask_magnetic_model(fix)
         north, east = to_ne(fix.lat_rad, fix.lon_rad, *self.origin)
         self._detector.gps(fix.stamp.time_ns, fix.speed_mps)
         if self.phase is STATIC_INIT:
@@ -637,6 +636,24 @@ class Navigator:
             H[0, VN] = H[1, VE] = 1.0
             used |= self._apply("gps-velocity", z, H, np.eye(2) * s * s)
         return used
+
+    def _ask_magnetic_model(self, fix: GpsFix) -> None:
+        """The declination at the first fix, asked once: a refusal (a ValueError, such as
+        fusion.magnetic.MagneticModelError) is kept, not raised at every later fix."""
+        assert fix.lat_rad is not None and fix.lon_rad is not None
+        assert fix.stamp.time_ns is not None
+        lat, lon = math.degrees(fix.lat_rad), math.degrees(fix.lon_rad)
+        try:
+            degrees = self._magnetic_model(lat, lon, fix.alt_m or 0.0, fix.stamp.time_ns)
+        except ValueError as e:
+            self.declination_error = str(e) or type(e).__name__
+            return
+        self._declination = math.radians(degrees)
+
+    @property
+    def declination_deg(self) -> float | None:
+        """The declination in use (east positive); None while not known."""
+        return None if self._declination is None else math.degrees(self._declination)
 
     def _compass(self, reading: CompassReading) -> bool:
         if reading.heading_rad is None:
@@ -831,7 +848,7 @@ class Navigator:
             self._start(t)
 
     def _try_gps_heading(self, fix: GpsFix, north: float, east: float) -> bool:
-        if self.config.heading_init == "compass":
+        if self.config.heading_init == "compass" and self.declination_error is None:
             self.n, self.e = north, east
             return True
         if fix.vel_n is None or fix.vel_e is None:

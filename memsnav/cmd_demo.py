@@ -27,7 +27,6 @@ from typing import Any
 import aiomqtt
 import numpy as np
 
-from calibration.declination import declination_deg_at
 from daemon.config import parse_config
 from daemon.pipeline import NullOutput
 from daemon.runtime import Daemon
@@ -167,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  recording to {out / 'recordings'}")
             print(f"  {sim.duration_s:.0f} s of drive at real pace ...")
             collector = Collector()
-            daemon = Daemon(config, extra_outputs=[collector], magnetic_model=declination_deg_at)
+            daemon = Daemon(config, extra_outputs=[collector])
             received: dict[str, int] = {}
             summary = asyncio.run(_run_demo(daemon, sim, broker, received))
             sent = dict(sim.sent)

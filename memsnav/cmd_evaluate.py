@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from replay.evaluate import evaluate
-from replay.metrics import coverage_notes, format_table4, parse_intervals
+from replay.metrics import format_table4, parse_intervals
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
             "paper: Park & Gao (2008) Table 4"
         )
         print(format_table4(result.rows))
-        for note in coverage_notes(result.rows):
+        for note in result.notes():
             print(note)
     if not args.quiet:
         rate = result.imu_samples / result.filter_seconds if result.filter_seconds else 0.0

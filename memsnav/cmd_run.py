@@ -7,7 +7,6 @@ import asyncio
 import json
 import sys
 
-from calibration.declination import declination_deg_at
 from daemon.config import DEFAULT_PATH, load_config
 from daemon.logs import LogSetup
 from daemon.runtime import Daemon
@@ -31,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     logs = LogSetup(config.daemon.log_level, config.daemon.log_file)
     try:
-        daemon = Daemon(config, logs=logs, magnetic_model=declination_deg_at)
+        daemon = Daemon(config, logs=logs)
         summary = asyncio.run(daemon.run())
     finally:
         logs.close()

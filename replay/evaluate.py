@@ -29,7 +29,6 @@ from typing import TextIO, cast, get_args
 
 import numpy as np
 
-from calibration.declination import declination_deg_at
 from daemon.pipeline import load_sensor_model
 from fusion import offline
 from fusion.config import FilterConfig, ModelSet
@@ -73,6 +72,7 @@ class JobResult:
     track: Track | None
     imu_samples: int
     seconds: float
+    declination_error: str | None = None  # the navigator's: why it had no declination
 
 
 @dataclass(slots=True)
@@ -84,9 +84,18 @@ class Evaluation:
     seconds: float = 0.0
     filter_seconds: float = 0.0
     imu_samples: int = 0
+    declination_errors: dict[str, str] = field(default_factory=dict)  # by drive name
 
     def as_json(self) -> dict[str, object]:
         return {"results": [row.as_json() for row in self.rows]}
+
+    def notes(self) -> list[str]:
+        """``note:`` lines for what the table alone would hide."""
+        notes = coverage_notes(self.rows)
+        for name, error in self.declination_errors.items():
+            notes.append(f"note: {name}: no magnetic declination ({error}); the compass went "
+                         "unused: set [filter] declination_deg")  # fmt: skip
+        return notes
 
 
 # --- the two phases, as process-pool workers ---------------------------------
@@ -131,23 +140,26 @@ def _run_job(job: Job) -> JobResult:
     drive = _drive(job.drive_file)
     config = replace(drive.filter_config, model_set=cast(ModelSet, job.model))
     start = time.perf_counter()
-    poses = run_filter(drive, config, drive.sensor_model, job.interval_s)
+    navigator = Navigator(config, drive.sensor_model)
+    poses = run_filter(drive, config, drive.sensor_model, job.interval_s, navigator)
     seconds = time.perf_counter() - start
     estimate = pose_track(poses)
     errors = position_errors(estimate, drive.truth)
     track = thin(estimate, PLOT_RATE_HZ) if job.keep_track else None
     return JobResult(
-        job.drive_index, job.model, job.interval_s, errors, track, drive.imu_samples, seconds
-    )
+        job.drive_index, job.model, job.interval_s, errors, track, drive.imu_samples, seconds,
+        navigator.declination_error,
+    )  # fmt: skip
 
 
 def run_filter(
-    drive: DriveData, config: FilterConfig, sensor_model: SensorModel, interval_s: int
+    drive: DriveData,
+    config: FilterConfig,
+    sensor_model: SensorModel,
+    interval_s: int,
+    navigator: Navigator | None = None,
 ) -> list[Pose]:
-    """The filter over one drive with GPS position updates every ``interval_s``; a config
-    with ``declination_deg = "wmm"`` gets the declination at the first fix, as in the
-    daemon and the replay."""
-    navigator = Navigator(config, sensor_model, magnetic_model=declination_deg_at)
+    """The filter over one drive with GPS position updates every ``interval_s``."""
     return list(offline.run(drive.records, config, sensor_model, float(interval_s), navigator))
 
 
@@ -284,10 +296,13 @@ def summarise(
 ) -> Evaluation:
     by_key: dict[tuple[str, int], list[JobResult]] = {}
     filter_seconds, samples = 0.0, 0
+    declination_errors: dict[str, str] = {}
     for r in results:
         by_key.setdefault((r.model, r.interval_s), []).append(r)
         filter_seconds += r.seconds
         samples += r.imu_samples
+        if r.declination_error:  # the same for every model and interval of a drive
+            declination_errors[drives[r.drive_index]] = r.declination_error
     rows, per_run = [], {}
     for model in models:
         for interval in intervals:
@@ -297,7 +312,12 @@ def summarise(
                 rms_row(model, interval, [r.errors]).rms_h_m for r in group
             ]
     return Evaluation(
-        rows, drives, per_run=per_run, filter_seconds=filter_seconds, imu_samples=samples
+        rows,
+        drives,
+        per_run=per_run,
+        filter_seconds=filter_seconds,
+        imu_samples=samples,
+        declination_errors=declination_errors,
     )
 
 
@@ -317,7 +337,7 @@ def write_report(
     report_dir: Path, evaluation: Evaluation, results: Sequence[JobResult], first: DriveSummary
 ) -> None:
     report_dir.mkdir(parents=True, exist_ok=True)
-    notes = "".join(f"{note}\n" for note in coverage_notes(evaluation.rows))
+    notes = "".join(f"{note}\n" for note in evaluation.notes())
     (report_dir / "table4.txt").write_text(format_table4(evaluation.rows) + "\n" + notes)
     (report_dir / "table4.md").write_text(markdown_table4(evaluation.rows) + "\n")
     (report_dir / "results.json").write_text(json.dumps(evaluation.as_json(), indent=2) + "\n")

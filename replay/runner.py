@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from calibration.declination import declination_deg_at
 from daemon.config import Config, load_config, parse_config
 from daemon.pipeline import NullOutput, Pipeline, PipelineOutput
 from drivers.records import (
@@ -209,7 +208,6 @@ def replay(
             config,
             [*([recording] if recording else []), *outputs],
             free_running_offset_ns=to_log.offset_ns,
-            magnetic_model=declination_deg_at,
         )
         events = itertools.chain(leading, stream)
         _run(

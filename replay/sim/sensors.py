@@ -54,7 +54,6 @@ import numpy as np
 import numpy.typing as npt
 from scipy.signal import lfilter
 
-from calibration.declination import declination_deg_at
 from drivers.gpstime import leap_seconds_at_utc, utc_to_gps
 from drivers.records import (
     CompassReading,
@@ -67,6 +66,7 @@ from drivers.records import (
     TimeQuality,
     TruthState,
 )
+from fusion.magnetic import declination_deg_at
 from fusion.models import load_default
 from fusion.sensor_model import KINDS, AxisModel, SensorModel, SensorModelError
 from replay.sim.clock import NS, HostClock, PpsModel, pps_edges

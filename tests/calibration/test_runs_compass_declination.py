@@ -19,6 +19,7 @@ from calibration.declination import (
 )
 from calibration.prepare import ModelInputError
 from calibration.runs import accel_table, gyro_table, summarize, summarize_runs
+from fusion.magnetic import MagneticModelError, declination_deg_at
 
 # Table 3 of the paper, ten runs: bias deg/s, S.F. %
 TABLE3 = [
@@ -120,5 +121,7 @@ def test_wmm_covers_this_project_dates() -> None:
 def test_wmm_refuses_dates_outside_its_life_span() -> None:
     with pytest.raises(DeclinationError, match="life span"):
         from_model(51.08, -114.13, 1100.0, dt.datetime(2008, 3, 1))
+    with pytest.raises(MagneticModelError, match="life span"):  # what the navigator sees
+        declination_deg_at(51.08, -114.13, 1100.0, 1_204_329_600_000_000_000)  # 2008-03-01
     with pytest.raises(DeclinationError, match="no declination configured"):
         declination(None)

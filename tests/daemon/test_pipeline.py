@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from functools import cache
 
 import numpy as np
+import pytest
 
-from calibration.declination import declination_deg_at
 from daemon.config import parse_config
 from daemon.pipeline import NullOutput, Pipeline
 from drivers.records import (
@@ -24,6 +24,8 @@ from drivers.records import (
     TimeQuality,
     TruthState,
 )
+from fusion.magnetic import MagneticModelError
+from fusion.navigator import MagneticModel
 from fusion.pose import Pose
 from replay.sim.config import daemon_config_text
 from replay.sim.devices import DEFAULT_PORTS, SIRF_GPS_PORT, DeviceStreams, device_streams
@@ -69,6 +71,7 @@ def run(
     streams: DeviceStreams,
     pps: bool = True,
     wmm_declination: bool = False,
+    magnetic_model: MagneticModel | None = None,
 ) -> tuple[Pipeline, Collect]:
     text = daemon_config_text(streams, pps_path="/unused" if pps else None)
     text = text.replace("[filter]\n", "[filter]\n" + GPS_SIGMA_KEY)
@@ -76,7 +79,7 @@ def run(
         text = re.sub(r"declination_deg = .*", 'declination_deg = "wmm"', text)
     config = parse_config(text + "\n[mqtt]\nenabled = false\n")
     out = Collect()
-    pipe = Pipeline(config, [out], magnetic_model=declination_deg_at if wmm_declination else None)
+    pipe = Pipeline(config, [out], magnetic_model=magnetic_model)  # None: the WMM
     edges: list[PpsEdge] = list(streams.drive.pps) if pps else []
     items = heapq.merge(
         ((c.arrival_ns, 1, c) for c in streams.chunks()),
@@ -190,11 +193,34 @@ def test_declination_from_the_magnetic_model_at_the_first_fix() -> None:
     """declination_deg = "wmm": the WMM at the first GPS fix gives the same headings as
     the declination configured by hand (the simulator's compass uses the WMM too)."""
     streams = _streams()
-    _, configured = run(streams)
-    _, from_model = run(streams, wmm_declination=True)
+    configured_pipe, configured = run(streams)
+    pipe, from_model = run(streams, wmm_declination=True)
     assert len(from_model.poses) == len(configured.poses) > 100
     worst = max(
         abs(math.remainder(a.heading_rad - b.heading_rad, math.tau))
         for a, b in zip(configured.poses, from_model.poses, strict=True)
     )
     assert worst < math.radians(0.01)
+    status = pipe.status_dict(0)["filter"]
+    assert isinstance(status, dict) and status["declination_error"] is None
+    expected = configured_pipe.status_dict(0)["filter"]["declination_deg"]  # type: ignore[index]
+    assert status["declination_deg"] == pytest.approx(expected, abs=0.002)
+
+
+def test_a_declination_the_magnetic_model_refuses_is_reported_and_costs_only_the_compass() -> None:
+    streams = _streams()
+    asked: list[int] = []
+
+    def refusing(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
+        asked.append(utc_ns)
+        raise MagneticModelError("2031-01-01 is outside the WMM-2025 life span 2025-2030")
+
+    pipe, out = run(streams, wmm_declination=True, magnetic_model=refusing)
+    status = pipe.status_dict(0)["filter"]
+    assert isinstance(status, dict)
+    assert len(asked) == 1 and "life span" in str(status["declination_error"])
+    assert status["declination_deg"] is None and status["errors"] == 0
+    assert status["updates"]["GpsFix"] > 50  # type: ignore[index]
+    # summed while static (for a compass heading), then refused: no declination to add
+    assert status["rejected_updates"]["CompassReading"] > 300  # type: ignore[index]
+    assert len(out.poses) > 100

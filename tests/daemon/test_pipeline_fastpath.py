@@ -165,6 +165,8 @@ class _FakeNavigator:
         self.rng = random.Random(seed)
         self.calls: list[tuple[str, object]] = []
         self.poses = 0
+        self.declination_deg: float | None = 13.4  # what the status reports of it
+        self.declination_error: str | None = None
 
     def predict(self, imu: ImuSample) -> None:
         self.calls.append(("predict", imu))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 import os
 import signal
 import socket
@@ -18,6 +19,8 @@ from daemon.logs import LogSetup
 from daemon.runtime import Daemon
 from daemon.sdnotify import Notifier
 from daemon.session import Supervisor
+from drivers.records import FixMode, GpsFix, Stamp, TimeQuality
+from fusion.magnetic import MagneticModelError
 
 
 def _config(tmp_path: Path, port: str) -> str:
@@ -150,3 +153,23 @@ def test_device_identity_goes_into_the_recording_metadata(tmp_path: Path) -> Non
         "serial": "8051234",
         "version": "RGA300CA v2.1",
     }
+
+
+def test_a_declination_the_magnetic_model_refuses_is_one_event(tmp_path: Path) -> None:
+    def refusing(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
+        raise MagneticModelError("2031-01-01 is outside the WMM-2025 life span 2025-2030")
+
+    config = parse_config(_config(tmp_path, str(tmp_path / "no-such-port")))
+    daemon = Daemon(config, magnetic_model=refusing)
+    navigator = daemon.pipeline.navigator
+    assert navigator is not None
+    daemon._watch_faults(0)
+    assert "no-declination" not in daemon.event_counts
+    stamp = Stamp(arrival_ns=1, time_ns=1_924_992_000_000_000_000, quality=TimeQuality.PPS_LOCKED)
+    fix = GpsFix(stamp, "nmea:GGA", stamp.time_ns, FixMode.FIX_3D, math.radians(51.08),
+                 math.radians(-114.13), 1100.0)  # fmt: skip
+    for _ in range(3):
+        navigator.update(fix)
+        daemon._watch_faults(0)
+    assert daemon.event_counts["no-declination"] == 1
+    assert "life span" in daemon.events[-1]["detail"]

@@ -13,6 +13,7 @@ from drivers.records import ImuSample, ImuVariant, Stamp
 from drivers.tables import ConfigError
 from fusion import models, offline, smoother
 from fusion.config import FilterConfig, from_filter_table
+from fusion.magnetic import MagneticModelError
 from fusion.navigator import Navigator, Phase
 from fusion.pose import Pose
 from replay.sim.sensors import SimulatedDrive, simulate_drive
@@ -129,8 +130,34 @@ def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDriv
     from_model = offline.run(records, cfg, SM, navigator=nav)
     assert len(asked) == 1 and abs(asked[0][0] - math.degrees(drive.origin_lat_rad)) < 0.01
     assert from_model[-1].north_m == pytest.approx(configured[-1].north_m, abs=1e-6)
-    with pytest.raises(ValueError, match="magnetic model"):
-        Navigator(cfg, SM)
+    # no model given: the WMM (the simulator drew its compass with the WMM's declination)
+    wmm = Navigator(cfg, SM)
+    offline.run(records[:3000], cfg, SM, navigator=wmm)
+    assert wmm.declination_error is None
+    assert wmm.declination_deg == pytest.approx(math.degrees(drive.declination_rad), abs=1e-3)
+
+
+@pytest.mark.parametrize("heading_init", ["auto", "compass"])
+def test_a_refusing_magnetic_model_costs_the_compass_not_the_gps(
+    drive: SimulatedDrive, heading_init: str
+) -> None:
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    asked: list[int] = []
+
+    def refusing(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
+        asked.append(utc_ns)
+        raise MagneticModelError("2008-07-01 is outside the WMM-2025 life span")
+
+    cfg = config(drive, "paper-gm", declination_deg="wmm", heading_init=heading_init)
+    nav = Navigator(cfg, SM, magnetic_model=refusing)
+    poses = offline.run(records, cfg, SM, navigator=nav)
+    assert len(asked) == 1  # asked once, not at every fix
+    assert nav.declination_deg is None and "life span" in (nav.declination_error or "")
+    assert not nav.update(drive.compass[-1])  # the compass goes unused
+    # the heading from the GPS course instead (even when the compass was asked for)
+    assert nav.phase is Phase.RUNNING
+    gps_rms = math.sqrt(float(np.mean(np.sum(drive.gps_errors_ne_m**2, axis=1))))
+    assert horizontal_rms(poses, drive) < 1.25 * gps_rms
 
 
 def _moving_start(seed: int) -> SimulatedDrive:

@@ -9,6 +9,8 @@ from pathlib import Path
 import pytest
 
 from drivers.records import ImuSample, ImuVariant, Stamp, TimeQuality
+from fusion import navigator
+from fusion.magnetic import MagneticModelError
 from memsnav.cli import main
 from recorder.writer import write_file
 from replay.source import metadata
@@ -61,3 +63,27 @@ def test_a_config_asking_for_the_magnetic_model_is_evaluated(
         results.append(json.loads(capsys.readouterr().out)["results"][0]["rms_h_m"])
     # the recorded declination is WMM's rounded to 1e-6 deg: the same filter, nearly
     assert results[0] is not None and results[1] == pytest.approx(results[0], rel=1e-4)
+
+
+def test_a_drive_the_magnetic_model_refuses_is_noted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A drive from outside the WMM's life span under `declination_deg = "wmm"`: the compass
+    goes unused, and the table says so instead of leaving the user to wonder."""
+    drive = tmp_path / "drive.mcap"
+    assert main(["simulate", "-o", str(drive), "--duration", "40", "--seed", "2"]) == 0
+    text = metadata(drive)["config"]["text"]
+    config = tmp_path / "wmm.toml"
+    config.write_text(re.sub(r"declination_deg = .*", 'declination_deg = "wmm"', text))
+
+    def refusing(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
+        raise MagneticModelError("2031-01-01 is outside the WMM-2025 life span 2025-2030")
+
+    monkeypatch.setattr(navigator, "declination_deg_at", refusing)  # the workers are forked
+    capsys.readouterr()
+    args = ["evaluate", str(drive), "--models", "full", "--intervals", "1", "--config"]
+    assert main([*args, str(config), "--workers", "1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    notes = [line for line in out.splitlines() if line.startswith("note:")]
+    assert len(notes) == 1 and "drive" in notes[0] and "life span" in notes[0]
+    assert "declination_deg" in notes[0]
