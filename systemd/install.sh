@@ -23,6 +23,9 @@ say "virtual env $PREFIX/venv"
 mkdir -p "$PREFIX"
 [ -x "$PREFIX/venv/bin/python" ] || "$PYTHON" -m venv "$PREFIX/venv"
 "$PREFIX/venv/bin/python" -m pip install -q --upgrade pip
+# setuptools builds in the checkout's build/ and packs whatever is there: a module
+# since removed from the source would be installed again
+rm -rf "$SRC/build"
 "$PREFIX/venv/bin/python" -m pip install -q "$SRC"
 mkdir -p "$PREFIX/docs" && cp "$SRC"/docs/*.md "$PREFIX/docs/"
 
@@ -40,6 +43,7 @@ say "state and log directories"
 install -d -m 0750 -o memsnav -g memsnav /var/lib/memsnav /var/lib/memsnav/recordings /var/log/memsnav
 
 say "udev rules and systemd units"
+install -d -m 0755 /etc/udev/rules.d /etc/systemd/system  # absent where udev/systemd never ran
 install -m 0644 systemd/70-memsnav.rules /etc/udev/rules.d/70-memsnav.rules
 sed "s#/opt/memsnav#$PREFIX#g" systemd/memsnav.service > /etc/systemd/system/memsnav.service
 install -m 0644 systemd/memsnav-pps-ldattach@.service /etc/systemd/system/
