@@ -146,6 +146,8 @@ class ImportSummary:
             "gps_fixes": self.gps_fixes,
             "truth_states": self.truth_states,
             "imu_duplicates_skipped": self.imu_stats.duplicates,
+            "imu_out_of_order_skipped": self.imu_stats.out_of_order,
+            "gnss_out_of_order_skipped": self.gnss_stats.out_of_order,
             "imu_bad_rows": self.imu_stats.bad,
             "gnss_bad_rows": self.gnss_stats.bad,
             "errors": self.imu_stats.errors + self.gnss_stats.errors,

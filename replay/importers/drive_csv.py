@@ -69,13 +69,26 @@ class ParseStats:
     rows: int = 0
     records: int = 0
     duplicates: int = 0
+    out_of_order: int = 0  # rows not later than the last kept one
     bad: int = 0
     errors: list[str] = field(default_factory=list)  # the first few, for the user
+    last_time_ns: int | None = None
 
     def reject(self, line_no: int, why: str) -> None:
         self.bad += 1
         if len(self.errors) < 10:
             self.errors.append(f"line {line_no}: {why}")
+
+    def in_order(self, time_ns: int) -> bool:
+        """Is a row at ``time_ns`` later than the last one kept?  A logger's time that
+        repeats or steps back (a restart, a buffer replayed) is counted and skipped: the
+        filter takes each stream in time order, and a repeated GNSS epoch would be
+        applied twice."""
+        if self.last_time_ns is not None and time_ns <= self.last_time_ns:
+            self.out_of_order += 1
+            return False
+        self.last_time_ns = time_ns
+        return True
 
 
 def _rotate(c: Rotation, v: tuple[float, float, float]) -> tuple[float, ...]:
@@ -133,6 +146,8 @@ def parse_imu(
             ax, ay, az = _rotate(c, (ax, ay, az))
             gx, gy, gz = _rotate(c, (gx, gy, gz))
         time_ns = gps_to_utc_ns(week, sow + imu_time_offset_s)
+        if not stats.in_order(time_ns):
+            continue
         stats.records += 1
         yield ImuSample(
             stamp=Stamp(arrival_ns=time_ns, time_ns=time_ns, quality=TimeQuality.PPS_LOCKED),
@@ -177,6 +192,8 @@ def parse_gnss(
         if not solution_kept(quality, max_quality):
             continue
         time_ns = gps_to_utc_ns(week, sow)
+        if not stats.in_order(time_ns):
+            continue
         stats.records += 1
         yield make_fix(
             time_ns, week=week, sow=sow, lat_deg=lat, lon_deg=lon, h_m=h, quality=quality,

@@ -141,10 +141,13 @@ def parse_pos(
             continue
         if not solution_kept(quality, max_quality):
             continue
+        assert fix.time_utc_ns is not None  # every layout has a time
+        if not stats.in_order(fix.time_utc_ns):
+            continue
         stats.records += 1
         yield fix
         yield TruthState(
-            time_ns=fix.time_utc_ns if fix.time_utc_ns is not None else 0,
+            time_ns=fix.time_utc_ns,
             lat_rad=fix.lat_rad if fix.lat_rad is not None else 0.0,
             lon_rad=fix.lon_rad if fix.lon_rad is not None else 0.0,
             alt_m=fix.alt_m if fix.alt_m is not None else 0.0,

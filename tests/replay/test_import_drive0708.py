@@ -46,6 +46,7 @@ def test_import_csv_gives_imu_gps_and_truth(
     # 29,657 rows, of which about 2 % repeat the previous row exactly (README)
     assert 29_657 - summary["imu_duplicates_skipped"] == summary["imu_samples"]
     assert 0.01 < summary["imu_duplicates_skipped"] / 29_657 < 0.03
+    assert summary["imu_out_of_order_skipped"] == summary["gnss_out_of_order_skipped"] == 0
     assert summary["gps_fixes"] == summary["truth_states"] == 1200
     msgs = _messages(out)
     imu = [r for r in msgs["/imu/imu"] if isinstance(r, ImuSample)]

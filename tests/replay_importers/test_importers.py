@@ -32,6 +32,38 @@ def test_imu_rows_parse_and_duplicates_skipped() -> None:
     assert plain.stamp.time_ns - out[0].stamp.time_ns == 65_000_000
 
 
+def test_rows_not_later_than_the_last_kept_are_counted_and_skipped() -> None:
+    """A repeated or backward time (a logger restart, a replayed buffer): skipped, so each
+    stream stays in time order and no GNSS epoch is applied twice."""
+    imu = [
+        HEADER,
+        "2374,243261.8540,1.0,0.0,9.8,0.1,0.2,0.3,261906",
+        "2374,243261.8640,1.1,0.0,9.8,0.1,0.2,0.3,261916",
+        "2374,243261.8640,1.2,0.0,9.8,0.1,0.2,0.3,261916",  # the same time again
+        "2374,243261.8000,1.3,0.0,9.8,0.1,0.2,0.3,261850",  # back in time
+        "2374,243261.8740,1.4,0.0,9.8,0.1,0.2,0.3,261926",
+    ]
+    stats = drive_csv.ParseStats()
+    samples = list(drive_csv.parse_imu(imu, stats=stats))
+    assert [s.accel_x for s in samples] == [1.0, 1.1, 1.4]
+    assert stats.out_of_order == 2 and stats.bad == 0 and stats.records == 3
+    row = "2374,{sow},40.1,-105.1,1600.0,1,20,0.01,0.01,0.02,1.0,2.0,0.0,0.05,0.05,0.05"
+    gnss = [",".join(drive_csv.GNSS_COLUMNS), *(row.format(sow=s) for s in (10, 11, 11, 9, 12))]
+    stats = drive_csv.ParseStats()
+    epochs = list(drive_csv.parse_gnss(gnss, stats=stats))
+    fixes = [r for r in epochs if isinstance(r, GpsFix)]
+    truth = [r for r in epochs if isinstance(r, TruthState)]
+    assert [f.gps_tow_s for f in fixes] == [10.0, 11.0, 12.0] and len(truth) == 3
+    assert stats.out_of_order == 2
+    pos = ["%  GPST  latitude(deg) longitude(deg)  height(m)  Q  ns  sdn(m)  sde(m)  sdu(m)"]
+    pos += [
+        f"2374 {s:.3f}  40.1 -105.1  1600.0  1  20  0.01  0.01  0.02" for s in (10, 11, 11, 9, 12)
+    ]
+    stats = drive_csv.ParseStats()
+    fixes = [r for r in rtklib_pos.parse_pos(pos, stats=stats) if isinstance(r, GpsFix)]
+    assert [f.gps_tow_s for f in fixes] == [10.0, 11.0, 12.0] and stats.out_of_order == 2
+
+
 def test_mounting_rotation_turns_z_up_into_z_down() -> None:
     lines = [HEADER, "2374,243261.8540,0.5,0.25,9.8,0.0,0.0,0.3,0"]
     sample = next(drive_csv.parse_imu(lines, mounting_rpy_deg=(180.0, 0.0, 0.0)))
@@ -68,11 +100,11 @@ def test_real_drive_csv_and_pos_agree() -> None:
 
 def test_gnss_rows_quality_filter_and_bad_rows() -> None:
     header = ",".join(drive_csv.GNSS_COLUMNS)
-    row = "2374,243261.0,40.1,-105.1,1600.0,{q},20,0.01,0.01,0.02,1.0,2.0,0.0,0.05,0.05,0.05"
+    row = "2374,{sow},40.1,-105.1,1600.0,{q},20,0.01,0.01,0.02,1.0,2.0,0.0,0.05,0.05,0.05"
     lines = [
         header,
-        *(row.format(q=q) for q in (1, 2, 5, 0)),
-        row.format(q=1).replace("40.1", "nan"),
+        *(row.format(sow=243261 + i, q=q) for i, q in enumerate((1, 2, 5, 0))),
+        row.format(sow=243265, q=1).replace("40.1", "nan"),
     ]
     stats = drive_csv.ParseStats()
     fixes = [r for r in drive_csv.parse_gnss(lines, stats=stats) if isinstance(r, GpsFix)]
