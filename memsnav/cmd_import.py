@@ -57,4 +57,4 @@ def run(args: argparse.Namespace) -> int:
         print(f"memsnav import: {exc}", file=sys.stderr)
         return 2
     print(json.dumps({"output": str(args.output), **summary.as_dict()}, indent=2))
-    return 0 if summary.imu_samples and summary.gps_fixes else 1
+    return 0 if summary.usable else 1

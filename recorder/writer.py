@@ -317,15 +317,27 @@ def write_file(
     to_utc: ToUtc | None = None,
     metadata: Mapping[str, Mapping[str, str]] | None = None,
     attachments: Mapping[str, bytes] | None = None,
+    keep_if: Callable[[Counter[str]], bool] | None = None,
 ) -> Counter[str]:
     """Write one finished MCAP file from ``items`` in the given order (for tools:
-    simulate, import).  Returns the message count per topic."""
-    with open(path, "wb") as f:
-        w = FileWriter(f, to_utc=to_utc, metadata=metadata, attachments=attachments)
-        for item in items:
-            write_item(w, item)
-        w.finish()
-        return w.counts
+    simulate, import).  Returns the message count per topic.
+
+    The file is written as ``path.partial`` and renamed to ``path`` once finished, so a
+    run that fails or is interrupted leaves whatever ``path`` held before; so does one
+    whose counts ``keep_if`` refuses (an import that found nothing usable)."""
+    final = Path(path)
+    partial = final.with_name(final.name + ".partial")
+    try:
+        with open(partial, "wb") as f:
+            w = FileWriter(f, to_utc=to_utc, metadata=metadata, attachments=attachments)
+            for item in items:
+                write_item(w, item)
+            w.finish()
+        if keep_if is None or keep_if(w.counts):
+            os.replace(partial, final)
+    finally:
+        partial.unlink(missing_ok=True)
+    return w.counts
 
 
 # -- the session recorder -------------------------------------------------------------

@@ -140,8 +140,14 @@ class ImportSummary:
     imu_stats: ParseStats = field(default_factory=ParseStats)
     gnss_stats: ParseStats = field(default_factory=ParseStats)
 
+    @property
+    def usable(self) -> bool:
+        """Something to evaluate: IMU samples and GNSS fixes both."""
+        return self.imu_samples > 0 and self.gps_fixes > 0
+
     def as_dict(self) -> dict[str, object]:
         return {
+            "written": self.usable,
             "imu_samples": self.imu_samples,
             "gps_fixes": self.gps_fixes,
             "truth_states": self.truth_states,
@@ -180,7 +186,10 @@ def import_dataset(
     config: ImportConfig | None = None,
     filter_table: Mapping[str, Any] | None = None,
 ) -> ImportSummary:
-    """Write ``output`` from an IMU CSV and one GNSS solution (CSV or RTKLIB .pos)."""
+    """Write ``output`` from an IMU CSV and one GNSS solution (CSV or RTKLIB .pos).
+
+    Nothing is written (an existing ``output`` is left as it was) unless both files gave
+    records: a swapped or wrong file shows in the summary's errors instead."""
     if (gnss_csv is None) == (rtklib_pos is None):
         raise ValueError("give exactly one GNSS solution: a GNSS CSV or an RTKLIB .pos file")
     config = config or ImportConfig()
@@ -188,6 +197,8 @@ def import_dataset(
     summary = ImportSummary()
     gnss_path = gnss_csv if gnss_csv is not None else rtklib_pos
     assert gnss_path is not None
+    imu_topic = topics.record(config.imu_port, ImuSample)
+    gps_topic = topics.record(config.gps_port, GpsFix)
     with (
         open(imu_csv, encoding="utf-8") as imu_file,
         open(gnss_path, encoding="utf-8") as gnss_file,
@@ -213,9 +224,10 @@ def import_dataset(
                 "import": _metadata(config, imu_csv, gnss_path),
                 CONFIG_METADATA: {"text": recorded, "source": "memsnav import"},
             },
+            keep_if=lambda counts: counts[imu_topic] > 0 and counts[gps_topic] > 0,
         )
-    summary.imu_samples = counts[topics.record(config.imu_port, ImuSample)]
-    summary.gps_fixes = counts[topics.record(config.gps_port, GpsFix)]
+    summary.imu_samples = counts[imu_topic]
+    summary.gps_fixes = counts[gps_topic]
     summary.truth_states = counts[topics.TRUTH]
     return summary
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -249,3 +250,25 @@ def test_metadata_learned_later_goes_into_this_and_later_files(tmp_path: Path) -
         tables = {m.name: m.metadata for m in scan.metadata}
         assert tables["device.imu"] == {"serial": "0042", "firmware": "RGA300CA v2"}
     assert_independent_reader_agrees_all(files)
+
+
+def test_a_tool_file_appears_only_when_finished(tmp_path: Path) -> None:
+    """write_file (simulate, import): a run that fails half way, or whose counts keep_if
+    refuses, leaves what the path held before, and no partial file."""
+    path = tmp_path / "drive.mcap"
+    items = [it for seed in range(3) for it in samples.every_kind(10**9 * (seed + 1), seed)]
+    write_file(path, items, to_utc=lambda ns: samples.UTC0 + ns)
+    before = path.read_bytes()
+
+    def failing() -> Iterator[object]:
+        yield from items[:5]
+        raise OSError("the disk is gone")
+
+    with pytest.raises(OSError, match="disk"):
+        write_file(path, failing(), to_utc=lambda ns: samples.UTC0 + ns)  # type: ignore[arg-type]
+    counts = write_file(
+        path, items[:5], to_utc=lambda ns: samples.UTC0 + ns, keep_if=lambda c: False
+    )
+    assert sum(counts.values()) >= 5  # it was written, then refused
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["drive.mcap"]

@@ -155,3 +155,20 @@ def test_a_drive_cut_while_moving_is_navigated_from_its_start(
     note = capsys.readouterr().out.splitlines()[-1]
     assert note.startswith("note: full at 1 s has an estimate at ") and "started late" in note
     assert int(note.split("at ")[2].split("%")[0]) < 50
+
+
+def test_swapped_files_write_nothing_and_keep_the_old_output(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "drive.mcap"
+    assert import_drive0708(out) == 0
+    good = out.read_bytes()
+    capsys.readouterr()
+    data = drive0708()
+    swapped = ["--imu-csv", str(data / "gnss_rtk.csv"), "--gnss-csv", str(data / "imu.csv")]
+    assert main(["import", *swapped, "-o", str(out)]) == 1
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["written"] is False and summary["imu_samples"] == 0
+    assert any("unexpected header" in e for e in summary["errors"])
+    assert out.read_bytes() == good  # the earlier import is not lost
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["drive.mcap"]
