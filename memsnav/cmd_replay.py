@@ -71,6 +71,9 @@ def run(args: argparse.Namespace) -> int:
         summary = replay(
             args.input, args.output, config, speed=speed, decoded=args.decoded, outputs=outputs
         )
+    except (ValueError, OSError) as exc:  # the output is the input, or cannot be written
+        print(f"memsnav replay: {exc}", file=sys.stderr)
+        return 2
     finally:
         if publisher is not None:
             publisher.close()
@@ -78,4 +81,6 @@ def run(args: argparse.Namespace) -> int:
     if publisher is not None:
         report["mqtt"] = publisher.stats()
     print(json.dumps(report, indent=2, default=str))
+    if summary.interrupted:
+        return 130  # as a shell reports Ctrl-C
     return 0 if summary.events else 1

@@ -31,7 +31,7 @@ import socket
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -325,19 +325,36 @@ def write_file(
     The file is written as ``path.partial`` and renamed to ``path`` once finished, so a
     run that fails or is interrupted leaves whatever ``path`` held before; so does one
     whose counts ``keep_if`` refuses (an import that found nothing usable)."""
-    final = Path(path)
-    partial = final.with_name(final.name + ".partial")
-    try:
-        with open(partial, "wb") as f:
-            w = FileWriter(f, to_utc=to_utc, metadata=metadata, attachments=attachments)
-            for item in items:
-                write_item(w, item)
-            w.finish()
-        if keep_if is None or keep_if(w.counts):
-            os.replace(partial, final)
-    finally:
-        partial.unlink(missing_ok=True)
+    with written_when_finished(Path(path)) as out:
+        w = FileWriter(out.file, to_utc=to_utc, metadata=metadata, attachments=attachments)
+        for item in items:
+            write_item(w, item)
+        w.finish()
+        out.keep = keep_if is None or keep_if(w.counts)
     return w.counts
+
+
+@dataclass(slots=True)
+class PartialFile:
+    file: IO[bytes]
+    keep: bool = True  # False: the finished file is thrown away, the path left as it was
+
+
+@contextlib.contextmanager
+def written_when_finished(path: Path) -> Iterator[PartialFile]:
+    """A file that appears at ``path`` only when complete: written as ``path.partial``,
+    renamed when the block ends (unless it set ``keep = False``), removed when the block
+    raises.  A failed or interrupted tool run so leaves whatever ``path`` held."""
+    partial = path.with_name(path.name + ".partial")
+    out = PartialFile(open(partial, "wb"))  # noqa: SIM115 (closed below, before the rename)
+    try:
+        yield out
+        out.file.close()
+        if out.keep:
+            os.replace(partial, path)
+    finally:
+        out.file.close()
+        partial.unlink(missing_ok=True)
 
 
 # -- the session recorder -------------------------------------------------------------

@@ -18,6 +18,7 @@ creation time is the input's first log time.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import time
 from collections.abc import Iterator, Sequence
@@ -38,7 +39,7 @@ from drivers.records import (
     TruthState,
 )
 from fusion.pose import Pose
-from recorder.writer import FileWriter
+from recorder.writer import FileWriter, written_when_finished
 from replay import source
 from replay.pacer import MAX_SPEED, Clock, Pacer, Speed
 
@@ -150,6 +151,7 @@ class ReplaySummary:
     imu_samples: int = 0
     poses: int = 0
     late: int = 0
+    interrupted: bool = False  # stopped by Ctrl-C: the output holds what came before
     wall_s: float = 0.0
     pipeline: dict[str, Any] = field(default_factory=dict)
 
@@ -167,7 +169,13 @@ def replay(
     decoded: bool = False,
     outputs: Sequence[PipelineOutput] = (),
 ) -> ReplaySummary:
-    """Run ``input_path`` through a pipeline built from ``config``; record into ``output_path``."""
+    """Run ``input_path`` through a pipeline built from ``config``; record into ``output_path``.
+
+    The output appears when finished (see recorder.writer.written_when_finished): a replay
+    that fails leaves an earlier file of that name as it was; Ctrl-C ends the replay with
+    a finished file of what came before.  Writing over the input itself is refused."""
+    if output_path is not None and output_path.exists() and output_path.samefile(input_path):
+        raise ValueError(f"{output_path} is the input: it would be overwritten while it is read")
     summary = ReplaySummary(
         str(input_path), None if output_path is None else str(output_path),
         "decoded" if decoded else "raw", str(speed),
@@ -187,13 +195,15 @@ def replay(
     first = leading[0]
     # arrival -> log time of the first device event (truth carries no host time)
     to_log = ArrivalToLog(leading[-1].log_time_ns - host_time(leading[-1]))
-    writer_file = None if output_path is None else open(output_path, "wb")  # noqa: SIM115
-    try:
+    with contextlib.ExitStack() as stack:
+        out = (
+            None if output_path is None else stack.enter_context(written_when_finished(output_path))
+        )
         writer = None
         recording: RecordingOutput | None = None
-        if writer_file is not None:
+        if out is not None:
             writer = FileWriter(
-                writer_file,
+                out.file,
                 to_utc=to_log,
                 metadata={
                     "replay": {"input": input_path.name, "mode": summary.mode},
@@ -227,9 +237,6 @@ def replay(
             recording.status_log_time_ns = to_log(last_host)
             pipeline.status(last_host)  # the final status, as the daemon writes on stop
             writer.finish()
-    finally:
-        if writer_file is not None:
-            writer_file.close()
     summary.wall_s = time.perf_counter() - started
     return summary
 
@@ -251,42 +258,45 @@ def _run(
     feed, pps = pipeline.feed, pipeline.pps
     write_truth = None if recording is None else recording.writer.write_truth
     raw_chunks = pps_edges = records = imu_samples = truth = 0
-    for log_time_ns, item, port, payload in stream:  # host time of each kind as host_time()
-        if wait is not None:
-            wait(log_time_ns)
-        if isinstance(item, RawChunk):
-            host = item.arrival_ns
-            to_log.offset_ns = log_time_ns - host
-            raw_chunks += 1
-            if recording is not None:
-                recording.raw_payload = payload
-            feed(item.port, host, item.data)
-        elif isinstance(item, TruthState):
-            truth += 1
-            if write_truth is not None:
-                write_truth(item, log_time_ns=log_time_ns)
-            continue
-        elif isinstance(item, PpsEdge):
-            host = item.host_ns
-            to_log.offset_ns = log_time_ns - host
-            pps_edges += 1
-            pps(item)
-        else:
-            assert port is not None
-            host = item.stamp.arrival_ns
-            to_log.offset_ns = log_time_ns - host
-            records += 1
-            imu_samples += isinstance(item, ImuSample)
-            feed_decoded(pipeline, port, item)
-        # the daemon's status, on the recording's own clock
-        if period:
-            if next_status is None:
-                next_status = host + period
-            elif host >= next_status:
-                assert recording is not None
-                recording.status_log_time_ns = log_time_ns
-                pipeline.status(host)
-                next_status += period * ((host - next_status) // period + 1)
+    try:
+        for log_time_ns, item, port, payload in stream:  # host time of each kind as host_time()
+            if wait is not None:
+                wait(log_time_ns)
+            if isinstance(item, RawChunk):
+                host = item.arrival_ns
+                to_log.offset_ns = log_time_ns - host
+                raw_chunks += 1
+                if recording is not None:
+                    recording.raw_payload = payload
+                feed(item.port, host, item.data)
+            elif isinstance(item, TruthState):
+                truth += 1
+                if write_truth is not None:
+                    write_truth(item, log_time_ns=log_time_ns)
+                continue
+            elif isinstance(item, PpsEdge):
+                host = item.host_ns
+                to_log.offset_ns = log_time_ns - host
+                pps_edges += 1
+                pps(item)
+            else:
+                assert port is not None
+                host = item.stamp.arrival_ns
+                to_log.offset_ns = log_time_ns - host
+                records += 1
+                imu_samples += isinstance(item, ImuSample)
+                feed_decoded(pipeline, port, item)
+            # the daemon's status, on the recording's own clock
+            if period:
+                if next_status is None:
+                    next_status = host + period
+                elif host >= next_status:
+                    assert recording is not None
+                    recording.status_log_time_ns = log_time_ns
+                    pipeline.status(host)
+                    next_status += period * ((host - next_status) // period + 1)
+    except KeyboardInterrupt:  # Ctrl-C on a paced replay: stop here, finish the file
+        summary.interrupted = True
     summary.events += raw_chunks + pps_edges + records + truth
     summary.raw_chunks += raw_chunks
     summary.pps_edges += pps_edges

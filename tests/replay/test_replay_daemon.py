@@ -17,10 +17,11 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from daemon.config import parse_config
-from daemon.pipeline import Pipeline
+from daemon.pipeline import NullOutput, Pipeline
 from drivers.records import PpsEdge, RawChunk, TruthState
 from fusion.pose import Pose
 from memsnav.cli import main
+from recorder.mcapscan import is_finished
 from recorder.reader import read_messages
 from recorder.writer import FileWriter
 from replay import source
@@ -244,3 +245,50 @@ def test_raw_chunks_are_copied_through_only_under_the_same_schema(
     a = [(m.topic, m.log_time_ns, m.payload) for m in read_messages(out_a, topics=topics)]
     b = [(m.topic, m.log_time_ns, m.payload) for m in read_messages(out_b, topics=topics)]
     assert a == b  # the same bytes either way: the copy is what encoding gives
+
+
+def test_replay_never_writes_over_its_input(
+    recording: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    copy = tmp_path / "drive.mcap"
+    copy.write_bytes(recording.read_bytes())
+    assert main(["replay", str(copy), "-o", str(tmp_path / "." / "drive.mcap")]) == 2
+    assert "is the input" in capsys.readouterr().err
+    assert copy.read_bytes() == recording.read_bytes()  # it used to be truncated
+
+
+class _InterruptAfter(ManualClock):
+    """Ctrl-C once the paced replay has slept ``after_ns`` of recording time."""
+
+    def __init__(self, after_ns: int) -> None:
+        super().__init__()
+        self.after_ns = after_ns
+
+    def sleep_ns(self, duration_ns: int) -> None:
+        super().sleep_ns(duration_ns)
+        if self.now_ns() > self.after_ns:
+            raise KeyboardInterrupt
+
+
+class _FailingOutput(NullOutput):
+    def on_pose(self, pose: Pose) -> None:
+        raise RuntimeError("an output bug")
+
+
+def test_an_interrupted_replay_keeps_what_came_before_and_a_failed_one_the_old_file(
+    recording: Path, tmp_path: Path
+) -> None:
+    config = recording_config(recording)
+    out = tmp_path / "out.mcap"
+    summary = replay(recording, out, config, speed=parse_speed("realtime"),
+                     clock=_InterruptAfter(20 * 10**9))  # fmt: skip
+    assert summary.interrupted
+    assert is_finished(out)  # a whole file: summary, indexes
+    poses = poses_of(out)
+    assert 50 < len(poses) < len(poses_of(recording))  # the poses of the first 20 s
+    assert poses == poses_of(recording)[: len(poses)]
+    before = out.read_bytes()
+    with pytest.raises(RuntimeError, match="output bug"):
+        replay(recording, out, config, outputs=[_FailingOutput()])
+    assert out.read_bytes() == before  # the earlier output stays; no partial file left
+    assert [p.name for p in tmp_path.iterdir()] == ["out.mcap"]
