@@ -19,6 +19,7 @@ import heapq
 import json
 import math
 import tomllib
+from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -199,6 +200,12 @@ def import_dataset(
     assert gnss_path is not None
     imu_topic = topics.record(config.imu_port, ImuSample)
     gps_topic = topics.record(config.gps_port, GpsFix)
+
+    def counted(counts: Counter[str]) -> bool:  # the file is kept when usable
+        summary.imu_samples, summary.gps_fixes = counts[imu_topic], counts[gps_topic]
+        summary.truth_states = counts[topics.TRUTH]
+        return summary.usable
+
     with (
         open(imu_csv, encoding="utf-8") as imu_file,
         open(gnss_path, encoding="utf-8") as gnss_file,
@@ -216,7 +223,7 @@ def import_dataset(
             )
         else:
             gnss = parse_pos(gnss_file, max_quality=config.max_quality, stats=summary.gnss_stats)
-        counts = write_file(
+        write_file(
             output,
             _items(merged(imu, gnss), config),
             to_utc=lambda ns: ns,  # imported stamps are already UTC: arrival = measurement
@@ -224,11 +231,8 @@ def import_dataset(
                 "import": _metadata(config, imu_csv, gnss_path),
                 CONFIG_METADATA: {"text": recorded, "source": "memsnav import"},
             },
-            keep_if=lambda counts: counts[imu_topic] > 0 and counts[gps_topic] > 0,
+            keep_if=counted,
         )
-    summary.imu_samples = counts[imu_topic]
-    summary.gps_fixes = counts[gps_topic]
-    summary.truth_states = counts[topics.TRUTH]
     return summary
 
 
