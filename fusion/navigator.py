@@ -814,8 +814,20 @@ class Navigator:
         self._level((fx - forward, fy - right, fz), (0.0, 0.0, 0.0))
         tilt_sigma = math.radians(self.config.init_in_motion_tilt_sigma_deg)
         self.P = self._initial_covariance(tilt_sigma)
+        self._calibrate_detector_from_model(self._init_count / span_s)
         self._ar_t0_ns = self.time_ns if self.time_ns is not None else 0
         self.phase = WAIT_HEADING
+
+    def _calibrate_detector_from_model(self, rate_hz: float) -> None:
+        """The standstill detector's reference spreads when no standstill was seen to
+        measure them: the sensor model's white noise, per sample sigma = density *
+        sqrt(rate).  Without them ZUPT and ZARU would stay off for the whole drive."""
+        axes = self.sensor_model.axes
+        root = math.sqrt(rate_hz)
+        gyro = axes["gyro_z"].noise_density * root if "gyro_z" in axes else 0.0
+        # |f| at standstill varies with the vertical axis; without one it is constant
+        accel = axes["accel_z"].noise_density * root if "accel_z" in axes else 0.0
+        self._detector.calibrate(gyro, accel)
 
     def _level(self, force: tuple[float, float, float], rates: tuple[float, float, float]) -> None:
         """Roll and pitch from gravity's specific force; the rates' means as the gyro biases."""

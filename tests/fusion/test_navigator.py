@@ -194,6 +194,20 @@ def test_a_drive_that_starts_moving_is_initialised_on_the_move(seed: int, model_
     assert horizontal_rms(poses, moving) < 10.0  # a static start gives 3-8 m on these drives
 
 
+def test_the_standstill_aids_work_after_a_start_on_the_move() -> None:
+    """No standstill before the start to measure the detector's reference spreads: they come
+    from the sensor model (ZUPT and ZARU stayed off for the whole drive before)."""
+    drive = simulate_drive(paper_drive(9, duration_s=60, static_start_s=2, static_end_s=10), SM,
+                           seed=9)  # fmt: skip
+    cfg = FilterConfig(model_set="full", declination_deg=math.degrees(drive.declination_rad))
+    nav = Navigator(cfg, SM)
+    offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    assert nav.phase is Phase.RUNNING
+    used = [r.kind for r in nav.nis_log if r.accepted]
+    assert used.count("zupt") > 5 and used.count("zaru") > 5  # over the final 10 s stop
+    assert nav.standstill and math.hypot(nav.vn, nav.ve) < 0.05
+
+
 def test_gps_error_states_make_paper_ar_consistent_with_correlated_gps() -> None:
     """The simulator's low-cost GPS (3.5 m / 60 s GM + 1 m white): taken as white the
     position is over-confident; with the GPS error states it is consistent."""
