@@ -87,7 +87,7 @@ class Evaluation:
     declination_errors: dict[str, str] = field(default_factory=dict)  # by drive name
 
     def as_json(self) -> dict[str, object]:
-        return {"results": [row.as_json() for row in self.rows]}
+        return {"results": [row.as_json() for row in self.rows], "notes": self.notes()}
 
     def notes(self) -> list[str]:
         """``note:`` lines for what the table alone would hide."""

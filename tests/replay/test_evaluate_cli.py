@@ -87,3 +87,5 @@ def test_a_drive_the_magnetic_model_refuses_is_noted(
     notes = [line for line in out.splitlines() if line.startswith("note:")]
     assert len(notes) == 1 and "drive" in notes[0] and "life span" in notes[0]
     assert "declination_deg" in notes[0]
+    assert main([*args, str(config), "--workers", "1", "--quiet", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["notes"] == notes  # for scripts too
