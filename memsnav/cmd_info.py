@@ -64,15 +64,24 @@ def format_summary(s: FileSummary, max_gaps: int) -> str:
 
 def run(args: argparse.Namespace) -> int:
     summaries = []
+    status = 0
     for path in args.files:
         try:
-            summaries.append(summarize(path, gap_factor=args.gap_factor, min_gap_s=args.min_gap))
+            found = summarize(path, gap_factor=args.gap_factor, min_gap_s=args.min_gap)
         except OSError as exc:
             print(f"memsnav info: {exc}", file=sys.stderr)
             return 1
+        if not found.is_mcap:  # a truncated recording still has its header: this has none
+            print(f"memsnav info: {path}: not an MCAP recording ({found.stopped_at})",
+                  file=sys.stderr)  # fmt: skip
+            status = 2
+            continue
+        summaries.append(found)
+    if not summaries:
+        return status
     if args.json:
         data = [s.as_dict() for s in summaries]
         print(json.dumps(data[0] if len(data) == 1 else data, indent=1))
     else:
         print("\n\n".join(format_summary(s, args.max_gaps) for s in summaries))
-    return 0
+    return status

@@ -63,6 +63,13 @@ def test_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert memsnav(["info", str(path), str(cut), "--json"]) == 0
     both = json.loads(capsys.readouterr().out)
     assert [d["finished"] for d in both] == [True, False]
+    # a file that is no recording at all is an error, not an empty "truncated" one
+    other = tmp_path / "notes.txt"
+    other.write_text("not a recording\n")
+    assert memsnav(["info", str(other), str(path)]) == 2
+    captured = capsys.readouterr()
+    assert "notes.txt: not an MCAP recording" in captured.err
+    assert "/gps/fix" in captured.out  # the good file is still listed
 
 
 def test_export_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
