@@ -61,6 +61,7 @@ from calibration.prepare import ModelInputError
 from calibration.runs import accel_table, gyro_table, summarize_runs
 from drivers.records import MagneticField
 from fusion.sensor_model import AxisModel, SensorModelError, dumps, load
+from recorder.mcapscan import NotMcapError
 from recorder.reader import read_messages
 
 DEFAULT_COMPASS_TOPIC = "/compass/magnetic_field"
@@ -135,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
         if args.what == "gyro":
             return _gyro(args)
         return _compass(args)
-    except (ModelInputError, SensorModelError, OSError) as exc:
+    except (ModelInputError, SensorModelError, NotMcapError, OSError) as exc:
         print(f"memsnav calibrate: error: {exc}", file=sys.stderr)
         return 1
 

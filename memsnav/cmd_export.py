@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from recorder.export import FORMATS, export
+from recorder.mcapscan import NotMcapError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +28,9 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"memsnav export: {exc}", file=sys.stderr)
         return 1
+    except NotMcapError as exc:
+        print(f"memsnav export: {exc}", file=sys.stderr)
+        return 2
     if args.output:
         Path(args.output).write_text(text)
     else:

@@ -8,6 +8,7 @@ import sys
 
 from drivers.gpstime import utc_ns_to_iso
 from recorder.info import FileSummary, summarize
+from recorder.mcapscan import NotMcapError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -67,16 +68,13 @@ def run(args: argparse.Namespace) -> int:
     status = 0
     for path in args.files:
         try:
-            found = summarize(path, gap_factor=args.gap_factor, min_gap_s=args.min_gap)
+            summaries.append(summarize(path, gap_factor=args.gap_factor, min_gap_s=args.min_gap))
         except OSError as exc:
             print(f"memsnav info: {exc}", file=sys.stderr)
             return 1
-        if not found.is_mcap:  # a truncated recording still has its header: this has none
-            print(f"memsnav info: {path}: not an MCAP recording ({found.stopped_at})",
-                  file=sys.stderr)  # fmt: skip
+        except NotMcapError as exc:  # the other files are still listed
+            print(f"memsnav info: {exc}", file=sys.stderr)
             status = 2
-            continue
-        summaries.append(found)
     if not summaries:
         return status
     if args.json:

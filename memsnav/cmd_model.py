@@ -33,6 +33,7 @@ from calibration.progress import StderrProgress
 from calibration.report import write_report
 from calibration.stochastic import AveragedModel, SeriesModel, average_models, model_series
 from fusion.sensor_model import AXES, AxisModel, SensorModelError, dumps, load
+from recorder.mcapscan import NotMcapError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -127,7 +128,7 @@ def _order(text: str) -> int | str:
 def run(args: argparse.Namespace) -> int:
     try:
         return _run(args)
-    except (ModelInputError, SensorModelError, OSError) as exc:
+    except (ModelInputError, SensorModelError, NotMcapError, OSError) as exc:
         print(f"memsnav model: error: {exc}", file=sys.stderr)
         return 1
 

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from recorder.mcapscan import NotMcapError
 from recorder.recovery import recover, recover_in_place
 
 
@@ -37,6 +38,9 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"memsnav recover: {exc}", file=sys.stderr)
         return 1
+    except NotMcapError as exc:  # nothing to recover, and no file written
+        print(f"memsnav recover: {exc}", file=sys.stderr)
+        return 2
     ended = "cleanly" if report.stopped_at is None else f"at {report.stopped_at}"
     print(
         f"{target}: {report.messages} messages on {report.channels} channels, "

@@ -74,7 +74,6 @@ class FileSummary:
     size: int
     finished: bool
     stopped_at: str | None
-    is_mcap: bool  # the file starts as an MCAP file does: magic, then a header record
     library: str
     chunks: int
     skipped_chunks: int
@@ -99,7 +98,6 @@ class FileSummary:
             "size": self.size,
             "finished": self.finished,
             "stopped_at": self.stopped_at,
-            "is_mcap": self.is_mcap,
             "library": self.library,
             "chunks": self.chunks,
             "skipped_chunks": self.skipped_chunks,
@@ -141,7 +139,6 @@ def summarize(path: str | Path, gap_factor: float = 3.0, min_gap_s: float = 1.0)
         size=Path(path).stat().st_size,
         finished=scan.footer,
         stopped_at=scan.error,
-        is_mcap=scan.header is not None,
         library=scan.header.library if scan.header else "",
         chunks=scan.chunks,
         skipped_chunks=scan.skipped_chunks,

@@ -162,6 +162,11 @@ def is_finished(path: str | Path) -> bool:
         return False
 
 
+class NotMcapError(ValueError):
+    """The file is no MCAP recording at all (not one cut short: that is read as far as it
+    goes)."""
+
+
 @dataclass
 class McapScan:
     """Iterate ``messages()`` once; schemas, channels, attachments, metadata fill in as found."""
@@ -195,12 +200,15 @@ class McapScan:
         """
         f = self.stream
         decided: dict[int, bool] = {}  # keep's answers, for messages outside chunks
-        crc = 0  # of the data section so far, for DataEnd's CRC (when the writer set one)
+        magic = f.read(len(MAGIC))
+        if magic != MAGIC:
+            if not MAGIC.startswith(magic):  # a cut-off magic is a recording cut at its start
+                name = getattr(f, "name", "the input")
+                raise NotMcapError(f"{name}: not an MCAP recording (it starts {magic!r})")
+            self.error = "EOFError: file ends inside the magic"
+            return
+        crc = zlib.crc32(magic)  # of the data section so far, for DataEnd's CRC (if set)
         try:
-            magic = f.read(len(MAGIC))
-            if magic != MAGIC:
-                raise ValueError(f"not an MCAP file (magic {magic!r})")
-            crc = zlib.crc32(magic)
             while True:
                 head = f.read(_RECORD_HEAD.size)
                 if len(head) < _RECORD_HEAD.size:

@@ -15,6 +15,7 @@ from pathlib import Path
 from mcap.writer import CompressionType, IndexType, Writer
 
 from recorder.mcapscan import McapScan, is_finished
+from recorder.partial import written_when_finished
 
 __all__ = ["RecoveryReport", "is_finished", "recover", "recover_in_place"]
 
@@ -34,8 +35,10 @@ class RecoveryReport:
 
 
 def recover(source: str | Path, target: str | Path) -> RecoveryReport:
-    """Copy every readable message of ``source`` into a new, finished ``target``."""
-    with open(source, "rb") as src, open(target, "wb") as dst:
+    """Copy every readable message of ``source`` into a new, finished ``target`` (which
+    appears when finished: ``target`` may be ``source`` itself)."""
+    with open(source, "rb") as src, written_when_finished(Path(target)) as out:
+        dst = out.file
         scan = McapScan(src)
         writer = Writer(dst, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
         started = False
@@ -105,12 +108,5 @@ def recover(source: str | Path, target: str | Path) -> RecoveryReport:
 
 
 def recover_in_place(path: str | Path) -> RecoveryReport:
-    """Recover ``path`` into a temporary file beside it, then replace it atomically."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".recovering")
-    try:
-        report = recover(path, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return report
+    """Recover ``path`` into a file beside it that then replaces it atomically."""
+    return recover(path, path)

@@ -31,7 +31,7 @@ import socket
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -47,7 +47,9 @@ from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, Truth
 from fusion.pose import Pose
 from recorder import recovery, schemas, topics, views
 from recorder.config import RecorderConfig
+from recorder.mcapscan import NotMcapError
 from recorder.mcapwrite import McapWriter
+from recorder.partial import written_when_finished
 
 log = logging.getLogger("memsnav.recorder")
 
@@ -332,29 +334,6 @@ def write_file(
         w.finish()
         out.keep = keep_if is None or keep_if(w.counts)
     return w.counts
-
-
-@dataclass(slots=True)
-class PartialFile:
-    file: IO[bytes]
-    keep: bool = True  # False: the finished file is thrown away, the path left as it was
-
-
-@contextlib.contextmanager
-def written_when_finished(path: Path) -> Iterator[PartialFile]:
-    """A file that appears at ``path`` only when complete: written as ``path.partial``,
-    renamed when the block ends (unless it set ``keep = False``), removed when the block
-    raises.  A failed or interrupted tool run so leaves whatever ``path`` held."""
-    partial = path.with_name(path.name + ".partial")
-    out = PartialFile(open(partial, "wb"))  # noqa: SIM115 (closed below, before the rename)
-    try:
-        yield out
-        out.file.close()
-        if out.keep:
-            os.replace(partial, path)
-    finally:
-        out.file.close()
-        partial.unlink(missing_ok=True)
 
 
 # -- the session recorder -------------------------------------------------------------
@@ -803,7 +782,7 @@ class Recorder:
                     continue
                 try:
                     report = recovery.recover_in_place(path)
-                except OSError as exc:
+                except (OSError, NotMcapError) as exc:  # left as it is, and said
                     self.stats.errors.append(f"{path}: recovery failed: {exc}")
                     self._report("error", error=f"recovery failed: {exc}", path=str(path))
                     continue

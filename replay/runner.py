@@ -39,7 +39,8 @@ from drivers.records import (
     TruthState,
 )
 from fusion.pose import Pose
-from recorder.writer import FileWriter, written_when_finished
+from recorder.partial import written_when_finished
+from recorder.writer import FileWriter
 from replay import source
 from replay.pacer import MAX_SPEED, Clock, Pacer, Speed
 

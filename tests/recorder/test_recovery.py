@@ -106,3 +106,26 @@ def test_unfinished_files_recovered_at_start(tmp_path: Path) -> None:
     assert statuses[0]["event"] == "recovered"
     assert statuses[0]["messages"] == sum(our_counts(left).values())
     assert [m.record.data for m in read_messages(summary["files"][0], ["/imu/raw"])] == [b"new"]
+
+
+def test_a_foreign_file_among_the_recordings_is_left_alone(tmp_path: Path) -> None:
+    """Not an MCAP file at all (a mistaken copy under a recording's name): the recorder
+    says so and starts; the file is not "recovered" into an empty recording."""
+    foreign = tmp_path / "memsnav-20200101T000000.000Z-0000.mcap"
+    foreign.write_bytes(b"PK\x03\x04 a zip archive, say")
+    empty = tmp_path / "memsnav-20200101T000100.000Z-0000.mcap"
+    empty.write_bytes(b"")  # a power cut right after the file was made: recovered, empty
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
+    rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"new"))
+    summary = rec.close()
+    assert summary["recovered"] == [str(empty)] and is_finished(empty)
+    assert foreign.read_bytes() == b"PK\x03\x04 a zip archive, say"
+    assert any("not an MCAP recording" in e for e in summary["errors"])
+    assert [m.record.data for m in read_messages(summary["files"][-1], ["/imu/raw"])] == [b"new"]
+
+
+def test_memsnav_recover_refuses_a_foreign_file(tmp_path: Path) -> None:
+    foreign = tmp_path / "notes.mcap"
+    foreign.write_bytes(b"not a recording")
+    assert memsnav(["recover", str(foreign)]) == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.mcap"]  # nothing written

@@ -1,0 +1,40 @@
+"""Files that appear only when complete, for the tools that write whole files.
+
+A tool writing ``drive.mcap`` (simulate, import, replay, recover) writes
+``drive.mcap.partial`` and renames it when it is finished: a run that fails or
+is interrupted leaves whatever ``drive.mcap`` held before, never half a file under
+that name (the daemon's own recordings are different: their files are written as
+they go, and recovered after a power loss).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+
+@dataclass(slots=True)
+class PartialFile:
+    file: IO[bytes]
+    keep: bool = True  # False: the finished file is thrown away, the path left as it was
+
+
+@contextlib.contextmanager
+def written_when_finished(path: Path) -> Iterator[PartialFile]:
+    """A file that appears at ``path`` only when complete: written as ``path.partial``,
+    renamed when the block ends (unless it set ``keep = False``), removed when the block
+    raises.  A failed or interrupted tool run so leaves whatever ``path`` held."""
+    partial = path.with_name(path.name + ".partial")
+    out = PartialFile(open(partial, "wb"))  # noqa: SIM115 (closed below, before the rename)
+    try:
+        yield out
+        out.file.close()
+        if out.keep:
+            os.replace(partial, path)
+    finally:
+        out.file.close()
+        partial.unlink(missing_ok=True)
