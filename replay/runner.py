@@ -172,7 +172,7 @@ def replay(
 ) -> ReplaySummary:
     """Run ``input_path`` through a pipeline built from ``config``; record into ``output_path``.
 
-    The output appears when finished (see recorder.writer.written_when_finished): a replay
+    The output appears when finished (recorder.partial.written_when_finished): a replay
     that fails leaves an earlier file of that name as it was; Ctrl-C ends the replay with
     a finished file of what came before.  Writing over the input itself is refused."""
     if output_path is not None and output_path.exists() and output_path.samefile(input_path):
