@@ -62,6 +62,7 @@ from calibration.runs import accel_table, gyro_table, summarize_runs
 from drivers.records import MagneticField
 from fusion.sensor_model import AxisModel, SensorModelError, dumps, load
 from recorder.mcapscan import NotMcapError
+from recorder.partial import write_text_when_finished
 from recorder.reader import read_messages
 
 DEFAULT_COMPASS_TOPIC = "/compass/magnetic_field"
@@ -283,7 +284,7 @@ def _base_axis(args: argparse.Namespace, axis: str) -> AxisModel | None:
 def _write(args: argparse.Namespace, axes: dict[str, AxisModel]) -> None:
     base = load(args.base) if args.base else None
     meta = {"calibration": f"memsnav calibrate {args.what} " + " ".join(args.files)}
-    args.output.write_text(dumps(merge(base, axes, meta)), encoding="utf-8")
+    write_text_when_finished(args.output, dumps(merge(base, axes, meta)))
 
 
 def _compass(args: argparse.Namespace) -> int:

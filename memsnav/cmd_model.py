@@ -34,6 +34,7 @@ from calibration.report import write_report
 from calibration.stochastic import AveragedModel, SeriesModel, average_models, model_series
 from fusion.sensor_model import AXES, AxisModel, SensorModelError, dumps, load
 from recorder.mcapscan import NotMcapError
+from recorder.partial import write_text_when_finished
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -192,7 +193,7 @@ def _run(args: argparse.Namespace) -> int:
             axis = from_series(m, args.kind, base.axes.get(m.name) if base else None)
             axes[m.name] = _averaged_axis(axis, averages.get(m.name))
         meta = {"source": "memsnav model " + " ".join(str(f) for f in args.files)}
-        args.sensor_model.write_text(dumps(merge(base, axes, meta)), encoding="utf-8")
+        write_text_when_finished(args.sensor_model, dumps(merge(base, axes, meta)))
     if args.json:
         json.dump({"series": entries}, sys.stdout, indent=2)
         sys.stdout.write("\n")

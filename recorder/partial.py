@@ -1,7 +1,8 @@
 """Files that appear only when complete, for the tools that write whole files.
 
 A tool writing ``drive.mcap`` (simulate, import, replay, recover) writes
-``drive.mcap.partial`` and renames it when it is finished: a run that fails or
+``drive.mcap.partial`` and renames it when it is finished (as do ``memsnav model`` and
+``calibrate`` with the sensor-model files the daemon loads): a run that fails or
 is interrupted leaves whatever ``drive.mcap`` held before, never half a file under
 that name (the daemon's own recordings are different: their files are written as
 they go, and recovered after a power loss).
@@ -38,3 +39,12 @@ def written_when_finished(path: Path) -> Iterator[PartialFile]:
     finally:
         out.file.close()
         partial.unlink(missing_ok=True)
+
+
+def write_text_when_finished(path: Path, text: str) -> None:
+    """``path.write_text(text)`` that leaves the old file whole until the new one is: a
+    sensor-model file the daemon loads at start must never be found cut short."""
+    with written_when_finished(path) as out:
+        out.file.write(text.encode("utf-8"))
+        out.file.flush()
+        os.fsync(out.file.fileno())
