@@ -138,6 +138,7 @@ class ImportSummary:
     imu_samples: int = 0
     gps_fixes: int = 0
     truth_states: int = 0
+    gnss_outside_imu: int = 0  # GNSS epochs before the first IMU sample or after the last
     imu_stats: ParseStats = field(default_factory=ParseStats)
     gnss_stats: ParseStats = field(default_factory=ParseStats)
 
@@ -155,6 +156,7 @@ class ImportSummary:
             "imu_duplicates_skipped": self.imu_stats.duplicates,
             "imu_out_of_order_skipped": self.imu_stats.out_of_order,
             "gnss_out_of_order_skipped": self.gnss_stats.out_of_order,
+            "gnss_outside_imu_skipped": self.gnss_outside_imu,
             "imu_bad_rows": self.imu_stats.bad,
             "gnss_bad_rows": self.gnss_stats.bad,
             "errors": self.imu_stats.errors + self.gnss_stats.errors,
@@ -176,6 +178,31 @@ def merged(
     keyed_imu = ((_time_of(x), 1, x) for x in imu)
     for _, _, item in heapq.merge(keyed_gnss, keyed_imu, key=lambda k: (k[0], k[1])):
         yield item
+
+
+def within_imu_span(
+    stream: Iterable[ImuSample | GpsFix | TruthState], summary: ImportSummary
+) -> Iterator[ImuSample | GpsFix | TruthState]:
+    """The merged stream without the GNSS epochs outside the IMU's time span (counted in
+    ``summary.gnss_outside_imu``): there is nothing to navigate with there, and truth
+    that no estimate can reach would be scored as epochs the filter missed (a GNSS
+    solution of the whole drive with the IMU of a part of it, say).  Bounded memory: only
+    the GNSS since the last IMU sample is held back."""
+    held: list[ImuSample | GpsFix | TruthState] = []
+    first_imu_ns: int | None = None
+    for item in stream:
+        if not isinstance(item, ImuSample):
+            held.append(item)
+            continue
+        if first_imu_ns is None:
+            first_imu_ns = _time_of(item)
+            early = [g for g in held if _time_of(g) < first_imu_ns]
+            summary.gnss_outside_imu += sum(isinstance(g, GpsFix) for g in early)
+            held = held[len(early) :]  # time order: the early ones come first
+        yield from held
+        held.clear()
+        yield item
+    summary.gnss_outside_imu += sum(isinstance(g, GpsFix) for g in held)
 
 
 def import_dataset(
@@ -225,7 +252,7 @@ def import_dataset(
             gnss = parse_pos(gnss_file, max_quality=config.max_quality, stats=summary.gnss_stats)
         write_file(
             output,
-            _items(merged(imu, gnss), config),
+            _items(within_imu_span(merged(imu, gnss), summary), config),
             to_utc=lambda ns: ns,  # imported stamps are already UTC: arrival = measurement
             metadata={
                 "import": _metadata(config, imu_csv, gnss_path),

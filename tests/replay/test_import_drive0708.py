@@ -47,12 +47,17 @@ def test_import_csv_gives_imu_gps_and_truth(
     assert 29_657 - summary["imu_duplicates_skipped"] == summary["imu_samples"]
     assert 0.01 < summary["imu_duplicates_skipped"] / 29_657 < 0.03
     assert summary["imu_out_of_order_skipped"] == summary["gnss_out_of_order_skipped"] == 0
-    assert summary["gps_fixes"] == summary["truth_states"] == 1200
+    # 1,200 epochs (README), of which the first 3.4 s come before the IMU's first sample
+    assert summary["gnss_outside_imu_skipped"] == 14
+    epochs = 1200 - 14
+    assert summary["gps_fixes"] == summary["truth_states"] == epochs
     msgs = _messages(out)
     imu = [r for r in msgs["/imu/imu"] if isinstance(r, ImuSample)]
     fixes = [r for r in msgs["/gps/fix"] if isinstance(r, GpsFix)]
     truth = [r for r in msgs["/truth"] if isinstance(r, TruthState)]
-    assert len(imu) == summary["imu_samples"] and len(fixes) == len(truth) == 1200
+    assert len(imu) == summary["imu_samples"] and len(fixes) == len(truth) == epochs
+    assert imu[0].stamp.time_ns is not None and imu[-1].stamp.time_ns is not None
+    assert all(imu[0].stamp.time_ns <= f.stamp.time_ns <= imu[-1].stamp.time_ns for f in fixes)
     # the GNSS solution is both the GPS input and the truth
     for fix, state in zip(fixes, truth, strict=True):
         assert fix.stamp.time_ns == state.time_ns
@@ -75,7 +80,7 @@ def test_import_rtklib_pos_matches_the_csv(tmp_path: Path) -> None:
     assert import_drive0708(b, gnss="pos") == 0
     ta = [r for r in _messages(a)["/truth"] if isinstance(r, TruthState)]
     tb = [r for r in _messages(b)["/truth"] if isinstance(r, TruthState)]
-    assert len(ta) == len(tb) == 1200
+    assert len(ta) == len(tb) == 1200 - 14  # the epochs before the first IMU sample left out
     for x, y in zip(ta, tb, strict=True):
         assert abs(x.time_ns - y.time_ns) < 2_000_000
         assert abs(x.lat_rad - y.lat_rad) < math.radians(1e-7)
@@ -155,6 +160,30 @@ def test_a_drive_cut_while_moving_is_navigated_from_its_start(
     note = capsys.readouterr().out.splitlines()[-1]
     assert note.startswith("note: full at 1 s has an estimate at ") and "started late" in note
     assert int(note.split("at ")[2].split("%")[0]) < 50
+
+
+def test_a_gnss_solution_longer_than_the_imu_log_is_trimmed_to_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The GNSS of the whole drive with the IMU of its second part: the epochs before the
+    IMU's first sample are left out, so the evaluation does not count them as epochs the
+    filter missed (71 % coverage and a "started late" note before)."""
+    data = drive0708()
+    lines = (data / "imu.csv").read_text().splitlines()
+    start = float(lines[1].split(",")[1]) + 100.0
+    imu = tmp_path / "imu.csv"
+    imu.write_text(
+        "\n".join([lines[0], *[r for r in lines[1:] if float(r.split(",")[1]) >= start]])
+    )
+    out = tmp_path / "part.mcap"
+    args = ["--imu-csv", str(imu), "--gnss-csv", str(data / "gnss_rtk.csv"), "-o", str(out)]
+    assert main(["import", *args]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert 400 < summary["gnss_outside_imu_skipped"] < 420  # 100 s + 3.4 s at 4 Hz
+    assert summary["gps_fixes"] == 1200 - summary["gnss_outside_imu_skipped"]
+    assert main(["evaluate", str(out), "--models", "full", "--intervals", "1", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["results"][0]["coverage"] > 0.9 and result["notes"] == []  # 71 % before
 
 
 def test_swapped_files_write_nothing_and_keep_the_old_output(
