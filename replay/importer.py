@@ -70,6 +70,7 @@ class ImportConfig:
     mounting_rpy_deg: tuple[float, ...] = DRIVE0708_MOUNTING_RPY_DEG
     imu_time_offset_s: float = -0.065  # added to every IMU time (drive0708: rows ~65 ms late)
     max_quality: int = 6  # GNSS Q above this is left out (RTKLIB's: 1 fix .. 6 ppp)
+    truth_max_quality: int = drive_csv.TRUTH_MAX_QUALITY  # and above this not truth either
     imu_port: str = "imu"
     gps_port: str = "gps"
     # the sensor model recorded with the drive (a shipped name, or a path to a model TOML)
@@ -246,10 +247,18 @@ def import_dataset(
         gnss: Iterator[GpsFix | TruthState]
         if gnss_csv is not None:
             gnss = drive_csv.parse_gnss(
-                gnss_file, max_quality=config.max_quality, stats=summary.gnss_stats
+                gnss_file,
+                max_quality=config.max_quality,
+                truth_max_quality=config.truth_max_quality,
+                stats=summary.gnss_stats,
             )
         else:
-            gnss = parse_pos(gnss_file, max_quality=config.max_quality, stats=summary.gnss_stats)
+            gnss = parse_pos(
+                gnss_file,
+                max_quality=config.max_quality,
+                truth_max_quality=config.truth_max_quality,
+                stats=summary.gnss_stats,
+            )
         write_file(
             output,
             _items(within_imu_span(merged(imu, gnss), summary), config),

@@ -167,15 +167,20 @@ def solution_kept(quality: int, max_quality: int) -> bool:
     return 0 < quality <= max_quality
 
 
+TRUTH_MAX_QUALITY = 2  # truth is what RTK gives: fixed or float; a single-point fix is not
+
+
 def parse_gnss(
     lines: Iterable[str],
     *,
     source: str = "import:rtk",
     max_quality: int = 6,
+    truth_max_quality: int = TRUTH_MAX_QUALITY,
     stats: ParseStats | None = None,
 ) -> Iterator[GpsFix | TruthState]:
-    """GNSS rows -> for each epoch a GpsFix then a TruthState of the same time; Q (RTKLIB's
-    1 fix, 2 float, ...) above ``max_quality``, and Q 0 (no solution), left out."""
+    """GNSS rows -> for each epoch a GpsFix then (Q up to ``truth_max_quality``) a
+    TruthState of the same time; Q (RTKLIB's 1 fix, 2 float, ...) above ``max_quality``,
+    and Q 0 (no solution), left out."""
     stats = stats if stats is not None else ParseStats()
     for line_no, cells in _rows(lines, GNSS_COLUMNS, stats):
         try:
@@ -200,6 +205,8 @@ def parse_gnss(
             nsat=nsat, sd_ne=(sd_n, sd_e), vel_ned=(vn, ve, vd), sd_vel=max(sd_vn, sd_ve),
             source=source,
         )  # fmt: skip
+        if quality > truth_max_quality:
+            continue
         yield TruthState(
             time_ns=time_ns,
             lat_rad=math.radians(lat),

@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 from drivers.gpstime import gps_to_utc_ns, utc_datetime_to_ns, utc_to_gps
 from drivers.records import GpsFix, TruthState
 from drivers.sirf.ecef import ecef_to_ned, ned_to_ecef, to_ecef, to_geodetic
-from replay.importers.drive_csv import ParseStats, make_fix, solution_kept
+from replay.importers.drive_csv import TRUTH_MAX_QUALITY, ParseStats, make_fix, solution_kept
 
 NS_PER_S = 1_000_000_000
 JST_OFFSET_NS = 9 * 3600 * NS_PER_S
@@ -116,10 +116,11 @@ def parse_pos(
     *,
     source: str = "import:rtklib",
     max_quality: int = 6,
+    truth_max_quality: int = TRUTH_MAX_QUALITY,
     stats: ParseStats | None = None,
 ) -> Iterator[GpsFix | TruthState]:
-    """``.pos`` lines -> per epoch a GpsFix then a TruthState; Q above ``max_quality`` (and
-    Q 0, no solution) skipped."""
+    """``.pos`` lines -> per epoch a GpsFix then (Q up to ``truth_max_quality``) a
+    TruthState; Q above ``max_quality`` (and Q 0, no solution) skipped."""
     stats = stats if stats is not None else ParseStats()
     header: list[str] = []
     layout: PosLayout | None = None
@@ -146,6 +147,8 @@ def parse_pos(
             continue
         stats.records += 1
         yield fix
+        if quality > truth_max_quality:
+            continue
         yield TruthState(
             time_ns=fix.time_utc_ns,
             lat_rad=fix.lat_rad if fix.lat_rad is not None else 0.0,

@@ -112,3 +112,15 @@ def test_gnss_rows_quality_filter_and_bad_rows() -> None:
     assert "non-finite" in stats.errors[0]
     fixed = [r for r in drive_csv.parse_gnss(lines, max_quality=1) if isinstance(r, GpsFix)]
     assert len(fixed) == 1
+    # truth only from RTK fixed and float epochs: a single-point fix (Q 5) is input only
+    epochs = list(drive_csv.parse_gnss(lines))
+    assert [type(r).__name__ for r in epochs] == ["GpsFix", "TruthState"] * 2 + ["GpsFix"]
+    loose = list(drive_csv.parse_gnss(lines, truth_max_quality=5))
+    assert sum(isinstance(r, TruthState) for r in loose) == 3
+    pos = ["%  GPST  latitude(deg) longitude(deg)  height(m)  Q  ns  sdn(m)  sde(m)  sdu(m)"]
+    pos += [
+        f"2374 {i}.000  40.1 -105.1  1600.0  {q}  20  0.01  0.01  0.02"
+        for i, q in enumerate((1, 2, 5))
+    ]
+    kinds = [type(r).__name__ for r in rtklib_pos.parse_pos(pos)]
+    assert kinds == ["GpsFix", "TruthState"] * 2 + ["GpsFix"]
