@@ -13,11 +13,13 @@ not reentrant).  The status topic is retained, its last will says
 from __future__ import annotations
 
 import asyncio
+import errno
 import logging
 import ssl
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import aiomqtt
 
@@ -123,6 +125,7 @@ class MqttPublisher:
 
     async def run(self) -> None:
         """Connect, publish, reconnect; forever (cancel to stop)."""
+        quiet_closed_socket_race(asyncio.get_running_loop())
         while True:
             try:
                 async with self.client() as client:
@@ -204,3 +207,34 @@ def _password(config: MqttConfig) -> str | None:
     if config.password_file is not None:
         return Path(config.password_file).read_text().strip()
     return config.password
+
+
+def quiet_closed_socket_race(loop: asyncio.AbstractEventLoop) -> None:
+    """One warning line, not an error with a traceback, for a known aiomqtt (2.5) race.
+
+    aiomqtt hands the broker's socket to the loop (``add_reader`` / ``add_writer``)
+    from a thread-safe callback; when the connection drops before that callback runs,
+    it meets a closed descriptor and the loop logs an error, although the client just
+    reconnects.  Every other error goes to the handler the loop had.
+    """
+    previous = loop.get_exception_handler()
+    if getattr(previous, "quiets_socket_race", False):
+        return  # installed by an earlier run() of this loop
+
+    def handler(loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
+        exc = context.get("exception")
+        callback = getattr(context.get("handle"), "_callback", None)
+        if (
+            isinstance(exc, OSError)
+            and exc.errno == errno.EBADF
+            and callback in (loop.add_reader, loop.add_writer)
+        ):
+            log.warning("broker socket closed before the loop watched it (%s)", exc)
+            return
+        if previous is not None:
+            previous(loop, context)
+        else:
+            loop.default_exception_handler(context)
+
+    handler.quiets_socket_race = True  # type: ignore[attr-defined]
+    loop.set_exception_handler(handler)

@@ -5,14 +5,17 @@ from __future__ import annotations
 import asyncio
 import gc
 import json
+import logging
+import os
 import subprocess
 from dataclasses import replace
 from pathlib import Path
 
 import aiomqtt
+import pytest
 
 from daemon.config import MqttConfig
-from daemon.mqtt import MqttPublisher
+from daemon.mqtt import MqttPublisher, quiet_closed_socket_race
 from tests.support.broker import Broker
 
 
@@ -142,3 +145,34 @@ def test_tls_with_username_and_password_file(tmp_path: Path) -> None:
             gc.collect()  # clients of refused connections go while their loop still runs
 
         asyncio.run(main())
+
+
+def test_the_closed_socket_race_is_one_warning_and_other_errors_stay_errors(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """aiomqtt's add_writer on a socket closed before the loop ran it (seen in the
+    end-to-end test's broker outage as an error with a traceback): one warning line."""
+    loop = asyncio.new_event_loop()  # first: its own descriptors must not reuse the number
+    read_fd, write_fd = os.pipe()
+    os.close(read_fd)
+    os.close(write_fd)  # a descriptor number that is closed now, as the broker's socket was
+    try:
+        quiet_closed_socket_race(loop)
+        quiet_closed_socket_race(loop)  # a restarted publisher: installed once
+
+        def fails() -> None:
+            raise ValueError("a real bug")
+
+        with caplog.at_level(logging.WARNING):
+            loop.call_soon(loop.add_writer, write_fd, lambda: None)
+            loop.call_soon(fails)
+            loop.call_soon(loop.stop)
+            loop.run_forever()
+    finally:
+        loop.close()
+    warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
+    errors = [r for r in caplog.records if r.levelno == logging.ERROR]
+    assert len(warnings) == 1 and "closed before the loop watched it" in warnings[0].message
+    assert warnings[0].exc_info is None  # no traceback
+    assert len(errors) == 1 and errors[0].exc_info is not None  # the bug keeps its traceback
+    assert isinstance(errors[0].exc_info[1], ValueError)
