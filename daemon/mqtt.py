@@ -223,12 +223,13 @@ def quiet_closed_socket_race(loop: asyncio.AbstractEventLoop) -> None:
 
     def handler(loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
         exc = context.get("exception")
-        callback = getattr(context.get("handle"), "_callback", None)
-        if (
-            isinstance(exc, OSError)
-            and exc.errno == errno.EBADF
-            and callback in (loop.add_reader, loop.add_writer)
-        ):
+        handle = context.get("handle")
+        callback = getattr(handle, "_callback", None)
+        args = getattr(handle, "_args", None) or (None,)
+        closed = (isinstance(exc, OSError) and exc.errno == errno.EBADF) or (
+            isinstance(exc, ValueError) and args[0] == -1  # closed before fileno() was read
+        )
+        if closed and callback in (loop.add_reader, loop.add_writer):
             log.warning("broker socket closed before the loop watched it (%s)", exc)
             return
         if previous is not None:

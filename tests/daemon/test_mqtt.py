@@ -165,6 +165,7 @@ def test_the_closed_socket_race_is_one_warning_and_other_errors_stay_errors(
 
         with caplog.at_level(logging.WARNING):
             loop.call_soon(loop.add_writer, write_fd, lambda: None)
+            loop.call_soon(loop.add_reader, -1, lambda: None)  # closed before fileno()
             loop.call_soon(fails)
             loop.call_soon(loop.stop)
             loop.run_forever()
@@ -172,7 +173,8 @@ def test_the_closed_socket_race_is_one_warning_and_other_errors_stay_errors(
         loop.close()
     warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
     errors = [r for r in caplog.records if r.levelno == logging.ERROR]
-    assert len(warnings) == 1 and "closed before the loop watched it" in warnings[0].message
-    assert warnings[0].exc_info is None  # no traceback
+    assert len(warnings) == 2
+    assert all("closed before the loop watched it" in w.message for w in warnings)
+    assert all(w.exc_info is None for w in warnings)  # no traceback
     assert len(errors) == 1 and errors[0].exc_info is not None  # the bug keeps its traceback
     assert isinstance(errors[0].exc_info[1], ValueError)
