@@ -196,27 +196,37 @@ def parse_gnss(
             continue
         if not solution_kept(quality, max_quality):
             continue
-        time_ns = gps_to_utc_ns(week, sow)
-        if not stats.in_order(time_ns):
-            continue
-        stats.records += 1
-        yield make_fix(
-            time_ns, week=week, sow=sow, lat_deg=lat, lon_deg=lon, h_m=h, quality=quality,
-            nsat=nsat, sd_ne=(sd_n, sd_e), vel_ned=(vn, ve, vd), sd_vel=max(sd_vn, sd_ve),
-            source=source,
+        fix = make_fix(
+            gps_to_utc_ns(week, sow), week=week, sow=sow, lat_deg=lat, lon_deg=lon, h_m=h,
+            quality=quality, nsat=nsat, sd_ne=(sd_n, sd_e), vel_ned=(vn, ve, vd),
+            sd_vel=max(sd_vn, sd_ve), source=source,
         )  # fmt: skip
-        if quality > truth_max_quality:
-            continue
-        yield TruthState(
-            time_ns=time_ns,
-            lat_rad=math.radians(lat),
-            lon_rad=math.radians(lon),
-            alt_m=h,
-            vel_n=vn,
-            vel_e=ve,
-            heading_rad=None,
-            source=source,
-        )
+        yield from epoch_records(fix, quality, truth_max_quality, stats)
+
+
+def epoch_records(
+    fix: GpsFix, quality: int, truth_max_quality: int, stats: ParseStats
+) -> tuple[GpsFix | TruthState, ...]:
+    """A kept solution epoch as both parsers give it: its GpsFix, then (Q up to
+    ``truth_max_quality``) its TruthState; nothing when it is not later than the last
+    epoch kept (``ParseStats.in_order``)."""
+    time_ns = fix.time_utc_ns
+    assert time_ns is not None  # every layout has a time
+    if not stats.in_order(time_ns):
+        return ()
+    stats.records += 1
+    if quality > truth_max_quality:
+        return (fix,)
+    truth = TruthState(
+        time_ns=time_ns,
+        lat_rad=fix.lat_rad if fix.lat_rad is not None else 0.0,
+        lon_rad=fix.lon_rad if fix.lon_rad is not None else 0.0,
+        alt_m=fix.alt_m if fix.alt_m is not None else 0.0,
+        vel_n=fix.vel_n,
+        vel_e=fix.vel_e,
+        source=fix.source,
+    )
+    return fix, truth
 
 
 def make_fix(

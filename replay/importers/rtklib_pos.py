@@ -34,7 +34,13 @@ from dataclasses import dataclass, replace
 from drivers.gpstime import gps_to_utc_ns, utc_datetime_to_ns, utc_to_gps
 from drivers.records import GpsFix, TruthState
 from drivers.sirf.ecef import ecef_to_ned, ned_to_ecef, to_ecef, to_geodetic
-from replay.importers.drive_csv import TRUTH_MAX_QUALITY, ParseStats, make_fix, solution_kept
+from replay.importers.drive_csv import (
+    TRUTH_MAX_QUALITY,
+    ParseStats,
+    epoch_records,
+    make_fix,
+    solution_kept,
+)
 
 NS_PER_S = 1_000_000_000
 JST_OFFSET_NS = 9 * 3600 * NS_PER_S
@@ -142,22 +148,7 @@ def parse_pos(
             continue
         if not solution_kept(quality, max_quality):
             continue
-        assert fix.time_utc_ns is not None  # every layout has a time
-        if not stats.in_order(fix.time_utc_ns):
-            continue
-        stats.records += 1
-        yield fix
-        if quality > truth_max_quality:
-            continue
-        yield TruthState(
-            time_ns=fix.time_utc_ns,
-            lat_rad=fix.lat_rad if fix.lat_rad is not None else 0.0,
-            lon_rad=fix.lon_rad if fix.lon_rad is not None else 0.0,
-            alt_m=fix.alt_m if fix.alt_m is not None else 0.0,
-            vel_n=fix.vel_n,
-            vel_e=fix.vel_e,
-            source=source,
-        )
+        yield from epoch_records(fix, quality, truth_max_quality, stats)
 
 
 def parse_epoch(
