@@ -196,10 +196,10 @@ def replay(
     first = leading[0]
     # arrival -> log time of the first device event (truth carries no host time)
     to_log = ArrivalToLog(leading[-1].log_time_ns - host_time(leading[-1]))
-    with contextlib.ExitStack() as stack:
-        out = (
-            None if output_path is None else stack.enter_context(written_when_finished(output_path))
-        )
+    destination = (
+        contextlib.nullcontext() if output_path is None else written_when_finished(output_path)
+    )
+    with destination as out:
         writer = None
         recording: RecordingOutput | None = None
         if out is not None:
