@@ -1,4 +1,10 @@
-"""Local north/east tangent plane around an origin (WGS-84, small-area approximation)."""
+"""Local north/east grid around an origin (WGS-84, small-area approximation).
+
+Differences of latitude and longitude scaled by the meridian and normal radii at the
+origin: an equirectangular grid, not an exact tangent plane. Against exact east/north/up
+at 51 deg N it is within 0.1 m at 1 km from the origin and about 3 m at 5 km: well inside
+a low-cost GPS's error over a drive's area.
+"""
 
 from __future__ import annotations
 
@@ -17,12 +23,22 @@ def radii(lat0: float) -> tuple[float, float]:
 
 def to_ne(lat: float, lon: float, lat0: float, lon0: float) -> tuple[float, float]:
     rm, rn = radii(lat0)
-    return (lat - lat0) * rm, (lon - lon0) * rn
+    return (lat - lat0) * rm, _across_antimeridian(lon - lon0) * rn
 
 
 def from_ne(north: float, east: float, lat0: float, lon0: float) -> tuple[float, float]:
     rm, rn = radii(lat0)
-    return lat0 + north / rm, lon0 + east / rn
+    return lat0 + north / rm, _across_antimeridian(lon0 + east / rn)
+
+
+def _across_antimeridian(lon: float) -> float:
+    """A longitude (or difference) brought back into [-pi, pi] by one turn if it left it:
+    a drive across +-180 deg stays a few metres wide. Untouched otherwise (same bits)."""
+    if lon > math.pi:
+        return lon - 2.0 * math.pi
+    if lon < -math.pi:
+        return lon + 2.0 * math.pi
+    return lon
 
 
 def wrap(angle: float) -> float:

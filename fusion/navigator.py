@@ -417,8 +417,12 @@ class Navigator:
         """Phi of the window, Q's nonzero entries (flat indices and values: Q is kept sparse
         for speed) and the AR ticks of each AR block."""
         T, san, sae, sc, ss = self._win[:5]
-        values = [T, T, -sae, san, -sc, ss, -ss, -sc, -T]
-        q_values = [self._vrw2 * T, self._vrw2 * T, 0.0 if self._yaw_white else self._arw2 * T]
+        # A white yaw-rate error is not coupled through the state: as eq. (16)'s -dt it would
+        # be drawn a window late with the previous window's 1/T, which overstates the heading
+        # noise whenever windows differ in length (every update closes one); its effect,
+        # ARW^2 T, goes into the heading's own Q as for the other yaw models.
+        values = [T, T, -sae, san, -sc, ss, -ss, -sc, 0.0 if self._yaw_white else -T]
+        q_values = [self._vrw2 * T, self._vrw2 * T, self._arw2 * T]
         if self.tilt:
             values += [*self._win[5:9], -T, -T]
             walk2 = self.config.tilt_gyro_bias_walk**2 * T

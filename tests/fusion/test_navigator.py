@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import replace
 
@@ -114,6 +115,38 @@ def test_covariance_at_any_time_matches_a_flush(drive: SimulatedDrive) -> None:
     on_the_fly = nav.covariance
     nav._flush()  # what the next window boundary would commit
     np.testing.assert_allclose(on_the_fly, nav.P, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("model_set", ["paper-rc", "paper-gm", "paper-ar"])
+def test_heading_noise_does_not_depend_on_how_windows_fall(
+    drive: SimulatedDrive, model_set: str
+) -> None:
+    """White yaw-rate noise integrates to ARW^2 t in the heading, however the covariance
+    windows are cut (every update closes one, so their lengths vary). Eq. (16)'s coupling
+    of a white state drew it a window late with the previous window's 1/T: 8x the heading
+    noise for windows of 1 and 9 samples."""
+    cfg = config(drive, model_set, covariance_every_n=10_000)
+    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    started = Navigator(cfg, SM)
+    offline.run(records[:2500], cfg, SM, navigator=started)
+    assert started.phase is Phase.RUNNING
+    after = [r for r in drive.imu if r.stamp.time_ns > (started.time_ns or 0)][:400]
+    growth = []
+    for pattern in ([10], [1, 9], [1, 99], [7, 3, 13]):
+        nav = copy.deepcopy(started)
+        nav._flush()
+        before = nav.P[4, 4]
+        cut, k = 0, 0
+        while cut < len(after):
+            for sample in after[cut : cut + pattern[k % len(pattern)]]:
+                nav.predict(sample)
+            cut += pattern[k % len(pattern)]
+            k += 1
+            nav._flush()
+        growth.append(nav.P[4, 4] - before)
+    # the heading also takes the bias states' growth (for GM, AR: identical across patterns
+    # to far below 1 %), so all patterns agree closely
+    np.testing.assert_allclose(growth, growth[0], rtol=2e-3)
 
 
 def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDrive) -> None:

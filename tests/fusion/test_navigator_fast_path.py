@@ -108,8 +108,8 @@ class ReferenceNavigator(Navigator):
     def _window(self) -> Any:
         T, san, sae, sc, ss = self._win[:5]
         phi = self._eye.copy()
-        values = [T, T, -sae, san, -sc, ss, -ss, -sc, -T]
-        q_values = [self._vrw2 * T, self._vrw2 * T, 0.0 if self._yaw_white else self._arw2 * T]
+        values = [T, T, -sae, san, -sc, ss, -ss, -sc, 0.0 if self._yaw_white else -T]
+        q_values = [self._vrw2 * T, self._vrw2 * T, self._arw2 * T]
         if self.tilt:
             values += [*self._win[5:9], -T, -T]
             walk2 = self.config.tilt_gyro_bias_walk**2 * T
