@@ -7,14 +7,17 @@ single-step function, so the rules (resync, wait for more, reasons) are the
 same as on a pure stream.  An NMEA sentence stops at the first non-printable
 byte, so a binary frame right after a broken sentence is not lost.  The
 next ``$`` and ``A0 A2`` are searched with ``bytes.find`` and remembered, so
-the stream is scanned once, not once per frame.
+the stream is scanned once, not once per frame.  A SiRF header still waiting
+for its length while a whole NMEA sentence (or SiRF frame) has come in behind
+it is taken as a false start, so noise that looks like ``A0 A2`` does not hold
+the sentences behind it back and stamp them seconds late.
 """
 
 from __future__ import annotations
 
 from drivers.base import Frame
 from drivers.framing import StreamFramer
-from drivers.nmea.framer import NmeaFramer
+from drivers.nmea.framer import NmeaFramer, holds_sentence
 from drivers.sirf.framer import SirfFramer
 from drivers.sirf.spec import START
 
@@ -52,6 +55,11 @@ class GpsFramer(StreamFramer):
                 after = self._nmea.step(buf, start, end, arrival_ns, out)
             else:
                 after = self._sirf.step(buf, start, end, arrival_ns, out)
+                if after is None and dollar >= 0 and holds_sentence(buf, start + 2, end):
+                    # a SiRF header waiting for its length while whole NMEA sentences
+                    # come in behind it: a false start (line noise), not a frame
+                    self.stats.reject("bad-length", 1)
+                    after = start + 1
             if after is None:
                 return start
             pos = after

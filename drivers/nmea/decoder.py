@@ -40,7 +40,13 @@ from drivers.base import Frame
 from drivers.fastrecord import fast_constructor
 from drivers.gpstime import NS_PER_S
 from drivers.nmea.options import DEFAULT_REFERENCE_DATE
-from drivers.nmea.spec import GSV_SATS_PER_SENTENCE, KMH_TO_MPS, KNOTS_TO_MPS, index
+from drivers.nmea.spec import (
+    GSA_PRN_SLOTS,
+    GSV_SATS_PER_SENTENCE,
+    KMH_TO_MPS,
+    KNOTS_TO_MPS,
+    index,
+)
 from drivers.records import (
     FixMode,
     GpsFix,
@@ -243,9 +249,12 @@ class NmeaDecoder:
         self._ender_votes: tuple[str | None, int] = (None, 0)
         self._gsv_parts: dict[str, list[SatelliteInfo]] = {}  # talker -> satellites so far
         self._gsv_next: dict[str, int] = {}  # talker -> the GSV number expected next
-        self._gsa_prns: list[str] | None = None  # the last GSA's PRN fields, as sent
-        self._used_prns: frozenset[int] | None = None  # ... converted, when a GSV needs them
-        self._used_prns_of: list[str] | None = None
+        # PRN fields of the last cycle's GSAs (one per constellation in NMEA 4.x), by system
+        # ID ("" where a GN talker without the 4.11 field leaves the system open); converted
+        # to sets when a GSV needs them
+        self._gsa_prns: dict[str, list[str]] | None = None
+        self._gsa_epoch: _Epoch | None = None
+        self._used_prns: dict[str, frozenset[int]] = {}
         self._position_text: list[str] = []  # lat, N/S, lon, E/W of the last position
         self._position_value: tuple[float, float] | None = None
         self._last_stamp = Stamp(arrival_ns=0)
@@ -399,7 +408,7 @@ class NmeaDecoder:
         epoch.gga_quality = quality
         epoch.num_sats = to_int(f[_GGA_SATS])
         hdop = to_float(f[_GGA_HDOP])
-        if hdop is not None:
+        if hdop:  # receivers fill a DOP they have not got with 0.0; no DOP is below 1
             epoch.hdop = hdop
         if not quality:
             epoch.no_fix = True
@@ -467,8 +476,8 @@ class NmeaDecoder:
         if len(f) < _GSA_PDOP + 2:
             self._bad("GSA", "count")
             return
-        self._gsa_prns = f[_GSA_PRN0 : _GSA_PRN0 + 12]  # converted when a GSV needs them
         epoch = self._open(None, frame, out, timed=False)
+        self._gsa_used(f, frame, epoch)
         if epoch is None:
             return
         mode = to_int(f[_GSA_MODE])
@@ -476,12 +485,14 @@ class NmeaDecoder:
             epoch.no_fix = True
         elif mode in (2, 3):
             epoch.gsa_mode = mode
-        epoch.pdop = to_float(f[_GSA_PDOP])
+        epoch.pdop = to_float(f[_GSA_PDOP]) or None  # 0.0: none (as for HDOP)
         hdop = to_float(f[_GSA_PDOP + 1])
-        if hdop is not None:
+        if hdop:
             epoch.hdop = hdop
 
     def _vtg(self, f: list[str], frame: Frame, out: list[Record]) -> None:
+        if len(f) == _VTG_OLD_FIELDS:  # the pre-2.3 form: track T, track M, knots, km/h
+            f = [f[0], "T", f[1], "M", f[2], "N", f[3], "K"]
         if len(f) < _VTG_KMH + 1:
             self._bad("VTG", "count")
             return
@@ -520,7 +531,7 @@ class NmeaDecoder:
         groups = len(f) - 3
         if groups % 4 == 1:  # NMEA 4.10 adds a signal ID after the groups
             groups -= 1
-        used_prns = self._used()
+        used_prns = self._used(talker)
         f = [*f, "", "", ""]  # a short last group: its missing fields read as empty
         for at in range(3, 3 + min(groups, 4 * GSV_SATS_PER_SENTENCE), 4):
             prn_text, elev_text, az_text, snr_text = f[at : at + 4]
@@ -540,14 +551,35 @@ class NmeaDecoder:
             stamp = self._stamp(frame.arrival_ns)
             out.append(_new_view(stamp, f"nmea:{talker}GSV", tuple(parts)))
 
-    def _used(self) -> frozenset[int] | None:
-        """PRNs the last GSA says are used in the fix (None before any GSA)."""
-        fields = self._gsa_prns
-        if fields is not self._used_prns_of:
-            self._used_prns_of = fields
-            if fields is not None:
-                self._used_prns = frozenset(int(x) for x in fields if x.isdigit() and x.strip("0"))
-        return self._used_prns
+    def _gsa_used(self, f: list[str], frame: Frame, epoch: _Epoch | None) -> None:
+        """Keep a GSA's PRNs: the GSAs of one cycle add up (a multi-GNSS receiver sends one
+        per constellation: GPGSA + GLGSA, or several GNGSA), a new cycle starts afresh."""
+        if self._gsa_prns is None or epoch is None or epoch is not self._gsa_epoch:
+            self._gsa_prns = {}
+        self._gsa_epoch = epoch
+        system_at = _GSA_PDOP + 3
+        system = f[system_at] if len(f) > system_at else ""
+        if not system:
+            system = _SYSTEM_OF_TALKER.get(frame.data[1:3].decode("ascii"), "")
+        self._gsa_prns.setdefault(system, []).extend(f[_GSA_PRN0 : _GSA_PRN0 + GSA_PRN_SLOTS])
+        self._used_prns = {}
+
+    def _used(self, talker: str) -> frozenset[int] | None:
+        """PRNs the last cycle's GSAs say are used in the fix, for the constellation of a
+        GSV talker (GPS and BeiDou PRNs overlap); None before any GSA."""
+        by_system = self._gsa_prns
+        if by_system is None:
+            return None
+        system = _SYSTEM_OF_TALKER.get(talker, "")
+        used = self._used_prns.get(system)
+        if used is None:
+            if system:
+                fields = by_system.get(system, []) + by_system.get("", [])
+            else:  # a talker of no one constellation: every GSA counts
+                fields = [x for prns in by_system.values() for x in prns]
+            used = frozenset(int(x) for x in fields if x.isdigit() and x.strip("0"))
+            self._used_prns[system] = used
+        return used
 
 
 _GGA_TIME = index("GGA", "timestamp")
@@ -569,10 +601,13 @@ _ZDA_TIME = index("ZDA", "timestamp")
 _ZDA_DAY = index("ZDA", "day")
 _ZDA_MONTH = index("ZDA", "month")
 _ZDA_YEAR = index("ZDA", "year")
+# NMEA 4.11 GSA system ID (field 18) of each GSV talker
+_SYSTEM_OF_TALKER = {"GP": "1", "GL": "2", "GA": "3", "GB": "4", "BD": "4", "GQ": "5", "GI": "6"}
 _GSA_MODE = index("GSA", "mode_fix_type")
 _GSA_PRN0 = index("GSA", "sv_id01")
 _GSA_PDOP = index("GSA", "pdop")
 _VTG_TRACK = index("VTG", "true_track")
 _VTG_KNOTS = index("VTG", "spd_over_grnd_kts")
+_VTG_OLD_FIELDS = 4  # 'x.x,x,x.x,x.x': no unit letters (NMEA before 2.3)
 _VTG_KMH = index("VTG", "spd_over_grnd_kmph")
 _VTG_MODE = index("VTG", "faa_mode")

@@ -57,6 +57,30 @@ def sentence_kind(address: bytes) -> str:
     return text
 
 
+def holds_sentence(buf: bytes, start: int, end: int) -> bool:
+    """Whether ``buf[start:end]`` holds a whole checksum-valid sentence (pure: no counts).
+
+    The mixed GPS framer asks this of the bytes behind a SiRF header that is still
+    waiting for its length: NMEA there means the header was a false start.
+    """
+    find, search = buf.find, _STOP.search
+    at = find(b"$", start, end)
+    while at >= 0:
+        stop = search(buf, at + 1, end)
+        if stop is None:
+            return False
+        line_end = stop.start()
+        star = line_end - 3
+        if (
+            buf[line_end] in (CR, LF)
+            and star > at
+            and _CHECKSUM_FIELDS.get(buf[star:line_end]) == checksum(buf[at + 1 : star])
+        ):
+            return True
+        at = find(b"$", at + 1, end)
+    return False
+
+
 class NmeaFramer(StreamFramer):
     """Splits a byte stream into NMEA sentences; see the module docstring for the rules."""
 

@@ -4,8 +4,11 @@ Candidates start at ``A0 A2`` (found with ``bytes.find``).  A candidate whose
 length runs past the data so far waits for more bytes; one that fails
 (length 0 or above ``max_payload``, wrong checksum, no ``B0 B3``) is
 counted and the search resumes **one byte** later, because ``A0 A2`` also
-occurs inside payloads.  At end of input (``flush``), waiting candidates
-are given up the same way, so frames behind a false start are recovered.
+occurs inside payloads.  A candidate still waiting for its length while a whole
+valid frame has come in behind it is a false start too (``bad-length``): a
+corrupted length byte must not hold good frames back for up to 2 KB.  At end
+of input (``flush``), waiting candidates are given up the same way, so frames
+behind a false start are recovered.
 """
 
 from __future__ import annotations
@@ -23,6 +26,19 @@ class SirfFramer(StreamFramer):
     def __init__(self, max_payload: int = MAX_PAYLOAD, stats: FramerStats | None = None) -> None:
         super().__init__(stats)
         self.max_payload = max_payload
+
+    def holds_frame(self, buf: bytes, start: int, end: int) -> bool:
+        """Whether ``buf[start:end]`` holds a whole valid frame (pure: no counts)."""
+        at = buf.find(START, start, end)
+        while at >= 0 and end - at >= HEADER_LEN:
+            n = (buf[at + 2] << 8) | buf[at + 3]
+            stop = at + HEADER_LEN + n + TRAILER_LEN
+            if 0 < n <= self.max_payload and stop <= end and buf[stop - 2 : stop] == END:
+                body = buf[at + HEADER_LEN : at + HEADER_LEN + n]
+                if ((buf[stop - 4] << 8) | buf[stop - 3]) == checksum(body):
+                    return True
+            at = buf.find(START, at + 1, end)
+        return False
 
     def give_up(self, buf: bytes, pos: int) -> int:
         self.stats.reject("truncated", 1)
@@ -54,6 +70,12 @@ class SirfFramer(StreamFramer):
             return start + 1
         stop = start + HEADER_LEN + n + TRAILER_LEN
         if stop > end:
+            if self.holds_frame(buf, start + 2, end):
+                # a whole frame behind a header still waiting for its length: the header
+                # was a false start (line noise, a corrupted length), and waiting for it
+                # would hold good frames back and stamp them with a later arrival
+                self.stats.reject("bad-length", 1)
+                return start + 1
             return None
         body = start + HEADER_LEN
         payload = buf[body : body + n]

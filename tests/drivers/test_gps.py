@@ -67,3 +67,21 @@ def test_options_split_between_nmea_and_sirf_and_stay_strict() -> None:
         assert "gps.no_such_option" in str(exc)
     else:
         raise AssertionError("unknown option accepted")
+
+
+def test_noise_that_looks_like_a_sirf_header_does_not_delay_nmea() -> None:
+    # A0 A2 with a length of 2047 (line noise at start-up, a frame cut by a mode
+    # switch), then NMEA as a 4800-baud port delivers it: every sentence comes out
+    # with the arrival time of its own chunk, as without the noise.
+    sentences = [GGA + b"\r\n", RMC + b"\r\n"] * 10
+
+    def stamped(first: bytes) -> list[tuple[bytes, int]]:
+        framer = gps.make_framer()
+        out = []
+        for k, data in enumerate([first, *sentences]):
+            out += [(f.data, f.arrival_ns) for f in framer.feed(data, arrival_ns=k)]
+        return out + [(f.data, f.arrival_ns) for f in framer.flush()]
+
+    clean = stamped(b"")
+    assert len(clean) == 20
+    assert stamped(b"\xa0\xa2\x07\xff") == clean

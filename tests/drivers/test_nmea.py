@@ -173,6 +173,74 @@ def test_gsv_cycle_becomes_one_satellite_view_with_used_flags_from_gsa() -> None
     assert abs(math.degrees(sats[0].elevation_rad or 0) - 76) < 1e-12
 
 
+def _sealed(body: bytes) -> bytes:
+    return body + b"*%02X" % checksum(body[1:])
+
+
+def _used(records: list[object]) -> dict[str, list[tuple[int, bool | None]]]:
+    return {
+        v.source: [(s.prn, s.used) for s in v.satellites]
+        for v in records
+        if isinstance(v, SatelliteView)
+    }
+
+
+def test_the_gsas_of_one_cycle_add_up_by_constellation() -> None:
+    # a multi-GNSS receiver: one GSA per constellation (NMEA 4.11 system ID in field 18;
+    # BeiDou PRNs overlap GPS's, so "used" is kept per constellation)
+    rmc = RMC.replace(b"$GPRMC", b"$GNRMC").rpartition(b"*")[0]
+    cycle = [
+        _sealed(rmc),
+        _sealed(b"$GNGSA,A,3,07,13,,,,,,,,,,,02.7,01.4,02.3,1"),
+        _sealed(b"$GNGSA,A,3,65,66,,,,,,,,,,,02.7,01.4,02.3,2"),
+        _sealed(b"$GNGSA,A,3,05,,,,,,,,,,,,02.7,01.4,02.3,4"),
+        _sealed(b"$GPGSV,1,1,03,05,40,100,30,07,50,200,35,13,60,300,40"),
+        _sealed(b"$GLGSV,1,1,03,65,40,100,30,66,50,200,35,70,60,300,40"),
+        _sealed(b"$GBGSV,1,1,02,05,40,100,30,07,50,200,35"),
+    ]
+    used = _used(decode_all(cycle))
+    assert used["nmea:GPGSV"] == [(5, False), (7, True), (13, True)]
+    assert used["nmea:GLGSV"] == [(65, True), (66, True), (70, False)]
+    assert used["nmea:GBGSV"] == [(5, True), (7, False)]
+    # NMEA 4.10 and older: GNGSA without a system ID, or GPGSA + GLGSA, also add up
+    older = [
+        _sealed(rmc),
+        _sealed(b"$GNGSA,A,3,07,13,,,,,,,,,,,02.7,01.4,02.3"),
+        _sealed(b"$GNGSA,A,3,65,,,,,,,,,,,,02.7,01.4,02.3"),
+        cycle[4],
+        cycle[5],
+    ]
+    used = _used(decode_all(older))
+    assert used["nmea:GPGSV"] == [(5, False), (7, True), (13, True)]
+    assert used["nmea:GLGSV"] == [(65, True), (66, False), (70, False)]
+
+
+def test_a_new_cycle_starts_the_used_satellites_afresh() -> None:
+    first = [RMC, _sealed(b"$GPGSA,A,3,05,07,,,,,,,,,,,02.7,01.4,02.3")]
+    second_rmc = _sealed(RMC.rpartition(b"*")[0].replace(b"000345.03", b"000346.03"))
+    second = [second_rmc, _sealed(b"$GPGSA,A,3,13,,,,,,,,,,,,02.7,01.4,02.3")]
+    gsv = _sealed(b"$GPGSV,1,1,03,05,40,100,30,07,50,200,35,13,60,300,40")
+    used = _used(decode_all([*first, *second, gsv]))
+    assert used["nmea:GPGSV"] == [(5, False), (7, False), (13, True)]
+
+
+def test_the_old_four_field_vtg_gives_speed_and_track() -> None:
+    # NMEA before 2.3: "track true, track magnetic, knots, km/h" without unit letters
+    rmc = _sealed(b"$GPRMC,000345.03,A,4808.9993,N,01135.0798,E,,,070419,003.0,E,A")
+    vtg = _sealed(b"$GPVTG,054.7,034.4,005.5,010.2")
+    fix = next(r for r in decode_all([rmc, vtg, GGA]) if isinstance(r, GpsFix))
+    assert fix.track_rad == math.radians(54.7)
+    assert fix.speed_mps == 5.5 * 1852.0 / 3600.0
+
+
+def test_a_dop_of_zero_is_none() -> None:
+    # receivers without a fix fill the DOPs with 0.0 (gp-320fw cold boot); a DOP is >= 1
+    gga = _sealed(b"$GPGGA,000430.00,,,,,0,00,0.0,,M,,M,,")
+    gsa = _sealed(b"$GPGSA,A,1,,,,,,,,,,,,,0.0,0.0,0.0")
+    fix = next(r for r in decode_all([gga, gsa]) if isinstance(r, GpsFix))
+    assert fix.hdop is None and fix.pdop is None
+
+
 def test_invalid_fields_are_none_not_zero_or_strings() -> None:
     fields = ["999999", "48x8.99", "N", "01135.0798", "E", "1", "", "", "", "M", "", "", "", ""]
     bad = sentence("GPGGA", fields).strip()

@@ -49,11 +49,27 @@ def test_partial_length_waits_for_more_bytes() -> None:
 
 
 def test_false_length_at_the_end_does_not_swallow_frames() -> None:
-    # A false header claiming 1000 bytes, then real frames, then end of input.
+    # A false header claiming 1000 bytes, then a partial frame, then end of input.
+    data = b"\xa0\xa2\x03\xe8" + POLL[:7]
+    framer = sirf.make_framer()
+    assert framer.feed(data) == []
+    assert framer.flush() == []
+    assert framer.stats.rejected["truncated"] >= 1
     data = b"\xa0\xa2\x03\xe8" + POLL + POLL
     got, framer = frames(data)
     assert got == [POLL, POLL]
-    assert framer.stats.rejected["truncated"] == 1
+
+
+def test_a_false_header_does_not_hold_back_the_frames_behind_it() -> None:
+    # A corrupted length (1000 bytes) followed by whole frames: they come out as they
+    # arrive, with their own arrival times, not when 1008 bytes have come in.
+    good = [frame(bytes([41]) + bytes([k]) * 90) for k in range(12)]
+    framer = sirf.make_framer()
+    got = []
+    for k, data in enumerate([b"\xa0\xa2\x03\xe8", *good]):
+        got += [(f.data, f.arrival_ns) for f in framer.feed(data, arrival_ns=k)]
+    assert got == [(data, k + 1) for k, data in enumerate(good)]
+    assert framer.stats.rejected == {"bad-length": 1}
 
 
 def test_bad_length_is_rejected_immediately() -> None:
