@@ -69,13 +69,23 @@ class PeriodicSmoother:
     earliest arrival among the last ``offset_window`` samples, because the
     earliest arrivals are the least delayed ones.  A gap that is not a whole
     number of periods (within 30 %) means the stream is not periodic right
-    now: it starts over.
+    now: it starts over.  So does a gap of more than ``max_missing`` samples:
+    that is a device restarting (a brownout, a replug) on a new phase, which
+    the old line would pull up to 0.3 period off, with a small sigma, for a
+    whole offset window.
     """
 
-    def __init__(self, slope_window: int = 512, offset_window: int = 64, min_points: int = 8):
+    def __init__(
+        self,
+        slope_window: int = 512,
+        offset_window: int = 64,
+        min_points: int = 8,
+        max_missing: int = 8,
+    ):
         self.slope_window = slope_window
         self.offset_window = offset_window
         self.min_points = min_points
+        self._most_steps = max_missing + 1
         self._points: deque[tuple[int, int]] = deque()  # (index, host_ns - origin)
         self._origin = 0
         # exact sums over _points: x, y, x * x, x * y
@@ -102,7 +112,7 @@ class PeriodicSmoother:
             return host_ns, None
         steps = gap / period
         whole = round(steps)
-        if whole < 1 or abs(steps - whole) > 0.3:
+        if whole < 1 or whole > self._most_steps or abs(steps - whole) > 0.3:
             self.restarts += 1
             self._start(host_ns)
             return host_ns, None

@@ -35,7 +35,7 @@ class DaemonConfig:
     sensor_model: str = "rga300ca-paper"  # a shipped model name, or a path to a model TOML
     pose_rate_hz: float = 10.0  # poses published per second (0 = one per IMU sample)
     status_interval_s: float = 1.0
-    healthy_imu_age_s: float = 2.0  # watchdog petted while IMU samples are this fresh
+    healthy_imu_age_s: float = 2.0  # IMU samples this fresh: healthy (daemon.runtime.healthy)
     log_level: Literal["debug", "info", "warning", "error"] = "info"
     log_file: str | None = None  # besides stderr (the journal); reopened on SIGHUP
     stop_timeout_s: float = 5.0  # SIGTERM -> recording closed with its summary within this
@@ -45,6 +45,9 @@ class DaemonConfig:
             raise ValueError("vehicle must be a non-empty MQTT topic level (no / + #)")
         if self.pose_rate_hz < 0 or self.status_interval_s <= 0:
             raise ValueError("pose_rate_hz must be >= 0 and status_interval_s > 0")
+        # <= 0 would never pet the watchdog, or stop without closing the recording
+        if self.healthy_imu_age_s <= 0 or self.stop_timeout_s <= 0:
+            raise ValueError("healthy_imu_age_s and stop_timeout_s must be > 0")
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +99,10 @@ class PpsConfig:
     path: str = ""  # kernel: /dev/pps0; dcd: the tty; sim: the Unix datagram socket
     timeout_s: float = 2.0  # no edge for this long: PPS reported missing in status
 
+    def __post_init__(self) -> None:
+        if self.timeout_s <= 0:
+            raise ValueError("timeout_s must be > 0")
+
 
 @dataclass(frozen=True, slots=True)
 class MqttConfig:
@@ -126,6 +133,14 @@ class MqttConfig:
             raise ValueError("port must be 1..65535 and queue_size >= 1")
         if self.password is not None and self.password_file is not None:
             raise ValueError("give password or password_file, not both")
+        if not 0 <= self.keepalive_s <= 65535:  # MQTT's 16-bit keep alive; 0: none
+            raise ValueError("keepalive_s must be 0..65535")
+        if self.reconnect_s < 0.1:  # shorter spins on a broker that is down
+            raise ValueError("reconnect_s must be >= 0.1")
+        # the broker drops a connection whose will topic holds a wildcard, forever
+        prefix = self.topic_prefix
+        if not prefix or any(c in prefix for c in "+#\0") or prefix.startswith("$"):
+            raise ValueError("topic_prefix must be non-empty MQTT topic levels (no + # NUL)")
 
 
 @dataclass(frozen=True, slots=True)

@@ -44,7 +44,8 @@ class MqttStats:
     disconnects: int = 0
     published: int = 0
     dropped_queue_full: int = 0
-    last_error: str | None = None
+    failed_connects: int = 0  # attempts that never connected
+    last_error: str | None = None  # of the last failure; None while connected
     published_by_topic: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self, queued: int) -> dict[str, object]:
@@ -55,6 +56,7 @@ class MqttStats:
             "published": self.published,
             "queued": queued,
             "dropped_queue_full": self.dropped_queue_full,
+            "failed_connects": self.failed_connects,
             "last_error": self.last_error,
         }
 
@@ -131,6 +133,7 @@ class MqttPublisher:
                 async with self.client() as client:
                     self.stats.connected = True
                     self.stats.connects += 1
+                    self.stats.last_error = None
                     log.info("connected to %s:%d", self.config.host, self.config.port)
                     # Iterating the (unsubscribed) message stream is how aiomqtt reports
                     # a lost connection while there is nothing to send.
@@ -142,9 +145,13 @@ class MqttPublisher:
                 if self.stats.connected:
                     self.stats.disconnects += 1
                     log.warning("broker connection lost: %s", exc)
+                elif self.stats.last_error is None:  # the first failure of an outage
+                    log.warning("broker %s:%d not reachable: %s", *self._address(), exc)
                 else:
                     log.debug("broker not reachable: %s", exc)
-                self.stats.last_error = str(exc)
+                if not self.stats.connected:
+                    self.stats.failed_connects += 1
+                self.stats.last_error = str(exc) or type(exc).__name__
             finally:
                 self.stats.connected = False
             await asyncio.sleep(self.config.reconnect_s)
@@ -160,7 +167,9 @@ class MqttPublisher:
                 await client.publish(
                     message.topic, message.payload, qos=message.qos, retain=message.retain
                 )
-            except aiomqtt.MqttError:
+            except BaseException:
+                # a lost connection cancels this task from the task group while the
+                # publish waits: the message was not confirmed, so it is sent again
                 self._put_back(message)
                 raise
             self.stats.published += 1
@@ -180,6 +189,9 @@ class MqttPublisher:
         else:
             self._queue.appendleft(message)
 
+    def _address(self) -> tuple[str, int]:
+        return self.config.host, self.config.port
+
     async def say_offline(self, reason: str, timeout_s: float = 2.0) -> bool:
         """Clean stop: a retained offline status (the will is only for lost connections)."""
         try:
@@ -192,7 +204,7 @@ class MqttPublisher:
                         retain=True,
                     )
         except (aiomqtt.MqttError, TimeoutError, OSError) as exc:
-            log.warning("could not publish the offline status: %s", exc)
+            log.warning("could not publish the offline status: %s", str(exc) or repr(exc))
             return False
         return True
 

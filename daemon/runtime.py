@@ -173,6 +173,7 @@ class Daemon:
         self._pps_missing = False
         self._last_edge_ns: int | None = None
         self._mqtt_was_connected = False
+        self._told_unreachable = False
         self._told_declination = False
         self.summary: dict[str, Any] = {}
 
@@ -196,23 +197,31 @@ class Daemon:
         self.pipeline.feed(name, arrival_ns, data)
 
     def healthy(self, now_ns: int) -> bool:
-        """Pet the watchdog?  While the pipeline processes IMU samples.
+        """Pet the watchdog?  While the pipeline processes IMU samples, or the IMU's
+        session is reopening its port on schedule.
 
-        A hung loop or a dead IMU session is what a restart can cure; a broken compass,
-        a GPS without sky, a full disk or a broker outage is not, so those only make the
-        status ``degraded`` (restarting would only interrupt the recording).  Without an
-        IMU configured, any device's records count.
+        A hung loop or a hung IMU session (an open or a write that never returns) is what
+        a restart can cure.  An unplugged or silent IMU is not: the session already
+        reopens it, and restarts would only cut the recording into unfinished files and,
+        past systemd's start limit, stop the GPS and compass logging too.  That, a broken
+        compass, a GPS without sky, a full disk or a broker outage make the status
+        ``degraded``.  Without an IMU configured, any device's records count.
         """
         if (now_ns - self.started_ns) / 1e9 < STARTUP_GRACE_S:
             return True
         limit = self.config.daemon.healthy_imu_age_s * 1e9
-        if any(st.device.protocol == "rga300ca" for st in self.pipeline.ports.values()):
+        ports = self.pipeline.ports
+        imus = [name for name, st in ports.items() if st.device.protocol == "rga300ca"]
+        if imus:
             last = self.pipeline.last_imu_host_ns
-            return last is not None and now_ns - last <= limit
-        return any(
-            st.last_record_ns is not None and now_ns - st.last_record_ns <= limit
-            for st in self.pipeline.ports.values()
-        )
+            fresh = last is not None and now_ns - last <= limit
+        else:
+            imus = list(ports)
+            fresh = any(
+                st.last_record_ns is not None and now_ns - st.last_record_ns <= limit
+                for st in ports.values()
+            )
+        return fresh or all(self.sessions[name].working() for name in imus if name in self.sessions)
 
     def degraded(self, now_ns: int) -> bool:
         """Something needs attention: a device silent, the recorder not recording."""
@@ -298,10 +307,13 @@ class Daemon:
                 self._pps_missing = missing
                 self.event("pps", "pps-lost" if missing else "pps-restored")
         if self.mqtt is not None:
-            connected = self.mqtt.stats.connected
-            if connected != self._mqtt_was_connected:
-                self._mqtt_was_connected = connected
-                self.event("mqtt", "broker-connected" if connected else "broker-lost")
+            stats = self.mqtt.stats
+            if stats.connected != self._mqtt_was_connected:
+                self._mqtt_was_connected = stats.connected
+                self.event("mqtt", "broker-connected" if stats.connected else "broker-lost")
+            elif not stats.connects and stats.failed_connects and not self._told_unreachable:
+                self._told_unreachable = True  # never connected since the start: say so once
+                self.event("mqtt", "broker-unreachable", stats.last_error or "")
         navigator = self.pipeline.navigator
         if navigator is not None and navigator.declination_error and not self._told_declination:
             self._told_declination = True  # the navigator asks its model once: one event

@@ -32,6 +32,12 @@ ChunkSink = Callable[[str, bytes, int], None]  # (device name, data, arrival_ns)
 EventSink = Callable[[str, str, str], None]  # (device name, event, detail)
 
 
+# How long past its silence and longest backoff a session may go without opening,
+# reading, failing or sending: longer is a hung open or write (a wedged USB driver),
+# which a restart of the daemon can cure and the session cannot.
+STUCK_MARGIN_S = 5.0
+
+
 class SilenceError(Exception):
     """No bytes for longer than the device's ``silence_s``."""
 
@@ -79,9 +85,22 @@ class DeviceSession:
         self.stats = SessionStats()
         self._rng = rng or random.Random()
         self._last_chunk_mono = 0.0
+        self._delivered = False  # data since the backoff last started over
+        self._progress_mono = time.monotonic()  # last open, chunk, failure or command
+
+    def working(self) -> bool:
+        """Reading, or reopening on schedule: all a restart of the daemon would do.
+
+        False only when the session has been stuck (an open, a start-up command or a
+        poll hung) for longer than its silence, its longest backoff and a margin.
+        """
+        dev = self.device
+        stuck_after = dev.silence_s + dev.reconnect_max_s + STUCK_MARGIN_S
+        return time.monotonic() - self._progress_mono <= stuck_after
 
     def _chunk(self, data: bytes, arrival_ns: int) -> None:
-        self._last_chunk_mono = arrival_ns / 1e9
+        self._last_chunk_mono = self._progress_mono = arrival_ns / 1e9
+        self._delivered = True
         self.stats.chunks += 1
         self.stats.bytes += len(data)
         self.on_chunk(self.name, data, arrival_ns)
@@ -89,9 +108,11 @@ class DeviceSession:
     async def run(self) -> None:
         failures_in_a_row = 0
         while True:
+            self._progress_mono = time.monotonic()
             try:
                 await self._session()
             except (SerialPortError, OSError, serial.SerialException, SilenceError) as exc:
+                self._progress_mono = time.monotonic()
                 self.stats.failures += 1
                 self.stats.last_error = str(exc)
                 if self.stats.state in ("open", "starting"):  # further failed reopens: quiet
@@ -102,8 +123,9 @@ class DeviceSession:
                 else:
                     log.debug("%s: %s", self.name, exc)
                 self.stats.state = "reconnecting"
-            if self.stats.chunks and self._last_chunk_mono > (self.stats.last_open_mono_s or 0):
-                failures_in_a_row = 0  # it worked for a while: start the backoff over
+            if self._delivered:  # it worked for a while: start the backoff over
+                self._delivered = False
+                failures_in_a_row = 0
             failures_in_a_row += 1
             await asyncio.sleep(self._backoff(failures_in_a_row))
 
@@ -124,7 +146,7 @@ class DeviceSession:
                     round(now - self.stats.last_close_mono_s, 3),
                 ]
             self.stats.opens += 1
-            self.stats.last_open_mono_s = now
+            self.stats.last_open_mono_s = self._progress_mono = now
             self.stats.state = "open"
             self._last_chunk_mono = now
             self.on_event(self.name, "device-open", f"{dev.port} at {dev.baud} baud")
@@ -133,12 +155,14 @@ class DeviceSession:
             for command in dev.startup_commands():
                 await asyncio.to_thread(reader.write, command)
                 self.stats.commands_sent += 1
+                self._progress_mono = time.monotonic()
+            poller = None
             if dev.poll_hz > 0:
                 poller = asyncio.create_task(self._poll(reader), name=f"poll:{self.name}")
             try:
-                await self._watch(reader)
+                await self._watch(reader, poller)
             finally:
-                if dev.poll_hz > 0:
+                if poller is not None:
                     poller.cancel()
                     with contextlib.suppress(BaseException):
                         await poller
@@ -151,7 +175,9 @@ class DeviceSession:
         command = self.device.poll.encode("latin-1")
         next_t = time.monotonic()
         while True:
-            reader.write(command)  # a few bytes: the kernel buffer takes them at once
+            # off the loop, as the start-up commands: a device that stops reading blocks the
+            # write (tcdrain) up to its timeout, which must not stall every other device
+            await asyncio.to_thread(reader.write, command)
             self.stats.commands_sent += 1
             next_t += period
             now = time.monotonic()
@@ -159,13 +185,18 @@ class DeviceSession:
                 next_t = now + period
             await asyncio.sleep(next_t - now)
 
-    async def _watch(self, reader: SerialReader) -> None:
-        """Until the reader fails (raises) or the device falls silent (SilenceError)."""
+    async def _watch(self, reader: SerialReader, poller: asyncio.Task[None] | None) -> None:
+        """Until the reader or the poller fails (raises) or the device falls silent
+        (SilenceError): a failed poll write ends the session like a failed read."""
         silence = self.device.silence_s
         closed = asyncio.ensure_future(reader.wait_closed())
+        watched: set[asyncio.Future[None]] = {closed} if poller is None else {closed, poller}
         try:
             while True:
-                done, _ = await asyncio.wait({closed}, timeout=min(0.25, silence / 4))
+                done, _ = await asyncio.wait(watched, timeout=min(0.25, silence / 4))
+                if poller in done:
+                    poller.result()  # raises the write's error
+                    raise SerialPortError(f"{self.device.port}: poll task ended")
                 if done:
                     closed.result()  # raises SerialPortError on failure
                     return

@@ -143,7 +143,7 @@ class OldSmoother:
             return host_ns, None
         steps = gap / period
         whole = round(steps)
-        if whole < 1 or abs(steps - whole) > 0.3:
+        if whole < 1 or whole > 9 or abs(steps - whole) > 0.3:  # max_missing = 8
             self.restarts += 1
             pts.clear()
             self._recent = _OldHulls(self._recent.size)
@@ -236,3 +236,37 @@ class _OldHulls:
         if upper_displaced:
             self._front_upper.extend(reversed(upper_displaced))
         self.count -= 1
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 8.0])
+def test_a_device_restarting_on_a_new_phase_is_not_held_to_the_old_grid(rate_hz: float) -> None:
+    # A brownout: 3 s silent, then the device samples again 0.25 period off its old
+    # phase. Kept on the old grid, the stamps were a quarter period early (31 ms at 8 Hz)
+    # for a whole offset window, with a sigma of under a millisecond.
+    period = round(1e9 / rate_hz)
+    rng = random.Random(7)
+    smoother = PeriodicSmoother()
+
+    def jitter() -> int:
+        return rng.randrange(0, 500_000)  # late only, 0-0.5 ms
+
+    for k in range(600):
+        smoother.update(k * period + jitter())
+    restart = 600 * period + 3_000_000_000 + period // 4
+    errors = []
+    for k in range(100):
+        true = restart + k * period
+        stamped, sigma = smoother.update(true + jitter())
+        errors.append((stamped - true, sigma))
+    assert smoother.restarts == 1
+    assert max(abs(e) for e, _ in errors) < 600_000  # within the arrival jitter
+    # where a sigma is stated, it covers the error
+    assert all(s is None or abs(e) < 4 * s + 100_000 for e, s in errors)
+
+
+def test_a_few_missing_samples_keep_the_grid() -> None:
+    period = 10_000_000
+    smoother = PeriodicSmoother()
+    for k in [*range(100), *range(108, 200)]:  # 7 samples lost: still the same device clock
+        smoother.update(k * period)
+    assert smoother.restarts == 0

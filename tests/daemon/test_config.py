@@ -79,6 +79,14 @@ def test_defaults_apply() -> None:
         ("[devices.gps]\nprotocol = 'nmea'\nport = '/dev/x'\n", "devices.gps.baud: required"),
         ("[devices.gps]\nprotocol = 'ubx'\nport = '/dev/x'\nbaud = 9600\n", "devices.gps.protocol"),
         ("[mqttt]\n", "mqttt: unknown table"),
+        # values that passed once and then broke the running daemon
+        ("[mqtt]\ntopic_prefix = 'fleet/+'\n", "mqtt: topic_prefix must be"),
+        ("[mqtt]\ntopic_prefix = ''\n", "mqtt: topic_prefix must be"),
+        ("[mqtt]\nreconnect_s = 0\n", "mqtt: reconnect_s must be >= 0.1"),
+        ("[mqtt]\nkeepalive_s = -5\n", "mqtt: keepalive_s must be 0..65535"),
+        ("[daemon]\nhealthy_imu_age_s = -1\n", "daemon: healthy_imu_age_s and stop_timeout_s"),
+        ("[daemon]\nstop_timeout_s = 0\n", "daemon: healthy_imu_age_s and stop_timeout_s"),
+        ("[pps]\ntimeout_s = -5\n", "pps: timeout_s must be > 0"),
     ],
 )
 def test_offending_key_is_named(extra: str, named: str) -> None:

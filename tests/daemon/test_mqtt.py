@@ -76,6 +76,67 @@ def test_publish_outage_and_resume(broker: Broker) -> None:
     asyncio.run(main())
 
 
+def test_no_message_is_lost_in_flight_when_the_connection_drops(broker: Broker) -> None:
+    # A lost connection cancels the send task while a publish waits for the broker:
+    # that message goes back to the head of the queue (it was lost, uncounted, once
+    # per disconnect). Every message is then published, queued or counted as dropped.
+    async def main() -> None:
+        config = MqttConfig(
+            host=broker.host, port=broker.port, queue_size=10_000, reconnect_s=0.2, qos=1
+        )
+        pub = MqttPublisher(config, "car1")
+        task = asyncio.create_task(pub.run())
+        await _until(lambda: pub.stats.connected)
+        sent = 0
+
+        async def produce() -> None:  # poses keep coming while the broker goes and comes
+            nonlocal sent
+            while True:
+                pub.publish("pose", json.dumps({"i": sent}).encode())
+                sent += 1
+                await asyncio.sleep(0.001)
+
+        producer = asyncio.create_task(produce())
+        for _ in range(4):
+            await asyncio.sleep(0.2)
+            broker.stop()
+            await _until(lambda: not pub.stats.connected)
+            broker.start()
+            await _until(lambda: pub.stats.connected)
+        producer.cancel()
+        await asyncio.gather(producer, return_exceptions=True)
+        await _until(lambda: pub.queued == 0, 15.0)
+        assert pub.stats.disconnects >= 4
+        assert pub.stats.dropped_queue_full == 0
+        assert pub.stats.published_by_topic["memsnav/car1/pose"] >= sent
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        gc.collect()
+
+    asyncio.run(main())
+
+
+def test_a_broker_never_reached_is_a_warning_and_counted(
+    broker: Broker, caplog: pytest.LogCaptureFixture
+) -> None:
+    async def main() -> MqttPublisher:
+        broker.stop()
+        config = MqttConfig(host=broker.host, port=broker.port, reconnect_s=0.1)
+        pub = MqttPublisher(config, "car1")
+        task = asyncio.create_task(pub.run())
+        await _until(lambda: pub.stats.failed_connects >= 3)
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        gc.collect()
+        return pub
+
+    with caplog.at_level(logging.DEBUG, logger="memsnav"):
+        pub = asyncio.run(main())
+    warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and "not reachable" in warnings[0].getMessage()
+    assert pub.stats.connects == 0 and pub.stats.last_error
+
+
 def test_clean_offline_status_is_retained(broker: Broker) -> None:
     async def main() -> None:
         pub = MqttPublisher(MqttConfig(host=broker.host, port=broker.port), "van")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from daemon import runtime
+from daemon import runtime, session
 from daemon.config import parse_config
 from daemon.logs import LogSetup
 from daemon.runtime import Daemon
@@ -68,7 +68,7 @@ class Listener:
         self.sock.close()
 
 
-def test_watchdog_stops_when_a_device_is_missing_and_signals_work(
+def test_a_missing_imu_is_degraded_not_restarted_and_signals_work(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(runtime, "STARTUP_GRACE_S", 0.5)
@@ -93,7 +93,9 @@ def test_watchdog_stops_when_a_device_is_missing_and_signals_work(
     assert early[0].startswith("READY=1")
     assert "WATCHDOG=1" in early  # within the start-up grace
     late = listener.between(start + 1.2, start + 2.0)
-    assert late and "WATCHDOG=1" not in late  # the IMU never delivered: not healthy
+    # the IMU never delivered, but its session keeps reopening the port, which is all a
+    # restart would do: the watchdog is petted, the status says degraded
+    assert late and "WATCHDOG=1" in late
     assert any(m.startswith("STATUS=degraded") for m in late)
     assert any(m.startswith("STOPPING=1") for _, m in listener.messages)
     assert daemon.event_counts["device-missing"] == 1
@@ -104,6 +106,40 @@ def test_watchdog_stops_when_a_device_is_missing_and_signals_work(
     assert logs.reopens == 1  # ... and the log file reopened
     logs.close()
     assert "device-missing" in (tmp_path / "memsnav.log").read_text()
+
+
+def test_watchdog_stops_when_the_imu_session_hangs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # An open that never returns (a wedged USB serial driver) is what a restart cures:
+    # past silence + longest backoff + margin, the watchdog is no longer petted.
+    monkeypatch.setattr(runtime, "STARTUP_GRACE_S", 0.3)
+    monkeypatch.setattr(session, "STUCK_MARGIN_S", 0.2)
+    release = threading.Event()
+
+    def hung_open(port: str, baud: int) -> None:
+        release.wait(10.0)
+        raise OSError(f"{port}: gave up")
+
+    monkeypatch.setattr(session, "open_serial", hung_open)
+    listener = Listener(tmp_path / "notify.sock")
+    notifier = Notifier({"NOTIFY_SOCKET": str(tmp_path / "notify.sock"), "WATCHDOG_USEC": "200000"})
+    text = _config(tmp_path, str(tmp_path / "imu"))
+    text = text.replace("baud = 38400", "baud = 38400\nsilence_s = 0.2\nreconnect_max_s = 0.3")
+    daemon = Daemon(parse_config(text), notifier=notifier)
+
+    async def main() -> None:
+        task = asyncio.create_task(daemon.run())
+        await asyncio.sleep(1.6)
+        release.set()
+        daemon.request_stop("test")
+        await asyncio.wait_for(task, 5.0)
+
+    start = time.monotonic()
+    asyncio.run(main())
+    listener.close()
+    assert "WATCHDOG=1" in listener.between(start, start + 0.3)
+    assert "WATCHDOG=1" not in listener.between(start + 1.0, start + 1.5)  # 0.7 s stuck
 
 
 def test_supervisor_restarts_a_failing_task() -> None:
