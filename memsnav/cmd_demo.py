@@ -42,6 +42,10 @@ from replay.sim.sensors import simulate_drive
 from replay.sim.trajectory import paper_drive
 
 STATIC_START_S = 12.0  # the filter initialises on a static start (PPS locks meanwhile)
+# The simulated GPS starts its clock this far ahead of the host's UTC, so the recording's
+# times step forward by a few seconds when PPS locks (host UTC before, GPS UTC after),
+# never backwards; the simulation and the devices' start take about that long.
+GPS_CLOCK_AHEAD_S = 5
 STATIC_END_S = 3.0
 
 
@@ -142,7 +146,11 @@ def run(args: argparse.Namespace) -> int:
     driving_s = max(10.0, args.duration - STATIC_START_S - STATIC_END_S - 8.0)
     print(f"memsnav demo: simulating the paper's parking-lot drive (seed {args.seed})")
     trajectory = paper_drive(
-        args.seed, duration_s=driving_s, static_start_s=STATIC_START_S, static_end_s=STATIC_END_S
+        args.seed,
+        duration_s=driving_s,
+        static_start_s=STATIC_START_S,
+        static_end_s=STATIC_END_S,
+        start_utc_ns=(time.time_ns() // 1_000_000_000 + GPS_CLOCK_AHEAD_S) * 1_000_000_000,
     )
     streams = device_streams(simulate_drive(trajectory, seed=args.seed))
     broker: Broker | None = None
