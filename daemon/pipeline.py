@@ -235,6 +235,8 @@ class Pipeline:
                 "errors": self.filter.errors,
                 "poses": self.filter.poses,
                 "gps_age_s": None if pose is None else pose.gps_age_s,
+                "imu_gaps": 0 if self.navigator is None else self.navigator.imu_gaps,
+                "ahead_of_imu": 0 if self.navigator is None else self.navigator.ahead_of_imu,
                 **self._declination(),
             },
             "imu_age_s": None

@@ -94,6 +94,12 @@ class FilterConfig:
     # process noise extras
     velocity_noise_floor: float = 0.0  # m/s/sqrt(s), added to the accelerometer VRW
     tilt_gyro_bias_walk: float = 1e-4  # rad/s/sqrt(s), random walk of the x/y gyro biases
+    # a gap in the IMU stream longer than this is coasted through on the samples either side
+    # of it, with the motion it did not see added to P: up to gap_accel_mps2 of acceleration
+    # and gap_yaw_rate_radps of turn, held through the gap (a land vehicle's)
+    imu_gap_s: float = 0.5
+    gap_accel_mps2: float = 2.0
+    gap_yaw_rate_radps: float = 0.3
     # covariance propagation every N IMU samples (mechanization runs every sample)
     covariance_every_n: int = 10  # 1 = every sample (the paper's / FilterPy's discretisation)
     # initialisation
@@ -116,6 +122,8 @@ class FilterConfig:
             raise ValueError("mounting_rpy_deg must have 3 angles (roll, pitch, yaw)")
         if self.covariance_every_n < 1:
             raise ValueError("covariance_every_n must be >= 1")
+        if self.imu_gap_s <= 0 or self.gap_accel_mps2 < 0 or self.gap_yaw_rate_radps < 0:
+            raise ValueError("imu_gap_s must be > 0, gap_accel_mps2 and gap_yaw_rate_radps >= 0")
         if self.gps_error_sigma_m is not None and not (
             self.gps_error_sigma_m > 0 and self.gps_error_tau_s > 0
         ):

@@ -195,6 +195,10 @@ class Navigator:
         self._win = [0.0] * 9  # T, an, ae, c, s, dvn/dth, dve/dth, dvn/dph, dve/dph (x dt)
         self._win_count = 0
         self._flush_every = config.covariance_every_n
+        self._imu_gap_s = config.imu_gap_s
+        self.imu_gaps = 0  # gaps in the IMU stream coasted through (_coast)
+        self.ahead_of_imu = 0  # measurements left out while the IMU stream had stopped
+        self._unseen: Matrix | None = None  # the process noise a gap adds to its window
         self._ar_t0_ns = 0
         self._ar_ticks = [0] * len(self.blocks)
         self._last_nhc_ns = 0
@@ -329,11 +333,48 @@ class Navigator:
         dt = (t - self.time_ns) * 1e-9
         if dt <= 0.0:
             return
-        dt = min(dt, 0.5)  # a gap in the IMU stream: do not integrate through it blindly
+        if dt > self._imu_gap_s:
+            self._coast(t, dt, sample)
+            return
         self.time_ns = t
         prev = self._prev
         self._prev = sample
         self._mechanize(t, dt, sample, prev)
+
+    def _ahead_of_imu(self, lead_s: float) -> bool:
+        """A measurement further ahead of the last IMU sample than an IMU gap: the IMU
+        stream has stopped, and the state is not at the measurement's time.  It is counted
+        and left out: applied from seconds back, it is refused by the gate, and every
+        re-acquisition then scales P up, fix after fix, until P overflows."""
+        if lead_s <= self._imu_gap_s:
+            return False
+        self.ahead_of_imu += 1
+        return True
+
+    def _coast(self, t: int, dt: float, sample: tuple[float, ...]) -> None:
+        """Through a gap in the IMU stream: on at the last velocity and heading (one step
+        of the end samples over seconds would turn a turn's rate into a spin, and a tilt
+        rate into a tilt), with what the IMU did not see added to P: a constant unknown
+        acceleration and turn rate over the gap, as their effect on velocity, position and
+        heading.  The GPS fixes after it pull the state back."""
+        self.imu_gaps += 1
+        self._flush()  # the covariance up to the last sample before the gap
+        self.n += self.vn * dt
+        self.e += self.ve * dt
+        self.time_ns = t
+        self._prev = sample
+        c = self.config
+        accel, turn = c.gap_accel_mps2, c.gap_yaw_rate_radps
+        unseen = np.zeros((self.dim, self.dim))
+        for pos, vel in ((N, VN), (E, VE)):
+            unseen[pos, pos] = (0.5 * accel * dt * dt) ** 2
+            unseen[vel, vel] = (accel * dt) ** 2
+            unseen[pos, vel] = unseen[vel, pos] = 0.5 * accel * accel * dt**3  # one accel
+        unseen[PSI, PSI] = (turn * dt) ** 2
+        self._unseen = unseen
+        self._win = [dt] + [0.0] * 8  # no measured force or rate: only time couples
+        self._win_count = 1
+        self._flush()
 
     def _mechanize(
         self, t: int, dt: float, sample: tuple[float, ...], prev: tuple[float, ...]
@@ -503,6 +544,9 @@ class Navigator:
         phi, q_index, q_values, ticks = self._window()
         P = phi @ self.P @ phi.T  # symmetrised at every update (kalman.update)
         P.reshape(-1)[q_index] += q_values  # a new C-ordered array: reshape is a view
+        if self._unseen is not None:  # an IMU gap's unmeasured motion (_coast)
+            P += self._unseen
+            self._unseen = None
         self.P = P
         xb = self._xb
         for (i, _, rows, part), steps in zip(self._ar_blocks, ticks, strict=True):
@@ -611,6 +655,8 @@ class Navigator:
         used = False
         assert self.time_ns is not None
         lead = (fix.stamp.time_ns - self.time_ns) * 1e-9  # fix time relative to the filter
+        if self._ahead_of_imu(lead):
+            return False
         if self.aids.gps_position:
             sigma = c.gps_position_sigma_m
             sn = sigma if sigma is not None else (fix.sigma_n_m or 5.0)
@@ -675,6 +721,9 @@ class Navigator:
             assert reading.stamp.time_ns is not None
             self._start(reading.stamp.time_ns)
             return True
+        assert reading.stamp.time_ns is not None and self.time_ns is not None
+        if self._ahead_of_imu((reading.stamp.time_ns - self.time_ns) * 1e-9):
+            return False
         if not self.aids.compass:
             return False
         heading = wrap(reading.heading_rad + self._declination)

@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         summary = replay(
             args.input, args.output, config, speed=speed, decoded=args.decoded, outputs=outputs
         )
-    except (ValueError, OSError) as exc:  # the output is the input, or cannot be written
+    except (ValueError, OSError) as exc:  # the output is the input, cannot be written, ...
         print(f"memsnav replay: {exc}", file=sys.stderr)
         return 2
     finally:

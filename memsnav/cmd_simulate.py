@@ -160,6 +160,12 @@ def run(args: argparse.Namespace) -> int:
     if args.runs < 1:
         print("memsnav simulate: --runs must be >= 1", file=sys.stderr)
         return 2
+    if args.duration is not None and not args.duration > 0:  # 0 read as "unset": 600 s
+        print("memsnav simulate: --duration must be > 0", file=sys.stderr)
+        return 2
+    if not args.imu_rate > 0:
+        print("memsnav simulate: --imu-rate must be > 0", file=sys.stderr)
+        return 2
     outages = tuple(_outage(t) for t in args.gps_outage)
     specs = [
         RunSpec(

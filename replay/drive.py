@@ -82,6 +82,10 @@ def load_drive(
                 truth.append(event.item)
             elif isinstance(event.item, RawChunk | PpsEdge):
                 raw.append(event.item)
+        if not any(isinstance(item, RawChunk) for item in raw):
+            what = "raw device channels" if from_raw else "IMU, GPS or compass records"
+            hint = " (an imported drive has only decoded channels: drop --raw)" if from_raw else ""
+            raise ValueError(f"{path}: no {what} to evaluate{hint}")
         records, mode = stamp_raw(raw, config), "raw"
     # as the pipeline's filter: only records with a GPS-locked (or NMEA) time
     records = [

@@ -475,9 +475,11 @@ def scenario(
     ``figure-eight`` (two opposite 360 deg loops).  A path to a route TOML file also works.
     """
     if name == "paper":
-        return paper_drive(seed, duration_s=duration_s or 600.0, start_utc_ns=start_utc_ns)
+        paper_s = 600.0 if duration_s is None else duration_s
+        return paper_drive(seed, duration_s=paper_s, start_utc_ns=start_utc_ns)
     if name == "static":
-        return static_trajectory(duration_s or 600.0, start_utc_ns=start_utc_ns)
+        static_s = 600.0 if duration_s is None else duration_s
+        return static_trajectory(static_s, start_utc_ns=start_utc_ns)
     if name == "straight":
         route = Route(RouteOptions(name="straight", static_start_s=20.0), (Straight(1000.0, 30.0),))
     elif name == "figure-eight":

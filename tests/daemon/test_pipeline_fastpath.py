@@ -167,6 +167,7 @@ class _FakeNavigator:
         self.poses = 0
         self.declination_deg: float | None = 13.4  # what the status reports of it
         self.declination_error: str | None = None
+        self.imu_gaps = self.ahead_of_imu = 0  # counters the status reports
 
     def predict(self, imu: ImuSample) -> None:
         self.calls.append(("predict", imu))

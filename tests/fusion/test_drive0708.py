@@ -41,6 +41,29 @@ def test_full_meets_targets_on_drive0708() -> None:
         assert {"zupt", "nhc", "gps-velocity"} <= kinds  # the detector found the stops
 
 
+def test_a_10_s_gap_in_the_imu_rows_while_driving_is_survived() -> None:
+    # 10 s of IMU rows lost at 60 s, while driving: `full` crashed (a negative variance
+    # after the fixes inside the gap were refused and each re-acquisition scaled P up)
+    imu, fixes, truth_records = drive.load()
+    t0 = imu[0].stamp.time_ns or 0
+    end = t0 + round(120e9)
+    imu = [s for s in imu if not 60e9 <= (s.stamp.time_ns or 0) - t0 < 70e9]
+    imu = [s for s in imu if (s.stamp.time_ns or 0) < end]
+    fixes = [f for f in fixes if (f.stamp.time_ns or 0) < end]
+    config = FilterConfig(
+        model_set="full",
+        mounting_rpy_deg=drive.MOUNTING,
+        init_static_s=drive.STATIC_S,
+        heading_init="gps-course",
+    )
+    sm = models.load_default("icm45686-drive0708")
+    nav = Navigator(config, sm)
+    poses = offline.run(offline.merge(imu, fixes), config, sm, navigator=nav)
+    assert nav.imu_gaps == 1 and nav.ahead_of_imu >= 8
+    row = rms_row("full", 1, [position_errors(pose_track(poses), truth_track(truth_records))])
+    assert row.rms_h_m < 1.0, row  # 0.4 m; 0.1 m without the gap
+
+
 def test_time_offset_estimate_recovers_a_known_shift() -> None:
     rng = np.random.default_rng(3)
     t = np.arange(0.0, 200.0, 0.01)

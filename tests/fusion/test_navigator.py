@@ -149,6 +149,29 @@ def test_heading_noise_does_not_depend_on_how_windows_fall(
     np.testing.assert_allclose(growth, growth[0], rtol=2e-3)
 
 
+@pytest.mark.parametrize("model_set", ["paper-ar", "full"])
+@pytest.mark.parametrize("gap_s", [2.0, 10.0])
+def test_a_gap_in_the_imu_stream_is_coasted_through(
+    drive: SimulatedDrive, model_set: str, gap_s: float
+) -> None:
+    # IMU samples lost for seconds while driving (a stalled adapter): the filter coasts,
+    # leaves out the fixes it cannot reach, and the fixes after the gap pull it back. A
+    # 10 s gap crashed `full` (fixes refused, P re-scaled at each, until it overflowed).
+    cut_from = drive.imu[0].stamp.time_ns + round(90e9)  # driving (static for 30 s)
+    cut_to = cut_from + round(gap_s * 1e9)
+    imu = [s for s in drive.imu if not cut_from <= (s.stamp.time_ns or 0) < cut_to]
+    cfg = config(drive, model_set)
+    nav = Navigator(cfg, SM)
+    poses = offline.run(offline.merge(imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    assert nav.imu_gaps == 1
+    assert nav.ahead_of_imu >= gap_s - 1.5  # the fixes inside the gap, at 1 Hz
+    assert np.all(np.linalg.eigvalsh(nav.covariance) > 0)
+    after = [p for p in poses if p.time_ns > cut_to + round(10e9)]
+    assert after and all(math.isfinite(p.north_m) and math.isfinite(p.east_m) for p in after)
+    gps_rms = math.sqrt(float(np.mean(np.sum(drive.gps_errors_ne_m**2, axis=1))))
+    assert horizontal_rms(after, drive) < 1.5 * gps_rms  # back to the GPS's accuracy
+
+
 def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDrive) -> None:
     records = offline.merge(drive.imu, drive.gps, drive.compass)
     configured = offline.run(records, config(drive, "paper-gm"), SM)

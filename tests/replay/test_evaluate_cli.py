@@ -29,6 +29,7 @@ def _no_truth(path: Path) -> Path:
         (["--intervals", "0,5"], "intervals"),
         (["--sensor-model", "no-such-model"], "no shipped sensor model"),
         ([], "no truth channel"),
+        (["--raw"], "no raw device channels to evaluate"),  # decoded channels only
     ],
 )
 def test_errors(
@@ -89,3 +90,13 @@ def test_a_drive_the_magnetic_model_refuses_is_noted(
     assert "declination_deg" in notes[0]
     assert main([*args, str(config), "--workers", "1", "--quiet", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["notes"] == notes  # for scripts too
+
+
+@pytest.mark.parametrize("duration", ["0", "-5"])
+def test_simulate_refuses_a_duration_that_is_not_positive(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], duration: str
+) -> None:
+    # 0 was read as "unset" and gave the 600 s default drive
+    assert main(["simulate", "-o", str(tmp_path / "x.mcap"), "--duration", duration]) == 2
+    assert "--duration must be > 0" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
