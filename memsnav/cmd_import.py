@@ -17,7 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         required=True,
         metavar="IMU.csv",
-        help="IMU rows: gps_week, gps_sow_s, acc, gyro, counter",
+        help="IMU rows: gps_week, gps_sow_s, acc, gyro, counter (a header may name the "
+        "columns in another order)",
     )
     gnss = parser.add_mutually_exclusive_group(required=True)
     gnss.add_argument(
@@ -30,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rtklib-pos",
         type=Path,
         metavar="FILE.pos",
-        help="GNSS solution as an RTKLIB .pos file (lat/lon/height)",
+        help="GNSS solution as an RTKLIB .pos file (any layout, GPST, UTC or JST)",
     )
     parser.add_argument(
         "--config",
@@ -57,4 +58,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"memsnav import: {exc}", file=sys.stderr)
         return 2
     print(json.dumps({"output": str(args.output), **summary.as_dict()}, indent=2))
+    for warning in summary.warnings:  # also on stderr: the JSON alone is easy to miss
+        print(f"memsnav import: warning: {warning}", file=sys.stderr)
     return 0 if summary.usable else 1

@@ -61,6 +61,10 @@ def compose_rpy(*rotations_deg: tuple[float, float, float]) -> tuple[float, floa
 
 DRIVE0708_MOUNTING_RPY_DEG = compose_rpy(DRIVE0708_FLIP_RPY_DEG, DRIVE0708_TILT_RPY_DEG)
 
+# a file that loses more than this share of its rows to bad rows or time order gets a
+# warning: a broken file, not the odd glitch (drive0708 loses none)
+WARN_SKIPPED_SHARE = 0.1
+
 
 @dataclass(frozen=True, slots=True)
 class ImportConfig:
@@ -148,6 +152,19 @@ class ImportSummary:
         """Something to evaluate: IMU samples and GNSS fixes both."""
         return self.imu_samples > 0 and self.gps_fixes > 0
 
+    @property
+    def warnings(self) -> list[str]:
+        """One line per file that lost more than ``WARN_SKIPPED_SHARE`` of its rows."""
+        out = []
+        for name, stats in (("IMU", self.imu_stats), ("GNSS", self.gnss_stats)):
+            lost = stats.out_of_order + stats.bad
+            if stats.rows and lost > WARN_SKIPPED_SHARE * stats.rows:
+                out.append(
+                    f"{name}: {lost} of {stats.rows} rows skipped ({lost / stats.rows:.0%}): "
+                    f"{stats.out_of_order} out of time order, {stats.bad} that do not parse"
+                )
+        return out
+
     def as_dict(self) -> dict[str, object]:
         return {
             "written": self.usable,
@@ -161,6 +178,7 @@ class ImportSummary:
             "imu_bad_rows": self.imu_stats.bad,
             "gnss_bad_rows": self.gnss_stats.bad,
             "errors": self.imu_stats.errors + self.gnss_stats.errors,
+            "warnings": self.warnings,
         }
 
 

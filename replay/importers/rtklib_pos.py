@@ -6,8 +6,9 @@ the header says which was chosen (RTKLIB reads its own files the same way):
 
 * time system: the last header line naming ``GPST``, ``UTC`` or ``JST`` (UTC+9 h)
   wins (the column titles come last); no header: GPST;
-* time: ``yyyy/mm/dd hh:mm:ss[.sss]`` in that system, or ``wwww ssss.sss`` (GPS week
-  and time of week);
+* time: ``yyyy/mm/dd hh:mm:ss[.sss]`` in that system, or ``wwww ssss.sss``: week and
+  time of week counted from 1980-01-06 00:00 in that system (RTKLIB turns the time into
+  UTC, or JST, before it splits it into week and time of week);
 * position, by the column titles: ``latitude(deg)`` (default)::
 
       lat lon height Q ns sdn sde sdu sdne sdeu sdun age ratio [vn ve vu sdvn sdve sdvu ...]
@@ -18,9 +19,11 @@ the header says which was chosen (RTKLIB reads its own files the same way):
   ``e n u Q ns sde sdn sdu ...`` from the base in the ``% ref pos`` header line;
 * field separator: the character after those titles (blank by default).
 
-Velocities are north/east/UP in the lat/lon layouts (NED here), ECEF in the ECEF one.
+Velocities are north/east/UP in the lat/lon layouts (NED here), ECEF in the ECEF one;
+a velocity or standard deviation that is not finite is left out of the fix (unknown).
 Q: 1 fix, 2 float, 3 sbas, 4 dgps, 5 single, 6 ppp (7 dead reckoning in some forks).
-Lines that do not parse are counted and skipped, with the reason.
+Lines that do not parse are counted and skipped, with the reason; so are epochs out of
+time order (``drive_csv.in_time_order``).
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ from replay.importers.drive_csv import (
     TRUTH_MAX_QUALITY,
     ParseStats,
     epoch_records,
+    in_time_order,
+    largest_sigma,
     make_fix,
     solution_kept,
 )
@@ -128,10 +133,22 @@ def parse_pos(
     """``.pos`` lines -> per epoch a GpsFix then (Q up to ``truth_max_quality``) a
     TruthState; Q above ``max_quality`` (and Q 0, no solution) skipped."""
     stats = stats if stats is not None else ParseStats()
+    epochs = _epochs(lines, source, max_quality, truth_max_quality, stats)
+    for epoch in in_time_order(epochs, stats):
+        yield from epoch
+
+
+def _epochs(
+    lines: Iterable[str],
+    source: str,
+    max_quality: int,
+    truth_max_quality: int,
+    stats: ParseStats,
+) -> Iterator[tuple[int, tuple[GpsFix | TruthState, ...]]]:
     header: list[str] = []
     layout: PosLayout | None = None
     for line_no, line in enumerate(lines, start=1):
-        text = line.strip()
+        text = (line.removeprefix("\ufeff") if line_no == 1 else line).strip()  # a BOM
         if not text:
             continue
         if text.startswith("%"):
@@ -143,12 +160,13 @@ def parse_pos(
         stats.rows += 1
         try:
             quality, fix = parse_epoch(text, layout, source=source)
-        except ValueError as exc:  # PosFormatError included
+        except (ValueError, OverflowError) as exc:  # PosFormatError included; int(inf)
             stats.reject(line_no, str(exc))
             continue
         if not solution_kept(quality, max_quality):
             continue
-        yield from epoch_records(fix, quality, truth_max_quality, stats)
+        assert fix.time_utc_ns is not None  # every layout has a time
+        yield fix.time_utc_ns, epoch_records(fix, quality, truth_max_quality)
 
 
 def parse_epoch(
@@ -176,13 +194,11 @@ def parse_epoch(
     )
     if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(h)):
         raise PosFormatError("position is not finite")
-    vn, ve, vd = vel_ned if vel_ned is not None else (math.nan,) * 3
     fix = make_fix(
         time_ns, week=week, sow=sow, lat_deg=lat, lon_deg=lon, h_m=h, quality=quality,
-        nsat=nsat, sd_ne=sd_ne, vel_ned=(vn, ve, vd),
-        sd_vel=sd_v if sd_v is not None else math.nan, source=source,
+        nsat=nsat, sd_ne=sd_ne, vel_ned=vel_ned, sd_vel=sd_v, source=source,
     )  # fmt: skip
-    return quality, fix if vel_ned is not None else _without_velocity(fix)
+    return quality, fix
 
 
 def _epoch_time(text: str, layout: PosLayout) -> tuple[int, int, float, str]:
@@ -202,13 +218,28 @@ def _epoch_time(text: str, layout: PosLayout) -> tuple[int, int, float, str]:
         rest = text[calendar.end() :].lstrip()
         if layout.separator != " " and rest.startswith(layout.separator):
             rest = rest[1:]
-        if layout.time_system == "GPST":
-            # GPST written as a calendar date: read it as GPS week/second
-            week, sow = utc_to_gps(written_ns, leap_seconds=0)
-            return gps_to_utc_ns(week, sow), week, sow, rest
-        utc_ns = written_ns - (JST_OFFSET_NS if layout.time_system == "JST" else 0)
-        week, sow = utc_to_gps(utc_ns)
-        return utc_ns, week, sow, rest
+        return (*_in_time_system(written_ns, layout.time_system), rest)
+    week, sow = _week_tow(text, layout)
+    rest = _after_fields(text, layout.separator, 2)
+    if layout.time_system == "GPST":
+        return gps_to_utc_ns(week, sow), week, sow, rest  # the GPS week and tow as written
+    # a UTC or JST time that RTKLIB split into week and tow as if it were GPST
+    written_ns = gps_to_utc_ns(week, sow, leap_seconds=0)
+    return (*_in_time_system(written_ns, layout.time_system), rest)
+
+
+def _in_time_system(written_ns: int, time_system: str) -> tuple[int, int, float]:
+    """(UTC ns, GPS week, time of week) of a time written in ``time_system``;
+    ``written_ns`` is what is written, read as if it were UTC."""
+    if time_system == "GPST":
+        week, sow = utc_to_gps(written_ns, leap_seconds=0)
+        return gps_to_utc_ns(week, sow), week, sow
+    utc_ns = written_ns - (JST_OFFSET_NS if time_system == "JST" else 0)
+    week, sow = utc_to_gps(utc_ns)
+    return utc_ns, week, sow
+
+
+def _week_tow(text: str, layout: PosLayout) -> tuple[int, float]:
     cells = _fields(text, layout.separator)
     if len(cells) < 2:
         raise PosFormatError("no time: expected 'yyyy/mm/dd hh:mm:ss' or 'week tow'")
@@ -218,8 +249,7 @@ def _epoch_time(text: str, layout: PosLayout) -> tuple[int, int, float, str]:
         raise PosFormatError("no time: expected 'yyyy/mm/dd hh:mm:ss' or 'week tow'") from None
     if not (0 <= week_f <= 3000 and week_f == int(week_f) and 0 <= sow < SECONDS_PER_WEEK):
         raise PosFormatError(f"time {cells[0]} {cells[1]} is not a GPS week and time of week")
-    week = int(week_f)
-    return gps_to_utc_ns(week, sow), week, sow, _after_fields(text, layout.separator, 2)
+    return int(week_f), sow
 
 
 def _position(
@@ -240,7 +270,7 @@ def _position(
         else:
             lat, lon, h = _dms(cells[0:3]), _dms(cells[3:6]), float(cells[6])
         vel_ned = None if vel is None else (vel[0], vel[1], -vel[2])  # NEU -> NED
-        sd_v = None if sd_vel is None or vel is None else max(sd_vel[0], sd_vel[1])
+        sd_v = None if sd_vel is None or vel is None else largest_sigma(sd_vel[0], sd_vel[1])
         return lat, lon, h, (sd[0], sd[1]), vel_ned, sd_v
     if layout.position == "xyz":
         x, y, z = (float(c) for c in cells)
@@ -249,7 +279,9 @@ def _position(
         vel_ned = None if vel is None else ecef_to_ned(lat_r, lon_r, vel[0], vel[1], vel[2])
         sd_v = None
         if vel is not None and sd_vel is not None:
-            sd_v = max(_north_east_sd(lat_r, lon_r, _covariance(sd_vel, [0.0, 0.0, 0.0])))
+            sd_v = largest_sigma(
+                *_north_east_sd(lat_r, lon_r, _covariance(sd_vel, [0.0, 0.0, 0.0]))
+            )
         return math.degrees(lat_r), math.degrees(lon_r), h, sd_ne, vel_ned, sd_v
     # e/n/u baseline from the base in the header
     if layout.ref_ecef is None:
@@ -298,9 +330,3 @@ def _after_fields(text: str, separator: str, count: int) -> str:
         return parts[count] if len(parts) > count else ""
     parts = text.split(separator, count)
     return parts[count] if len(parts) > count else ""
-
-
-def _without_velocity(fix: GpsFix) -> GpsFix:
-    return replace(
-        fix, vel_n=None, vel_e=None, vel_d=None, speed_mps=None, track_rad=None, sigma_vel_mps=None
-    )
