@@ -44,6 +44,13 @@ def format_summary(s: FileSummary, max_gaps: int) -> str:
     lines.append(
         f"messages:    {s.messages} in {s.chunks} chunks ({s.skipped_chunks} bad, skipped)"
     )
+    if s.skipped_records or s.skipped_bytes or s.damage:
+        lines.append(
+            f"damage:      {s.skipped_records} other records skipped, {s.skipped_bytes} B "
+            f"passed over; {'; '.join(s.damage[:3])}{' ...' if len(s.damage) > 3 else ''}"
+        )
+    if s.summary_error:
+        lines.append(f"summary:     not used ({s.summary_error}): read record by record")
     for name, table in s.metadata.items():
         items = ", ".join(f"{k}={v}" for k, v in table.items())
         lines.append(f"metadata:    {name}: {items[:200]}{'...' if len(items) > 200 else ''}")

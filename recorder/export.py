@@ -136,25 +136,32 @@ def to_csv(points: list[TrackPoint]) -> str:
 
 
 def to_geojson(points: list[TrackPoint]) -> str:
+    """One Feature per track: a LineString, or a Point for a track of one point (RFC 7946
+    needs two or more positions in a LineString).
+
+    Positions are [lon, lat] only: RFC 7946 makes a third element the height above the
+    WGS-84 ellipsoid, and the recorded altitude is mostly above mean sea level (NMEA GGA,
+    SiRF MID 41; the geoid separation is not recorded), so it goes in the property
+    ``alt_m`` instead, one value per point as ``times_utc`` (docs/recording.md).
+    """
     features = []
     for track, pts in _tracks(points).items():
-        coords = [
-            [p.lon_deg, p.lat_deg] if p.alt_m is None else [p.lon_deg, p.lat_deg, p.alt_m]
-            for p in pts
-        ]
-        features.append(
-            {
-                "type": "Feature",
-                "geometry": {"type": "LineString", "coordinates": coords},
-                "properties": {
-                    "track": track,
-                    "points": len(pts),
-                    "start_utc": utc_ns_to_iso(pts[0].time_ns, 3),
-                    "end_utc": utc_ns_to_iso(pts[-1].time_ns, 3),
-                    "times_utc": [utc_ns_to_iso(p.time_ns, 3) for p in pts],
-                },
-            }
+        coords = [[p.lon_deg, p.lat_deg] for p in pts]
+        geometry: dict[str, Any] = (
+            {"type": "Point", "coordinates": coords[0]}
+            if len(coords) == 1
+            else {"type": "LineString", "coordinates": coords}
         )
+        properties: dict[str, Any] = {
+            "track": track,
+            "points": len(pts),
+            "start_utc": utc_ns_to_iso(pts[0].time_ns, 3),
+            "end_utc": utc_ns_to_iso(pts[-1].time_ns, 3),
+            "times_utc": [utc_ns_to_iso(p.time_ns, 3) for p in pts],
+        }
+        if any(p.alt_m is not None for p in pts):
+            properties["alt_m"] = [p.alt_m for p in pts]
+        features.append({"type": "Feature", "geometry": geometry, "properties": properties})
     return json.dumps({"type": "FeatureCollection", "features": features}, indent=1) + "\n"
 
 

@@ -1,6 +1,8 @@
 """What a recording holds: channels, schemas, counts, time range, rates, gaps.
 
-Works on truncated files too (one linear pass, :mod:`recorder.mcapscan`).
+Works on truncated and damaged files too (one pass, :mod:`recorder.mcapscan`): a
+finished file is read through its summary, so ``finished`` stays true when a record
+inside it is damaged; what was skipped is counted (``skipped_*``, ``damage``).
 A gap is an interval between consecutive messages of a channel longer than
 ``gap_factor`` times the channel's 90th-percentile interval and longer than
 ``min_gap_s`` (1 s): a 1 Hz GPS is judged by its seconds, and a raw channel that
@@ -80,6 +82,10 @@ class FileSummary:
     metadata: dict[str, dict[str, str]]
     attachments: list[tuple[str, str, int]]  # name, media type, size
     channels: list[ChannelSummary]
+    skipped_records: int = 0  # metadata, attachments, ... that could not be read
+    skipped_bytes: int = 0  # passed over after damage, looking for the next chunk
+    damage: list[str] = field(default_factory=list)  # what was skipped, and where
+    summary_error: str | None = None  # why a finished file's summary was not used
 
     @property
     def messages(self) -> int:
@@ -101,6 +107,10 @@ class FileSummary:
             "library": self.library,
             "chunks": self.chunks,
             "skipped_chunks": self.skipped_chunks,
+            "skipped_records": self.skipped_records,
+            "skipped_bytes": self.skipped_bytes,
+            "damage": list(self.damage),
+            "summary_error": self.summary_error,
             "messages": self.messages,
             "start_ns": tr[0] if tr else None,
             "end_ns": tr[1] if tr else None,
@@ -145,6 +155,10 @@ def summarize(path: str | Path, gap_factor: float = 3.0, min_gap_s: float = 1.0)
         metadata={m.name: dict(m.metadata) for m in scan.metadata},
         attachments=[(a.name, a.media_type, len(a.data)) for a in scan.attachments],
         channels=sorted(by_id.values(), key=lambda c: c.topic),
+        skipped_records=scan.skipped_records,
+        skipped_bytes=scan.skipped_bytes,
+        damage=list(scan.damage),
+        summary_error=scan.summary_error,
     )
 
 

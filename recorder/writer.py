@@ -773,7 +773,9 @@ class Recorder:
         return self._utc(time.monotonic_ns())
 
     def _recover_leftovers(self) -> None:
-        """Rebuild unfinished files a previous run left (crash, power cut)."""
+        """Rebuild unfinished files a previous run left (crash, power cut).  A file with
+        damage beyond its cut-off tail is kept as ``NAME.damaged`` beside its rebuilt
+        copy (recovery.recover_in_place), and the status event says where."""
         for directory in (self.config.directory, self.config.fallback_directory):
             if directory is None or not Path(directory).is_dir():
                 continue

@@ -13,6 +13,7 @@ import pytest
 
 from drivers.records import FixMode, GpsFix, RawChunk, Stamp
 from memsnav.cli import main as memsnav
+from recorder.export import export
 from recorder.info import summarize
 from recorder.writer import write_file
 from tests.recorder import samples
@@ -87,7 +88,10 @@ def test_export_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     geo = json.loads(capsys.readouterr().out)
     (feature,) = geo["features"]
     assert feature["geometry"]["type"] == "LineString"
-    assert feature["geometry"]["coordinates"][0] == pytest.approx([-75.0, 45.0, 100.0])
+    # [lon, lat]: the recorded altitude is above mean sea level, not the ellipsoid height
+    # RFC 7946 means by a third element, so it is a property
+    assert feature["geometry"]["coordinates"][0] == pytest.approx([-75.0, 45.0])
+    assert feature["properties"]["alt_m"] == [100.0] * 7
 
     assert memsnav(["export", str(path), "--format", "gpx"]) == 0
     root = ET.fromstring(capsys.readouterr().out)
@@ -96,6 +100,23 @@ def test_export_formats(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     names = [t.find("g:name", ns).text for t in tracks]  # type: ignore[union-attr]
     assert names == ["/pose", "/gps/fix"]  # in order of first appearance
     assert len(tracks[0].findall(".//g:trkpt", ns)) == 100
+
+
+def test_geojson_follows_rfc_7946(tmp_path: Path) -> None:
+    """A track of one point is a Point (a LineString needs two or more positions), and
+    no position has a third element: that would be the height above the ellipsoid, and
+    the recorded altitude is above mean sea level (it is the property alt_m instead)."""
+    path = tmp_path / "short.mcap"
+    _drive(path, seconds=1)  # one GPS fix, ten poses
+    geo = json.loads(export(path, "geojson"))
+    by_track = {f["properties"]["track"]: f for f in geo["features"]}
+    gps, pose = by_track["/gps/fix"], by_track["/pose"]
+    assert gps["geometry"] == {"type": "Point", "coordinates": pytest.approx([-75.0, 45.0])}
+    assert gps["properties"]["points"] == 1 and gps["properties"]["alt_m"] == [100.0]
+    assert pose["geometry"]["type"] == "LineString"
+    assert len(pose["geometry"]["coordinates"]) == 10
+    assert {len(p) for p in pose["geometry"]["coordinates"]} == {2}
+    assert "alt_m" not in pose["properties"]  # poses carry no altitude
 
 
 def test_bursty_raw_channel_has_no_false_gaps(tmp_path: Path) -> None:
