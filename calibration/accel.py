@@ -41,12 +41,15 @@ from numpy.typing import NDArray
 from scipy import optimize
 
 from calibration.lsq import fit_linear
-from calibration.prepare import ModelInputError
+from calibration.prepare import ModelInputError, unit_for_gain
 
 FloatArray = NDArray[np.float64]
 
 PAPER_GRAVITY = 9.8080  # m/s^2, Park & Gao 2008 section 4
 ACCEL_AXES = ("accel_x", "accel_y", "accel_z")
+# a MEMS scale-factor error is a few % at most (RGA300CA: < 1 %); beyond 50 % the
+# values are in another unit or the axis is reversed, and the "calibration" is garbage
+MAX_SCALE_FACTOR = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +68,28 @@ class AxisCalibration:
     def correct(self, measured: FloatArray) -> FloatArray:
         sf = 0.0 if self.scale_factor is None else self.scale_factor
         return np.asarray((measured - self.bias) / (1.0 + sf), dtype=np.float64)
+
+
+def implausible_scale_factor(cal: AxisCalibration, given: str | None = None) -> str | None:
+    """Why a fitted scale factor cannot be a sensor's, naming the ``--unit`` to use; or None.
+
+    ``given`` is the unit the values were converted from (None: read as SI).
+    """
+    sf = cal.scale_factor
+    if sf is None or abs(sf) <= MAX_SCALE_FACTOR:
+        return None
+    gain = 1.0 + sf
+    head = (
+        f"{cal.axis}: scale factor {sf * 100:+.4g} % (output {gain:.4g} x the reference) "
+        f"is not a sensor error (a MEMS sensor's is under {MAX_SCALE_FACTOR * 100:.0f} %)"
+    )
+    hint = unit_for_gain(gain, cal.unit, given)
+    if hint is not None and hint != (given or cal.unit):
+        sign = "; the axis also reads against its reference" if gain < 0 else ""
+        return f"{head}: the values look like {hint}{sign}; use --unit {hint}"
+    if gain < 0:
+        return f"{head}: the axis reads against its reference (axis or reference sign reversed)"
+    return f"{head}: wrong --unit, or a reference that does not belong to the data"
 
 
 def gravity_reference(
@@ -128,10 +153,18 @@ def calibrate_static(
         raise ModelInputError(
             f"measured {meas.shape} and reference {ref.shape} must both be (positions, {len(axes)})"
         )
-    return {
-        axis: fit_scale_and_bias(axis, "m/s^2", meas[:, i], ref[:, i])
-        for i, axis in enumerate(axes)
-    }
+    if meas.shape[0] < 2:
+        raise ModelInputError(
+            f"{meas.shape[0]} position(s): bias and scale factor need at least two "
+            "positions with different references per axis"
+        )
+    out: dict[str, AxisCalibration] = {}
+    for i, axis in enumerate(axes):
+        try:
+            out[axis] = fit_scale_and_bias(axis, "m/s^2", meas[:, i], ref[:, i])
+        except ModelInputError as exc:
+            raise ModelInputError(f"{axis}: {exc}") from None
+    return out
 
 
 def position_means(
@@ -143,7 +176,9 @@ def position_means(
     refs, index = np.unique(reference, axis=0, return_inverse=True)
     index = index.reshape(-1)
     counts = np.bincount(index)
-    means = np.stack([samples[index == k].mean(axis=0) for k in range(refs.shape[0])])
+    # weighted bincounts: one pass per axis (a mask per position is quadratic in positions)
+    sums = np.stack([np.bincount(index, weights=col) for col in samples.T], axis=1)
+    means = sums / counts[:, None]
     return means, refs, counts
 
 
@@ -182,6 +217,13 @@ def calibrate_rotating(
     span = t[-1]
     swing = data.std(axis=0)
     main = int(np.argmax(swing))
+    # a sinusoid of amplitude A has std A / sqrt(2); an axis in the plane of rotation swings by g
+    moving = [i for i in range(len(axes)) if swing[i] > 0.1 * gravity / math.sqrt(2)]
+    if not moving:
+        raise ModelInputError(
+            f"no axis swings by 0.1 g (the most, {axes[main]}, by "
+            f"{swing[main] * math.sqrt(2):.3g} m/s^2): the table did not rotate"
+        )
     if rate_guess_rad_s is None:
         # FFT peak of the axis that swings most (uniform resampling is not needed for a guess)
         spectrum = np.abs(np.fft.rfft(data[:, main] - data[:, main].mean()))
@@ -193,7 +235,6 @@ def calibrate_rotating(
             f"the run covers less than one revolution ({span:.1f} s at "
             f"{math.degrees(rate_guess_rad_s):.2f} deg/s): record at least one full turn"
         )
-    moving = [i for i in range(len(axes)) if swing[i] > 0.1 * gravity / math.sqrt(2)]
 
     def rss(omega: float) -> float:
         a = _design(t, omega)

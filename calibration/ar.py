@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import special
 
 from calibration.prepare import ModelInputError
 
@@ -43,6 +44,8 @@ Progress = Callable[[str, float], None]
 
 METHODS = ("burg", "yule-walker", "ls")
 DEFAULT_PLATEAU = 0.002  # residual variance levels off: < 0.2 % further reduction
+# a further reduction white noise gives this rarely (per order k) is not taken for structure
+CHANCE_LEVEL = 0.001
 
 
 @dataclass(frozen=True, slots=True)
@@ -233,26 +236,49 @@ def criteria(variance: FloatArray, n: int) -> dict[str, FloatArray]:
     }
 
 
-def order_by_plateau(variance: FloatArray, tolerance: float = DEFAULT_PLATEAU) -> int:
+def chance_reduction(orders_ahead: NDArray[np.int64], n: int) -> FloatArray:
+    """Relative reductions of sigma^2 that m further orders give white noise only by chance.
+
+    Past the true order the reflection coefficients k are about N(0, 1/N), and
+    m more orders lower sigma^2 by sum k^2 ~ chi^2_m / N: the bound is its
+    ``1 - CHANCE_LEVEL`` quantile.  (Those drops add up to about m/N, so
+    without the bound 20 orders of 4000 white samples exceed a 0.2 % plateau.)
+    """
+    return np.asarray(special.chdtri(orders_ahead, CHANCE_LEVEL) / n, dtype=np.float64)
+
+
+def order_by_plateau(
+    variance: FloatArray, tolerance: float = DEFAULT_PLATEAU, n: int | None = None
+) -> int:
     """Lowest order after which the residual variance falls by less than ``tolerance``.
 
     The paper's rule (Figures 12-13): pick the order where the plot of
     residual variance against order levels off.  "Levels off" is made
     explicit: every higher order reduces sigma^2 by less than ``tolerance``
-    (a fraction) relative to the chosen one.
+    (a fraction) relative to the chosen one, or, given the number of samples
+    ``n``, by no more than chance would on white noise
+    (:func:`chance_reduction`), whichever is larger.  On long records (the
+    paper's 8 h) the tolerance decides; on short ones the chance bound keeps
+    white noise at order 0.
     """
-    for k in range(variance.size):
+    p = variance.size - 1
+    ahead = np.arange(1, p + 1)
+    allowed = np.full(p, tolerance)
+    if n is not None:
+        allowed = np.maximum(allowed, chance_reduction(ahead, n))
+    for k in range(p + 1):
         if variance[k] <= 0:
             return k
-        if (variance[k] - float(variance[k:].min())) / variance[k] < tolerance:
+        drops = (variance[k] - variance[k + 1 :]) / variance[k]  # to orders k+1..p
+        if np.all(drops < allowed[: drops.size]):
             return k
-    return variance.size - 1
+    return p
 
 
 def choose_order(orders: ArOrders, tolerance: float = DEFAULT_PLATEAU) -> OrderChoice:
     c = criteria(orders.residual_variance, orders.n)
     return OrderChoice(
-        residual=order_by_plateau(orders.residual_variance, tolerance),
+        residual=order_by_plateau(orders.residual_variance, tolerance, orders.n),
         fpe=int(np.argmin(c["fpe"])),
         aic=int(np.argmin(c["aic"])),
         mdl=int(np.argmin(c["mdl"])),

@@ -38,6 +38,9 @@ FloatArray = NDArray[np.float64]
 
 MIN_POINTS = 8
 MIN_COVERAGE_RAD = math.radians(300)  # a "360 degree" turn must really go round
+# the HMR3300 is good to 1 degree; a radial misfit worth 5 degrees of heading means
+# the points are not a circle well above the noise (a unit that did not turn)
+MAX_HEADING_RESIDUAL_RAD = math.radians(5.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +124,14 @@ def fit_ellipse(x: FloatArray, y: FloatArray) -> CompassCalibration:
     corrected = w @ raw
     r = np.hypot(corrected[0], corrected[1])
     misfit = r - radius
+    heading_rms = float(np.sqrt(np.mean((misfit / radius) ** 2)))
+    if heading_rms > MAX_HEADING_RESIDUAL_RAD:
+        raise ModelInputError(
+            f"compass: the points scatter by {heading_rms * 100:.0f} % of the fitted radius "
+            f"({radius:.3g} counts; ~{math.degrees(heading_rms):.0f} deg of heading, limit "
+            f"{math.degrees(MAX_HEADING_RESIDUAL_RAD):.0f}): the field circle is not well above "
+            "the noise; did the unit turn a level circle?"
+        )
     coverage = _coverage(np.arctan2(corrected[1], corrected[0]))
     if coverage < MIN_COVERAGE_RAD:
         raise ModelInputError(
@@ -133,7 +144,7 @@ def fit_ellipse(x: FloatArray, y: FloatArray) -> CompassCalibration:
         radius=radius,
         residual_rms=float(np.sqrt(np.mean(misfit**2))),
         residual_max=float(np.abs(misfit).max()),
-        heading_residual_rms_rad=float(np.sqrt(np.mean((misfit / radius) ** 2))),
+        heading_residual_rms_rad=heading_rms,
         heading_residual_max_rad=float(np.abs(misfit / radius).max()),
         points=px.size,
         coverage_rad=coverage,

@@ -59,6 +59,7 @@ def step_means(
     start_s: float = 0.0,
 ) -> StepMeans:
     """Mean of each step's sample window [start + k dwell + settle, ... + sample)."""
+    _check_schedule(settle_s, sample_s, start_s)
     t = np.asarray(t_s, dtype=np.float64)
     data = np.asarray(x, dtype=np.float64)
     if t.shape != data.shape or t.ndim != 1:
@@ -90,6 +91,15 @@ def step_means(
     )
 
 
+def _check_schedule(settle_s: float, sample_s: float, start_s: float | None) -> None:
+    if not (math.isfinite(settle_s) and settle_s >= 0):
+        raise ModelInputError(f"settle time must be >= 0 s, got {settle_s:g}")
+    if not (math.isfinite(sample_s) and sample_s > 0):
+        raise ModelInputError(f"sample window must be > 0 s, got {sample_s:g}")
+    if start_s is not None and not math.isfinite(start_s):
+        raise ModelInputError(f"start must be a number of seconds, got {start_s:g}")
+
+
 def _fit(steps: StepMeans, earth_rate_rad_s: float, axis: str) -> AxisCalibration:
     reference = steps.rates_rad_s + earth_rate_rad_s
     return fit_scale_and_bias(axis, "rad/s", steps.means, reference)
@@ -118,6 +128,7 @@ def calibrate_rate_table(
         if rates_rad_s is None
         else list(rates_rad_s)
     )
+    _check_schedule(settle_s, sample_s, start_s)
     t = np.asarray(t_s, dtype=np.float64)
     if start_s is None:
         dwell = settle_s + sample_s

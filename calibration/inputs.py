@@ -18,6 +18,7 @@ times (``publish_time``).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from calibration.prepare import STANDARD_GRAVITY, ModelInputError
+from calibration.prepare import UNITS, ModelInputError
 from drivers.records import ImuSample
 from recorder.reader import read_messages
 
@@ -35,16 +36,6 @@ TIME_COLUMNS_S = ("time", "t", "time_s", "timestamp", "t_s", "timestamp_s", "gps
 TIME_COLUMNS_NS = ("time_ns", "timestamp_ns", "t_ns", "stamp_ns")
 IMU_AXES = ("gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z")
 DEFAULT_IMU_TOPIC = "/imu/imu"
-
-# input unit -> (SI unit, factor to SI)
-UNITS: dict[str, tuple[str, float]] = {
-    "m/s^2": ("m/s^2", 1.0),
-    "g": ("m/s^2", STANDARD_GRAVITY),
-    "mg": ("m/s^2", STANDARD_GRAVITY / 1000.0),
-    "rad/s": ("rad/s", 1.0),
-    "deg/s": ("rad/s", math.pi / 180.0),
-    "deg/h": ("rad/s", math.pi / 180.0 / 3600.0),
-}
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,26 +93,38 @@ def load_csv(
     rate_hz: float | None = None,
     unit: str | None = None,
     time_column: str | None = None,
+    *,
+    timed: bool = True,
 ) -> list[Series]:
+    """Series of a CSV file; ``timed=False`` ignores time columns (static positions)."""
     path = Path(path)
-    with path.open(encoding="utf-8") as f:
-        header = [h.strip() for h in f.readline().strip().split(",")]
-        if not header or header == [""]:
-            raise ModelInputError(f"{path}: empty file (a header row is required)")
-        try:
-            data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64)
-        except ValueError as exc:
-            raise ModelInputError(f"{path}: not a numeric CSV below the header: {exc}") from None
+    try:
+        # utf-8-sig: Excel's "CSV UTF-8" starts with a byte-order mark
+        with path.open(encoding="utf-8-sig") as f:
+            header = [h.strip() for h in f.readline().strip().split(",")]
+            if not header or header == [""]:
+                raise ModelInputError(f"{path}: empty file (a header row is required)")
+            with warnings.catch_warnings():
+                # a header-only file: numpy warns, and "no data rows" below says it better
+                warnings.simplefilter("ignore", UserWarning)
+                data = np.loadtxt(f, delimiter=",", ndmin=2, dtype=np.float64)
+    except UnicodeDecodeError:
+        raise ModelInputError(
+            f"{path}: not a text CSV (not UTF-8); MCAP recordings need the .mcap extension"
+        ) from None
+    except ValueError as exc:
+        raise ModelInputError(f"{path}: not a numeric CSV below the header: {exc}") from None
     if data.shape[0] == 0:
         raise ModelInputError(f"{path}: no data rows")
     if data.shape[1] != len(header):
         raise ModelInputError(f"{path}: {len(header)} header names for {data.shape[1]} columns")
     index = {name: i for i, name in enumerate(header)}
     time_s: FloatArray | None = None
-    warnings: list[str] = []
-    time_name = time_column or next(
-        (n for n in header if n.lower() in TIME_COLUMNS_S + TIME_COLUMNS_NS), None
-    )
+    notes: list[str] = []
+    time_name: str | None = None
+    if timed:
+        known = TIME_COLUMNS_S + TIME_COLUMNS_NS
+        time_name = time_column or next((n for n in header if n.lower() in known), None)
     if time_name is not None and time_name not in index:
         raise ModelInputError(
             f"{path}: no time column {time_name!r} (columns: {', '.join(header)})"
@@ -130,11 +133,11 @@ def load_csv(
         t = data[:, index[time_name]]
         t = t * 1e-9 if time_name.lower() in TIME_COLUMNS_NS else t
         time_s = t - t[0]
-        measured, warnings = rate_from_times(time_s, f"{path}:{time_name}")
+        measured, notes = rate_from_times(time_s, f"{path}:{time_name}")
         if rate_hz is None:
             rate_hz = measured
         elif abs(measured - rate_hz) > 0.01 * rate_hz:
-            warnings.append(
+            notes.append(
                 f"{path}: --rate {rate_hz:g} Hz disagrees with the time column "
                 f"({measured:.4g} Hz); using --rate"
             )
@@ -146,7 +149,7 @@ def load_csv(
         if name not in index:
             raise ModelInputError(f"{path}: no column {name!r} (columns: {', '.join(header)})")
         values, si = _to_si(data[:, index[name]].copy(), name, unit)
-        out.append(Series(name, values, float(rate_hz), si, time_s, str(path), tuple(warnings)))
+        out.append(Series(name, values, float(rate_hz), si, time_s, str(path), tuple(notes)))
     return out
 
 
@@ -177,8 +180,14 @@ def load_mcap(
     rows = [tuple(getattr(rec, a) for a in IMU_AXES) for _, rec in kept]
     t_ns = np.asarray(times, dtype=np.int64)
     time_s = (t_ns - t_ns[0]) * 1e-9
-    measured, warnings = rate_from_times(time_s, f"{path}:{topic}")
-    warnings = early + warnings
+    measured, notes = rate_from_times(time_s, f"{path}:{topic}")
+    notes = early + notes
+    # the recording's measurement times are GPS-locked: a --rate far from them is a mistake
+    if rate_hz is not None and abs(measured - rate_hz) > 0.01 * measured:
+        raise ModelInputError(
+            f"{path}: --rate {rate_hz:g} Hz disagrees with the recording's time stamps "
+            f"({measured:.6g} Hz); drop --rate"
+        )
     rate = measured if rate_hz is None else rate_hz
     wanted = list(columns) if columns else list(IMU_AXES)
     out = []
@@ -193,7 +202,7 @@ def load_mcap(
                 raise ModelInputError(f"{path}: the IMU does not send {name}")
             continue
         values = np.array([math.nan if v is None else v for v in column], dtype=np.float64)
-        out.append(Series(name, values, rate, guess_unit(name), time_s, str(path), tuple(warnings)))
+        out.append(Series(name, values, rate, guess_unit(name), time_s, str(path), tuple(notes)))
     return out
 
 
@@ -210,6 +219,8 @@ def load(
     p = Path(path)
     if not p.exists():
         raise ModelInputError(f"{p}: no such file")
+    if rate_hz is not None and not (rate_hz > 0 and math.isfinite(rate_hz)):
+        raise ModelInputError(f"--rate must be a positive number of Hz, got {rate_hz:g}")
     if p.suffix.lower() == ".mcap":
         if unit is not None:
             raise ModelInputError(f"{p}: recordings are in SI units already; drop --unit")

@@ -26,11 +26,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
+from pathlib import Path
 
 from calibration.prepare import ModelInputError
 from calibration.runs import AxisSummary
 from calibration.stochastic import SeriesModel
-from fusion.sensor_model import AXES, AxisModel, SensorModel
+from fusion.sensor_model import AXES, AxisModel, SensorModel, load
 
 KINDS = ("auto", "ar", "gauss-markov", "white", "random-constant")
 
@@ -45,7 +46,9 @@ def unit_of(axis: str) -> str:
 
 def from_calibration(summary: AxisSummary, base: AxisModel | None = None) -> AxisModel:
     axis = base or AxisModel(unit=summary.unit)
-    bias_sigma = summary.bias.std if math.isfinite(summary.bias.std) else axis.bias_sigma
+    # one run has no run-to-run spread (even a population std of 0 says nothing)
+    spread = summary.bias.runs > 1 and math.isfinite(summary.bias.std)
+    bias_sigma = summary.bias.std if spread else axis.bias_sigma
     return dataclasses.replace(
         axis,
         unit=summary.unit,
@@ -89,6 +92,14 @@ def from_series(model: SeriesModel, kind: str = "auto", base: AxisModel | None =
     result = dataclasses.replace(axis, **updates)  # type: ignore[arg-type]
     result.check(f"axes.{model.name}")
     return result
+
+
+def load_base(path: str | Path) -> SensorModel:
+    """The ``--base`` sensor-model file; a binary file is a one-line error, not a traceback."""
+    try:
+        return load(path)
+    except UnicodeDecodeError:
+        raise ModelInputError(f"{path}: not a sensor-model TOML file (not UTF-8 text)") from None
 
 
 def merge(

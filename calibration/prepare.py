@@ -29,6 +29,17 @@ STANDARD_GRAVITY = 9.80665
 TREND_WARN_FRACTION = 0.5  # warn when the trend spans more than half a noise sigma
 BOXCAR_3DB = 0.443  # -3 dB frequency of an M-sample moving mean, times rate/M
 
+# input unit -> (SI unit, factor to SI)
+UNITS: dict[str, tuple[str, float]] = {
+    "m/s^2": ("m/s^2", 1.0),
+    "g": ("m/s^2", STANDARD_GRAVITY),
+    "mg": ("m/s^2", STANDARD_GRAVITY / 1000.0),
+    "rad/s": ("rad/s", 1.0),
+    "deg/s": ("rad/s", math.pi / 180.0),
+    "deg/h": ("rad/s", math.pi / 180.0 / 3600.0),
+}
+UNIT_MATCH = 1.2  # a unit explains a gain when its factor is within 20 % of it
+
 
 class ModelInputError(ValueError):
     """A record that cannot be modelled; the message says why."""
@@ -62,7 +73,7 @@ def check_series(x: FloatArray, name: str = "series", min_samples: int = MIN_SAM
     spread = float(np.ptp(x))
     if spread == 0.0 or spread <= 1e-12 * max(1.0, float(np.abs(x).max())):
         raise ModelInputError(
-            f"{name}: the signal is constant ({x[0]!r}); a stuck sensor or a wrong column"
+            f"{name}: the signal is constant ({float(x[0]):.6g}); a stuck sensor or a wrong column"
         )
 
 
@@ -98,14 +109,32 @@ def unit_warnings(x: FloatArray, unit: str, name: str) -> list[str]:
     return out
 
 
-def triad_unit_warning(means: dict[str, float]) -> str | None:
+def unit_for_gain(gain: float, si: str, given: str | None = None) -> str | None:
+    """The input unit that explains values reading ``gain`` times the truth, or None.
+
+    Values loaded with the factor of ``given`` (SI when None) that come out
+    ``gain`` times too large were really in the unit whose factor to SI is
+    factor(given) / gain: a record in g read as m/s^2 has a gain of 1/9.8.
+    Used by ``model`` (static triad magnitude against g) and ``calibrate``
+    (fitted 1 + scale factor), so both name the same ``--unit``.
+    """
+    if not (math.isfinite(gain) and gain != 0.0):
+        return None
+    target = (UNITS[given][1] if given else 1.0) / abs(gain)
+    for unit, (unit_si, factor) in UNITS.items():
+        if unit_si == si and 1.0 / UNIT_MATCH < factor / target < UNIT_MATCH:
+            return unit
+    return None
+
+
+def triad_unit_warning(means: dict[str, float], given: str | None = None) -> str | None:
     """The magnitude of the three static accelerometer means says the unit: ~9.8 m/s^2."""
     if not all(a in means for a in ("accel_x", "accel_y", "accel_z")):
         return None
     norm = math.sqrt(sum(means[a] ** 2 for a in ("accel_x", "accel_y", "accel_z")))
     if 8.0 < norm < 11.5:
         return None
-    hint = "g" if 0.8 < norm < 1.2 else "mg" if 800 < norm < 1200 else None
+    hint = unit_for_gain(norm / STANDARD_GRAVITY, "m/s^2", given)
     return (
         f"accelerometer: the static specific force magnitude is {norm:.4g}, not about "
         f"9.8 m/s^2: "
@@ -158,10 +187,17 @@ def prepare(
     data = np.asarray(x, dtype=np.float64)
     check_series(data, name, min_samples)
     warnings = unit_warnings(data, unit, name)
+    if not (warmup_s >= 0 and math.isfinite(warmup_s)):
+        raise ModelInputError(f"{name}: warm-up must be >= 0 s, got {warmup_s}")
     skip = round(warmup_s * rate_hz)
-    if skip >= data.size - min_samples:
+    if skip >= data.size:
         raise ModelInputError(
-            f"{name}: warm-up of {warmup_s} s leaves {data.size - skip} samples "
+            f"{name}: warm-up of {warmup_s:g} s is longer than the record "
+            f"({data.size} samples, {data.size / rate_hz:.6g} s)"
+        )
+    if data.size - skip < min_samples:
+        raise ModelInputError(
+            f"{name}: warm-up of {warmup_s:g} s leaves {data.size - skip} samples "
             f"(need >= {min_samples})"
         )
     data = data[skip:]

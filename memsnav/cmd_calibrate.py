@@ -2,16 +2,19 @@
 
 Every FILE is one run; several runs give the mean and standard deviation
 per parameter in the layout of the paper's Tables 2 (accelerometer) and 3
-(gyro).  ``--output CAL.toml`` writes the means (bias, scale_factor) and the
-run-to-run bias std (bias_sigma) into a sensor-model file for the filter,
-or over ``--base``.
+(gyro).  ``--output CAL.toml`` (accel and gyro) writes the means (bias,
+scale_factor) and the run-to-run bias std (bias_sigma) into a sensor-model
+file, or over ``--base``.  That file is an intermediate: the filter's model
+sets also need the noise model, which ``memsnav model --base CAL.toml``
+adds.  A fitted scale factor beyond 50 % is refused, naming the ``--unit``
+the values look like.
 
 ``accel static RUN.csv...``
     Columns ``accel_x, accel_y, accel_z`` (``--unit``, default m/s^2) and
     ``ref_x, ref_y, ref_z``: the reference specific force of the position
     each row was taken in, in units of local gravity (+1 = axis up, -1 =
     axis down, or cos/sin values of a tilted position).  Rows are grouped by
-    reference; each group's mean is one position.
+    reference; each group's mean is one position.  Time columns are ignored.
 ``accel rotating RUN...``
     CSV with a time column, or MCAP; the table turns at a constant rate about
     a horizontal axis; the rate is estimated per run.
@@ -30,22 +33,22 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
-import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from calibration import inputs
+from calibration import inputs, jsonout
 from calibration.accel import (
     ACCEL_AXES,
     PAPER_GRAVITY,
     AxisCalibration,
     calibrate_rotating,
     calibrate_static,
+    implausible_scale_factor,
     position_means,
 )
 from calibration.compass import fit_ellipse
@@ -56,11 +59,11 @@ from calibration.gyro import (
     calibrate_rate_table,
     paper_schedule_deg_s,
 )
-from calibration.model_file import from_calibration, merge
-from calibration.prepare import ModelInputError
-from calibration.runs import accel_table, gyro_table, summarize_runs
+from calibration.model_file import from_calibration, load_base, merge
+from calibration.prepare import UNITS, ModelInputError
+from calibration.runs import AxisSummary, accel_table, gyro_table, summarize_runs
 from drivers.records import MagneticField
-from fusion.sensor_model import AxisModel, SensorModelError, dumps, load
+from fusion.sensor_model import AxisModel, SensorModel, SensorModelError, dumps
 from recorder.mcapscan import NotMcapError
 from recorder.partial import write_text_when_finished
 from recorder.reader import read_messages
@@ -121,17 +124,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--unit", choices=list(inputs.UNITS), help="unit of CSV values")
+    p.add_argument("--unit", choices=list(UNITS), help="unit of CSV values")
     p.add_argument("--rate", type=float, metavar="HZ", help="sample rate without a time column")
     p.add_argument("--topic", default=inputs.DEFAULT_IMU_TOPIC)
     p.add_argument("--ddof", type=int, default=1, help="std over runs: 1 sample, 0 population")
     p.add_argument("--json", action="store_true", help="print results as JSON")
-    p.add_argument("--output", type=Path, metavar="CAL.toml", help="write a sensor-model file")
+    p.add_argument(
+        "--output",
+        type=Path,
+        metavar="CAL.toml",
+        help="write bias and scale factor to a sensor-model file (then: memsnav model --base)",
+    )
     p.add_argument("--base", type=Path, metavar="MODEL.toml", help="sensor-model file to extend")
 
 
 def run(args: argparse.Namespace) -> int:
     try:
+        if args.what != "compass" and args.ddof not in (0, 1):
+            raise ModelInputError(f"--ddof {args.ddof}: 1 (sample std) or 0 (population)")
         if args.what == "accel":
             return _accel(args)
         if args.what == "gyro":
@@ -156,11 +166,25 @@ def _cal_json(c: AxisCalibration) -> dict[str, Any]:
 
 
 def _read_static(path: str, axes: Sequence[str], unit: str | None) -> tuple[Any, Any]:
+    if Path(path).suffix.lower() == ".mcap":
+        raise ModelInputError(
+            f"{path}: static positions need a CSV with ref_x, ref_y, ref_z columns (the "
+            "reference of each row); a recording has none (use accel rotating for MCAP)"
+        )
     refs = ["ref_" + a.split("_")[-1] for a in axes]
-    cols = {s.name: s.values for s in inputs.load_csv(path, [*axes, *refs], 1.0, None)}
+    # static positions never use time: a time column restarting per position is fine
+    loaded = inputs.load_csv(path, [*axes, *refs], 1.0, None, timed=False)
+    cols = {s.name: s.values for s in loaded}
+    for name, values in cols.items():
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise ModelInputError(
+                f"{path}: column {name}: {bad.size} NaN or infinite values "
+                f"(first in data row {int(bad[0]) + 1})"
+            )
     samples = np.column_stack([cols[a] for a in axes])
     if unit is not None:
-        samples = samples * inputs.UNITS[unit][1]
+        samples = samples * UNITS[unit][1]
     reference = np.column_stack([cols[r] for r in refs])
     return samples, reference
 
@@ -169,11 +193,15 @@ def _accel(args: argparse.Namespace) -> int:
     axes = [a.strip() for a in args.axes.split(",") if a.strip()]
     runs: list[dict[str, AxisCalibration]] = []
     extra: list[dict[str, Any]] = []
+    base = load_base(args.base) if args.base else None
     for path in args.files:
         if args.mode == "static":
             samples, reference = _read_static(path, axes, args.unit)
             means, refs, counts = position_means(samples, reference)
-            runs.append(calibrate_static(means, refs * args.gravity, axes))
+            try:
+                run = calibrate_static(means, refs * args.gravity, axes)
+            except ModelInputError as exc:
+                raise ModelInputError(f"{path}: {exc}") from None
             extra.append({"positions": int(refs.shape[0]), "samples": [int(c) for c in counts]})
         else:
             series = {
@@ -186,12 +214,20 @@ def _accel(args: argparse.Namespace) -> int:
                 else np.arange(first.values.size) / first.rate_hz
             )
             data = np.column_stack([series[a].values for a in axes])
-            result = calibrate_rotating(t, data, axes, args.gravity)
-            runs.append(result.axes)
+            try:
+                result = calibrate_rotating(t, data, axes, args.gravity)
+            except ModelInputError as exc:
+                raise ModelInputError(f"{path}: {exc}") from None
+            run = result.axes
             extra.append({"rotation_rate_deg_s": math.degrees(result.rate_rad_s)})
+        _check_scale_factors(path, run.values(), args.unit)
+        runs.append(run)
     summary = summarize_runs(runs, args.ddof)
     if args.output is not None:
-        _write(args, {a: from_calibration(s, _base_axis(args, a)) for a, s in summary.items()})
+        _write(
+            args, base, {a: from_calibration(s, _base_axis(base, a)) for a, s in summary.items()}
+        )
+        _warn_single_run(args, summary)
     if args.json:
         out = {
             "gravity": args.gravity,
@@ -201,7 +237,7 @@ def _accel(args: argparse.Namespace) -> int:
             ],
             "summary": _summary_json(summary),
         }
-        print(json.dumps(out, indent=2))
+        print(jsonout.dumps(out))
     else:
         print(f"Accelerometer calibration, {len(runs)} run(s), gravity {args.gravity} m/s^2")
         print(accel_table(runs, args.gravity, args.ddof))
@@ -231,7 +267,8 @@ def _gyro(args: argparse.Namespace) -> int:
             rates = [math.radians(float(r)) for r in args.rates.split(",")]
         except ValueError:
             raise ModelInputError(f"--rates {args.rates!r}: expected numbers in deg/s") from None
-    start = None if args.start == "auto" else float(args.start)
+    start = _start(args.start)
+    base = load_base(args.base) if args.base else None
     cals: list[AxisCalibration] = []
     starts: list[float] = []
     for path in args.files:
@@ -241,24 +278,27 @@ def _gyro(args: argparse.Namespace) -> int:
             if series.time_s is not None
             else np.arange(series.values.size) / series.rate_hz
         )
-        result = calibrate_rate_table(
-            t,
-            series.values,
-            rates,
-            settle_s=args.settle,
-            sample_s=args.sample,
-            start_s=start,
-            earth_rate_rad_s=args.earth_rate,
-            axis=args.column,
-        )
+        try:
+            result = calibrate_rate_table(
+                t,
+                series.values,
+                rates,
+                settle_s=args.settle,
+                sample_s=args.sample,
+                start_s=start,
+                earth_rate_rad_s=args.earth_rate,
+                axis=args.column,
+            )
+        except ModelInputError as exc:
+            raise ModelInputError(f"{path}: {exc}") from None
+        _check_scale_factors(path, [result.calibration], args.unit)
         cals.append(result.calibration)
         starts.append(result.steps.start_s)
     summary = summarize_runs([{args.column: c} for c in cals], args.ddof)
     if args.output is not None:
-        _write(
-            args,
-            {args.column: from_calibration(summary[args.column], _base_axis(args, args.column))},
-        )
+        column = args.column
+        _write(args, base, {column: from_calibration(summary[column], _base_axis(base, column))})
+        _warn_single_run(args, summary)
     if args.json:
         out = {
             "steps": len(rates),
@@ -268,31 +308,73 @@ def _gyro(args: argparse.Namespace) -> int:
             ],
             "summary": _summary_json(summary),
         }
-        print(json.dumps(out, indent=2))
+        print(jsonout.dumps(out))
     else:
         print(f"Gyro calibration ({args.column}), {len(cals)} run(s), {len(rates)} steps")
         print(gyro_table(cals, args.ddof))
     return 0
 
 
-def _base_axis(args: argparse.Namespace, axis: str) -> AxisModel | None:
-    if args.base is None:
+def _start(text: str) -> float | None:
+    if text == "auto":
         return None
-    return load(args.base).axes.get(axis)
+    try:
+        start = float(text)
+    except ValueError:
+        start = math.nan
+    if not math.isfinite(start):
+        raise ModelInputError(f"--start {text!r}: expected seconds from the run's start, or auto")
+    return start
 
 
-def _write(args: argparse.Namespace, axes: dict[str, AxisModel]) -> None:
-    base = load(args.base) if args.base else None
+def _check_scale_factors(path: str, cals: Iterable[AxisCalibration], unit: str | None) -> None:
+    """Refuse a scale factor no sensor has (wrong --unit), before anything is written."""
+    for cal in cals:
+        problem = implausible_scale_factor(cal, unit)
+        if problem is not None:
+            raise ModelInputError(f"{path}: {problem}")
+
+
+def _warn_single_run(args: argparse.Namespace, summary: dict[str, AxisSummary]) -> None:
+    """One run has no run-to-run spread: bias_sigma in the file is not a measured value."""
+    for axis, s in summary.items():
+        if s.bias.runs < 2:
+            print(
+                f"warning: {axis}: {s.bias.runs} run(s) give no run-to-run bias std; "
+                f"bias_sigma in {args.output} is kept from --base or 0 "
+                "(calibrate several power-cycled runs for it)",
+                file=sys.stderr,
+            )
+
+
+def _base_axis(base: SensorModel | None, axis: str) -> AxisModel | None:
+    return None if base is None else base.axes.get(axis)
+
+
+def _write(args: argparse.Namespace, base: SensorModel | None, axes: dict[str, AxisModel]) -> None:
     meta = {"calibration": f"memsnav calibrate {args.what} " + " ".join(args.files)}
     write_text_when_finished(args.output, dumps(merge(base, axes, meta)))
 
 
+def _date(text: str | None) -> dt.datetime:
+    if text is None:
+        return dt.datetime.now(dt.UTC)
+    try:
+        return dt.datetime.fromisoformat(text)
+    except ValueError as exc:
+        raise ModelInputError(f"--date {text!r}: expected YYYY-MM-DD ({exc})") from None
+
+
 def _compass(args: argparse.Namespace) -> int:
+    when = _date(args.date)  # before the fits, so a typo costs nothing
     results = []
     for path in args.files:
         x, y = _magnetometer(path, args.topic)
-        results.append({"file": path, **fit_ellipse(x, y).to_json()})
-    when = dt.datetime.fromisoformat(args.date) if args.date else dt.datetime.now(dt.UTC)
+        try:
+            fit = fit_ellipse(x, y)
+        except ModelInputError as exc:
+            raise ModelInputError(f"{path}: {exc}") from None
+        results.append({"file": path, **fit.to_json()})
     decl = declination(args.declination, args.lat, args.lon, args.alt, when)
     out = {
         "turns": results,
@@ -305,7 +387,7 @@ def _compass(args: argparse.Namespace) -> int:
         "magnetic = atan2(-y, x) of corrected counts",
     }
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(jsonout.dumps(out))
     else:
         for r in results:
             print(
@@ -313,7 +395,8 @@ def _compass(args: argparse.Namespace) -> int:
                 f"residual {r['residual_rms_counts']:.3g} counts rms "
                 f"(~{r['heading_residual_rms_deg']:.2f} deg), coverage {r['coverage_deg']:.0f} deg"
             )
-        print(f"declination {decl.degrees:+.3f} deg (east positive) from {decl.source}")
+        source = "--declination" if decl.source == "config" else decl.source
+        print(f"declination {decl.degrees:+.3f} deg (east positive) from {source}")
     return 0
 
 
@@ -328,5 +411,6 @@ def _magnetometer(path: str, topic: str) -> tuple[Any, Any]:
             raise ModelInputError(f"{path}: no MagneticField records on {topic!r} (use --topic)")
         arr = np.asarray(pts, dtype=np.float64)
         return arr[:, 0], arr[:, 1]
-    cols = {s.name: s.values for s in inputs.load_csv(path, ["x", "y"], 1.0, None)}
+    loaded = inputs.load_csv(path, ["x", "y"], 1.0, None, timed=False)
+    cols = {s.name: s.values for s in loaded}
     return cols["x"], cols["y"]

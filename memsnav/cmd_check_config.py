@@ -1,4 +1,9 @@
-"""``memsnav check-config``: validate a configuration file, naming the offending key."""
+"""``memsnav check-config``: validate a configuration file, naming the offending key.
+
+It checks what the daemon checks at start: the file itself, the MQTT credential
+files, and (when the filter runs) the ``[daemon] sensor_model``, loaded as the
+daemon loads it and tried against ``[filter] model_set``.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +11,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from daemon.config import DEFAULT_PATH, load_config
+from daemon.config import DEFAULT_PATH, Config, load_config
+from daemon.pipeline import load_sensor_model
 from drivers.tables import ConfigError
+from fusion.navigator import Navigator
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +34,9 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(mqtt, key)
         if mqtt.enabled and value is not None and not Path(value).is_file():
             problems.append(f"mqtt.{key}: {value} does not exist")
+    model_problem = _sensor_model_problem(config)
+    if model_problem is not None:
+        problems.append(model_problem)
     if problems:
         for problem in problems:
             print(f"invalid: {args.path}: {problem}", file=sys.stderr)
@@ -44,4 +54,30 @@ def run(args: argparse.Namespace) -> int:
         else:
             print("  mqtt: disabled")
         print(f"  filter: {config.filter.model_set}; recorder: {config.recorder.directory}")
+        if config.daemon.run_filter:
+            print(f"  sensor model: {config.daemon.sensor_model}")
+        else:
+            print("  sensor model: not loaded (run_filter = false)")
     return 0
+
+
+def _sensor_model_problem(config: Config) -> str | None:
+    """Why the daemon would fail to start its filter with this sensor model, or None."""
+    if not config.daemon.run_filter:
+        return None  # the daemon does not load the model then
+    name = config.daemon.sensor_model
+    where = f"daemon.sensor_model = {name!r}"
+    try:
+        model = load_sensor_model(name)
+    except OSError as exc:
+        return f"{where}: cannot read it ({exc.strerror or exc})"
+    except UnicodeDecodeError:
+        return f"{where}: not a TOML file (not UTF-8 text)"
+    except ValueError as exc:  # SensorModelError, naming the key
+        return f"{where}: {str(exc).removeprefix(name + ': ')}"
+    try:
+        # the daemon's pipeline builds this navigator at start: the model set's needs
+        Navigator(config.filter, model)
+    except ValueError as exc:
+        return f"{where}: {exc} (filter.model_set = {config.filter.model_set!r})"
+    return None

@@ -9,30 +9,33 @@ Examples::
 Several FILEs are records of the same sensor: each series is modelled per
 record, and the AR (at the order chosen on the first record, or --order)
 and GM parameters are averaged over the records, as the paper did with 10
-static datasets.  Warnings (trends, implausible units, unstable fits) go to
-stderr, progress too; ``--json`` prints only JSON on stdout.
+static datasets.  Warnings (loading, trends, implausible units, unstable
+fits) go to stderr, progress too; ``--json`` prints only JSON on stdout,
+with each series' warnings in its ``warnings`` list.
+
+``--sensor-model`` takes the series named like the filter's axes
+(``accel_x|y|z``, ``gyro_x|y|z``); a file with none of them is refused.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from calibration import inputs
+from calibration import inputs, jsonout
 from calibration.ar import DEFAULT_PLATEAU, METHODS
 from calibration.correlation import GM_METHODS
-from calibration.model_file import KINDS, from_series, merge
-from calibration.prepare import ModelInputError, triad_unit_warning
+from calibration.model_file import KINDS, from_series, load_base, merge
+from calibration.prepare import UNITS, ModelInputError, triad_unit_warning
 from calibration.progress import StderrProgress
 from calibration.report import write_report
 from calibration.stochastic import AveragedModel, SeriesModel, average_models, model_series
-from fusion.sensor_model import AXES, AxisModel, SensorModelError, dumps, load
+from fusion.sensor_model import AXES, AxisModel, SensorModelError, dumps
 from recorder.mcapscan import NotMcapError
 from recorder.partial import write_text_when_finished
 
@@ -55,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--unit",
-        choices=list(inputs.UNITS),
+        choices=list(UNITS),
         help="unit of CSV values (converted to SI); default from the column name",
     )
     parser.add_argument(
@@ -136,17 +139,26 @@ def run(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     progress = None if args.quiet else StderrProgress("memsnav model")
+    base = load_base(args.base) if args.base else None
     by_name: dict[str, list[SeriesModel]] = {}
     for path in args.files:
         loaded = inputs.load(
             path, args.column, args.rate, args.unit, topic=args.topic, time_column=args.time_column
         )
-        triad = triad_unit_warning({s.name: float(np.nanmean(s.values)) for s in loaded})
-        if triad is not None:
-            print(f"warning: {path}: {triad}", file=sys.stderr)
-        for series in loaded:
-            for w in series.warnings:
+        if args.sensor_model is not None and not any(s.name in AXES for s in loaded):
+            # refuse before the modelling, and before an empty file is written
+            raise ModelInputError(
+                f"{path}: no series is named like a sensor axis ({', '.join(AXES)}), so "
+                f"--sensor-model would have no axes (series: {', '.join(s.name for s in loaded)})"
+            )
+        triad = triad_unit_warning({s.name: float(np.nanmean(s.values)) for s in loaded}, args.unit)
+        # loading warnings are the same for every series of a file: print them once
+        file_warnings: list[str] = []
+        for w in [w for s in loaded for w in s.warnings] + ([f"{path}: {triad}"] if triad else []):
+            if w not in file_warnings:
+                file_warnings.append(w)
                 print(f"warning: {w}", file=sys.stderr)
+        for series in loaded:
             values = series.values
             if args.end is not None:
                 values = values[: round(args.end * series.rate_hz)]
@@ -167,6 +179,11 @@ def _run(args: argparse.Namespace) -> int:
             )
             for w in model.warnings:
                 print(f"warning: {w}", file=sys.stderr)
+            # the JSON's warnings: the loading ones of this series, then the model's
+            mine = [w for w in file_warnings if w in series.warnings]
+            if triad and series.name.startswith("accel_"):
+                mine.append(f"{path}: {triad}")
+            model = dataclasses.replace(model, warnings=(*mine, *model.warnings))
             by_name.setdefault(series.name, []).append(model)
     averages = {
         name: _average(models, args)
@@ -180,7 +197,6 @@ def _run(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.note(f"report: {len(written)} files in {args.report}")
     if args.sensor_model is not None:
-        base = load(args.base) if args.base else None
         axes: dict[str, AxisModel] = {}
         for models in by_name.values():
             m = models[0]
@@ -195,8 +211,7 @@ def _run(args: argparse.Namespace) -> int:
         meta = {"source": "memsnav model " + " ".join(str(f) for f in args.files)}
         write_text_when_finished(args.sensor_model, dumps(merge(base, axes, meta)))
     if args.json:
-        json.dump({"series": entries}, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        print(jsonout.dumps({"series": entries}))
     else:
         for entry in entries:
             _print_entry(entry)

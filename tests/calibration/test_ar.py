@@ -138,3 +138,39 @@ def test_bad_input_errors() -> None:
         ar.burg(np.array([1.0, np.nan] * 50), 2)
     with pytest.raises(ValueError, match="unknown AR method"):
         ar.estimate(np.random.default_rng(0).normal(size=100), 2, "magic")
+
+
+def _orders_over_seeds(a: np.ndarray, n: int, seeds: range) -> tuple[list[int], list[int]]:
+    """(rule's order, the old rule's order) per seed; the old rule ignored N."""
+    new, old = [], []
+    for seed in seeds:
+        x = (
+            ar_process(a, 1.0, n, seed=seed)
+            if a.size
+            else np.random.default_rng(seed).normal(size=n)
+        )
+        v = ar.burg(x, 20).residual_variance
+        new.append(ar.order_by_plateau(v, ar.DEFAULT_PLATEAU, n))
+        old.append(ar.order_by_plateau(v, ar.DEFAULT_PLATEAU))
+    return new, old
+
+
+def test_plateau_rule_does_not_overfit_short_white_records() -> None:
+    """4000 white samples (200 s at 20 Hz): the old rule picked orders 1-20 in 189 of 200
+    seeds, because 20 orders of chance reductions (about 1/N each) pass a 0.2 % plateau.
+    The rule now also allows what chance gives (chi^2_m / N); over seeds 1000-1199 it
+    picked 0 for white and 4 for the paper's AR(4) in 200 and 196 of 200 (old: 11 and 20).
+    """
+    new, old = _orders_over_seeds(np.zeros(0), 4000, range(30))
+    assert new.count(0) >= 29
+    assert old.count(0) <= 5
+    new, old = _orders_over_seeds(PAPER_SIGN_AR4, 4000, range(30))
+    assert new.count(4) >= 28
+    assert old.count(4) <= 8
+    assert all(a <= b for a, b in zip(new, old, strict=True))  # never a higher order
+
+
+def test_fit_ar_picks_white_for_a_short_white_gyro() -> None:
+    """--kind auto writes "white" only if the residual rule says 0 (reviewer's w4k_1)."""
+    x = np.random.default_rng(1).normal(0, 3e-3, 4000)
+    assert fit_ar(x, 20.0, max_order=20).order_by["residual"] == 0

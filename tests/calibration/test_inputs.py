@@ -96,3 +96,23 @@ def test_mcap_samples_before_the_time_lock_are_left_out(tmp_path: Path) -> None:
     assert series.values.size == len(locked)
     assert series.rate_hz == pytest.approx(20.0)
     assert any("before the time lock" in w for w in series.warnings)
+
+
+def test_csv_with_a_byte_order_mark(tmp_path: Path) -> None:
+    """Excel's "CSV UTF-8" starts with U+FEFF: the time column was not found."""
+    path = _write(
+        tmp_path / "bom.csv", "time,accel_x", np.column_stack([np.arange(300) / 20.0] * 2)
+    )
+    path.write_text("\ufeff" + path.read_text(), encoding="utf-8")
+    (s,) = inputs.load(path)
+    assert s.name == "accel_x"
+    assert s.rate_hz == pytest.approx(20.0)
+
+
+def test_static_csv_may_ignore_its_time_column(tmp_path: Path) -> None:
+    rows = np.column_stack([np.tile(np.arange(3) / 20.0, 2), np.arange(6.0)])
+    path = _write(tmp_path / "pos.csv", "time,accel_x", rows)
+    with pytest.raises(ModelInputError, match="do not increase"):
+        inputs.load_csv(path, ["accel_x"], 1.0)
+    (s,) = inputs.load_csv(path, ["accel_x"], 1.0, timed=False)
+    assert s.values.tolist() == list(range(6)) and s.time_s is None

@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from calibration.prepare import ModelInputError, block_mean, prepare, triad_unit_warning
+from calibration.prepare import (
+    ModelInputError,
+    block_mean,
+    prepare,
+    triad_unit_warning,
+    unit_for_gain,
+)
 from calibration.stochastic import model_series
 from tests.calibration.synth import PAPER_SIGN_AR4, ar_process, white
 
@@ -140,3 +146,38 @@ def test_paper_gyro_bias_logged_in_deg_per_s_is_caught() -> None:
     """Table 3's 0.28 deg/s bias, logged in deg/s and read as rad/s."""
     x = 0.2813 + np.random.default_rng(9).normal(0, 0.05, 4000)
     assert any("--unit deg/s" in w for w in prepare(x, RATE, "gyro_z", "rad/s").warnings)
+
+
+def test_record_of_exactly_the_minimum_is_accepted() -> None:
+    """200 samples were refused with "leaves 200 samples (need >= 200)"."""
+    x = white(0.001, RATE, 200, seed=1)
+    assert prepare(x, RATE, "accel_x").values.size == 200
+    with pytest.raises(ModelInputError, match=r"leaves 199 samples \(need >= 200\)"):
+        prepare(x, RATE, "accel_x", warmup_s=0.05)
+
+
+def test_warmup_longer_than_the_record_says_so() -> None:
+    """It said "leaves -96000 samples"."""
+    with pytest.raises(ModelInputError, match=r"^accel_x: warm-up of 5000 s is longer than the "):
+        prepare(white(0.001, RATE, 4000, seed=1), RATE, "accel_x", warmup_s=5000.0)
+    with pytest.raises(ModelInputError, match="warm-up must be >= 0 s"):
+        prepare(white(0.001, RATE, 4000, seed=1), RATE, "accel_x", warmup_s=-1.0)
+
+
+def test_constant_message_has_a_plain_number() -> None:
+    with pytest.raises(ModelInputError) as info:
+        prepare(np.full(1000, 0.5), RATE, "accel_x")
+    assert "constant (0.5);" in str(info.value)  # was "constant (np.float64(0.5))"
+
+
+def test_unit_for_gain_is_the_one_check_of_model_and_calibrate() -> None:
+    assert unit_for_gain(1 / 9.808, "m/s^2") == "g"  # local gravity, not standard: within 20 %
+    assert unit_for_gain(1000 / 9.80665, "m/s^2") == "mg"
+    assert unit_for_gain(180 / math.pi, "rad/s") == "deg/s"
+    assert unit_for_gain(-180 / math.pi, "rad/s") == "deg/s"  # and reversed
+    assert unit_for_gain(9.80665, "m/s^2", given="g") == "m/s^2"  # --unit g on m/s^2 data
+    assert unit_for_gain(3.0, "m/s^2") is None
+    assert unit_for_gain(0.0, "rad/s") is None
+    # the model's triad check names the same unit, and knows what --unit was given
+    in_g = triad_unit_warning({"accel_x": 0.0, "accel_y": 0.0, "accel_z": -96.2}, given="g")
+    assert in_g is not None and "--unit m/s^2" in in_g

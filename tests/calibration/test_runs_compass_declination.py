@@ -125,3 +125,14 @@ def test_wmm_refuses_dates_outside_its_life_span() -> None:
         declination_deg_at(51.08, -114.13, 1100.0, 1_204_329_600_000_000_000)  # 2008-03-01
     with pytest.raises(DeclinationError, match="no declination configured"):
         declination(None)
+
+
+def test_compass_that_never_turned_is_refused() -> None:
+    """400 points of noise around one spot: the fit found a 3.7-count "circle", rc 0."""
+    rng = np.random.default_rng(3)
+    x, y = 500 + rng.normal(0, 2, 400), -300 + rng.normal(0, 2, 400)
+    with pytest.raises(ModelInputError, match="not well above the noise"):
+        fit_ellipse(x, y)
+    # a real turn with 20 times more noise than the test above still fits (~2.3 deg rms)
+    _, x, y = _turn((120.0, -80.0), np.eye(2), noise=20.0)
+    assert math.degrees(fit_ellipse(x, y).heading_residual_rms_rad) < 5.0

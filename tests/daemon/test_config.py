@@ -111,3 +111,65 @@ def test_check_config_command(tmp_path: Path) -> None:
     )  # fmt: skip
     assert bad.returncode == 1
     assert "devices.imu.extra: unknown key" in bad.stderr
+
+
+BAD_AR_MODEL = '[axes.accel_x]\nunit = "m/s^2"\nkind = "ar"\n'  # kind ar, no coefficients
+# what `memsnav calibrate accel|gyro --output` writes: no noise model yet
+CALIBRATION_ONLY = (
+    "".join(f'[axes.{a}]\nunit = "m/s^2"\nbias = 0.02\n' for a in ("accel_x", "accel_y", "accel_z"))
+    + '[axes.gyro_z]\nunit = "rad/s"\nbias = 0.005\n'
+)
+
+
+@pytest.mark.parametrize(
+    ("model_text", "model_set", "named"),
+    [
+        (None, "paper-ar", "cannot read it (No such file or directory)"),
+        (BAD_AR_MODEL, "paper-ar", "axes.accel_x: kind ar needs ar_coefficients"),
+        ('[axes.gyro_z]\nunit = "rad/s"\n', "paper-rc", "sensor model has no axis 'accel_x'"),
+        (CALIBRATION_ONLY, "paper-ar", "accel_x: the model set needs ar_coefficients"),
+        (CALIBRATION_ONLY, "paper-gm", "accel_x: the model set needs gm_sigma"),
+        ("[axes.accel_x\n", "paper-ar", "at line 1"),  # not TOML
+    ],
+)
+def test_check_config_loads_the_sensor_model_as_the_daemon_does(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    model_text: str | None,
+    model_set: str,
+    named: str,
+) -> None:
+    """check-config said "valid" for a sensor model the daemon would refuse at start."""
+    from memsnav.cli import main
+
+    model = tmp_path / "model.toml"
+    if model_text is not None:
+        model.write_text(model_text)
+    config = tmp_path / "car.toml"
+    daemon = f'[daemon]\nsensor_model = "{model}"\n'
+    config.write_text(daemon + MINIMAL + f'[filter]\nmodel_set = "{model_set}"\n')
+    assert main(["check-config", str(config)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"invalid: {config}: daemon.sensor_model = '{model}': ")
+    assert named in err
+    assert len(err.splitlines()) == 1  # one line, no traceback
+    # the same file without the filter: the daemon does not load the model then
+    config.write_text(daemon.replace("[daemon]\n", "[daemon]\nrun_filter = false\n") + MINIMAL)
+    assert main(["check-config", str(config)]) == 0
+    assert "sensor model: not loaded" in capsys.readouterr().out
+
+
+def test_check_config_accepts_a_shipped_and_a_complete_model(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from memsnav.cli import main
+
+    shipped = REPO / "fusion" / "models" / "rga300ca-paper.toml"
+    for name in ("rga300ca-paper", str(shipped)):
+        config = tmp_path / "car.toml"
+        config.write_text(f'[daemon]\nsensor_model = "{name}"\n' + MINIMAL)
+        assert main(["check-config", str(config)]) == 0
+        assert f"sensor model: {name}" in capsys.readouterr().out
+    config.write_text('[daemon]\nsensor_model = "rga300ca-papr"\n' + MINIMAL)
+    assert main(["check-config", str(config)]) == 1
+    assert "no shipped sensor model 'rga300ca-papr'" in capsys.readouterr().err
