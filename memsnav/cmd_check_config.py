@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(mqtt, key)
         if mqtt.enabled and value is not None and not Path(value).is_file():
             problems.append(f"mqtt.{key}: {value} does not exist")
-    model_problem = _sensor_model_problem(config)
+    model_problem = sensor_model_problem(config)
     if model_problem is not None:
         problems.append(model_problem)
     if problems:
@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sensor_model_problem(config: Config) -> str | None:
+def sensor_model_problem(config: Config) -> str | None:
     """Why the daemon would fail to start its filter with this sensor model, or None."""
     if not config.daemon.run_filter:
         return None  # the daemon does not load the model then

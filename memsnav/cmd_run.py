@@ -11,6 +11,7 @@ from daemon.config import DEFAULT_PATH, load_config
 from daemon.logs import LogSetup
 from daemon.runtime import Daemon
 from drivers.tables import ConfigError
+from memsnav.cmd_check_config import sensor_model_problem
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,6 +28,10 @@ def run(args: argparse.Namespace) -> int:
         config = load_config(args.config)
     except ConfigError as exc:
         print(f"memsnav run: {exc}", file=sys.stderr)
+        return 2
+    problem = sensor_model_problem(config)  # as check-config: one line, not a traceback
+    if problem is not None:
+        print(f"memsnav run: {config.source}: {problem}", file=sys.stderr)
         return 2
     logs = LogSetup(config.daemon.log_level, config.daemon.log_file)
     try:

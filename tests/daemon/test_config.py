@@ -173,3 +173,19 @@ def test_check_config_accepts_a_shipped_and_a_complete_model(
     config.write_text('[daemon]\nsensor_model = "rga300ca-papr"\n' + MINIMAL)
     assert main(["check-config", str(config)]) == 1
     assert "no shipped sensor model 'rga300ca-papr'" in capsys.readouterr().err
+
+
+def test_the_daemon_refuses_a_bad_sensor_model_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from memsnav.cli import main
+
+    config = tmp_path / "car.toml"
+    missing = tmp_path / "nowhere.toml"
+    config.write_text(f'[daemon]\nsensor_model = "{missing}"\n' + MINIMAL)
+    assert main(["run", "--config", str(config)]) == 2  # was a FileNotFoundError traceback
+    err = capsys.readouterr().err
+    assert (
+        err == f"memsnav run: {config}: daemon.sensor_model = '{missing}': cannot read it "
+        "(No such file or directory)\n"
+    )
