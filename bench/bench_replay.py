@@ -135,6 +135,25 @@ def _budget(rate: float, imu: int, seconds: dict[str, float]) -> str:
     )
 
 
+def _split(cost: dict[float, tuple[int, float]]) -> str:
+    """The end-to-end time split into a cost per IMU sample and a cost of the rest.
+
+    The two drives differ only in the IMU rate: the GPS, compass, PPS, truth and
+    poses are the same, so a straight line through the two end-to-end times gives
+    what each IMU sample costs and what everything else costs per drive.
+    """
+    (n_low, t_low), (n_high, t_high) = cost[20.0], cost[100.0]
+    per_imu = (t_high - t_low) / (n_high - n_low)
+    rest = t_high - per_imu * n_high
+    return (
+        f"Split of the end-to-end time (a line through the two rates, same drive): each "
+        f"IMU sample costs {per_imu * 1e6:.1f} us, everything else (GPS, compass, PPS, "
+        f"truth, poses and their views, status) {rest:.2f} s per drive, which is "
+        f"{rest / n_high * 1e6:.1f} us per IMU sample at 100 Hz, against "
+        f"{1e6 / TARGET:.0f} us for everything."
+    )
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench replay", description=__doc__)
     parser.add_argument("--duration", type=float, default=180.0, help="driving time (s)")
@@ -142,6 +161,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     rows = []
     end_to_end: dict[float, float] = {}
+    cost: dict[float, tuple[int, float]] = {}  # rate -> (IMU samples, end-to-end CPU s)
     budgets: list[str] = []
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="memsnav-bench-replay-") as tmp:
@@ -174,6 +194,7 @@ def main(argv: list[str]) -> int:
                     f"| {span_s / seconds:,.0f}x |"
                 )
             end_to_end[rate] = imu / measured["end to end (memsnav replay)"]
+            cost[rate] = (imu, measured["end to end (memsnav replay)"])
             budgets.append(_budget(rate, imu, measured))
     ok = end_to_end[100.0] >= TARGET  # the issue's rate: ">= 500x real time at 100 Hz"
     markdown = "\n".join(
@@ -206,6 +227,8 @@ def main(argv: list[str]) -> int:
             "share (fusion), 'write' the recorder's FileWriter alone (protobuf payloads, MCAP "
             "records, zstd chunks; raw chunks encoded, where the replay copies their recorded "
             "payloads).",
+            "",
+            _split(cost),
         ]
     )
     write_section("replay", markdown)
