@@ -51,7 +51,11 @@ STATIC_END_S = 3.0
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--duration", type=float, default=90.0, help="seconds of simulated drive (default 90)"
+        "--duration",
+        type=float,
+        default=90.0,
+        help="seconds of simulated drive (default 90; at least about 26: a 12 s static "
+        "start, 10 s of driving and a 3 s static end)",
     )
     parser.add_argument("--seed", type=int, default=1, help="which parking-lot drive")
     parser.add_argument(
