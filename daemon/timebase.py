@@ -11,13 +11,18 @@ Whole seconds come from the receiver's time marks (NMEA ZDA/RMC/GGA, SiRF MID
 fix seen before it, plus one, and rejected when that fix is more than 1.1 s
 old (protocols.md section 5.5).  Once the line is fitted, edges are labelled
 by the line itself (it predicts each edge to microseconds), and the marks
-only cross-check it.
+only cross-check it, until they disagree with it by the same whole seconds for
+``reacquire_after`` edges in a row: then the line was labelled wrong at its
+start (messages more than a second late then, a cold receiver's default leap
+count) and is relabelled whole (``relabels``).  Off-line edges (a host clock
+step) widen the stated sigma by how far off they were until an edge fits again.
 
 Time qualities, best first: PPS_LOCKED (an edge accepted within
 ``lock_timeout_s``), PPS_HOLDOVER (extrapolated, sigma growing at
 ``holdover_drift_ppb``), NMEA_ONLY (a line fitted on the arrival of the
 receiver's first time message of each second, with ``nmea_sigma_ms``
-stated), FREE_RUNNING (host clock + an offset known at start), NONE.
+stated, growing by ``MAX_RATE_ERROR`` per second since the last mark),
+FREE_RUNNING (host clock + an offset known at start), NONE.
 Whichever of PPS holdover and NMEA-only has the smaller sigma is used.
 
 Pure and deterministic: time only comes in through the arguments.
@@ -35,6 +40,7 @@ from typing import NamedTuple
 from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, leap_seconds_at_utc
 from drivers.records import ClockState, GpsTimeMark, PpsEdge, TimeQuality
 
+MARK_REPEAT_S = 2  # a mark up to this many seconds before the last is a repeat (dropped)
 MAX_RATE_ERROR = 500e-6  # a host clock is never off by more than this (crystal + NTP slew)
 NMEA_STEP_SIGMAS = 5.0  # a time mark this many nmea_sigma off the NMEA line is held out
 
@@ -97,6 +103,13 @@ class _Line:
         self.points.append((host_ns, gps_ns))
         self._fit()
 
+    def shift(self, gps_ns: int) -> None:
+        """Every point's GPS time moved by ``gps_ns`` (whole seconds relabelled)."""
+        moved = [(h, g + gps_ns) for h, g in self.points]
+        self.points.clear()
+        self.points.extend(moved)
+        self._fit()
+
     def _fit(self) -> None:
         pts = self.points
         h0, g0 = pts[-1]
@@ -139,6 +152,7 @@ class TimebaseStats:
     pps_rejected: dict[str, int] = field(default_factory=dict)
     marks: int = 0
     marks_disagreeing: int = 0  # mark-derived label != line label (counted, line wins)
+    relabels: int = 0  # the line relabelled: the marks disagreed alike for reacquire_after
     reacquisitions: int = 0
     leap_changes: int = 0
     nmea_outliers: int = 0  # marks held out of the NMEA line (a late read)
@@ -160,6 +174,8 @@ class Timebase:
         self._last_edge_host: int | None = None
         self._last_label_s: int | None = None
         self._off_line = 0
+        self._off_by_ns = 0  # how far the off-line edges since the last fitting one were
+        self._disagreeing = (0, 0)  # (seconds the marks say more than the line, edges)
         self._nmea_held: tuple[int, int] | None = None  # the last mark held out of the line
         # Recent marks as (host_ns of first arrival, gps second): the latch of gpsd.
         self._marks: deque[tuple[int, int, int]] = deque(maxlen=8)  # (host, gps_s, frac_ns)
@@ -193,8 +209,12 @@ class Timebase:
             self._note_stated_leap(mark)
         gps_ns = self._mark_gps_ns(mark)
         sec, frac = divmod(gps_ns, NS_PER_S)
-        if self._last_mark_s is not None and sec <= self._last_mark_s:
+        last = self._last_mark_s
+        if last is not None and last - MARK_REPEAT_S <= sec <= last:
             return  # the same second again (GGA after RMC): gpsd latches only the first
+        # A mark far behind the last one is taken as new: that last one was wrong (a date
+        # corrupted past its checksum, a receiver restarting ahead), and keeping it as the
+        # latch would drop every mark until true time passed it.
         self._last_mark_s = sec
         self._marks.append((host_ns, sec, frac))
         if frac == 0 or mark.pps_aligned:
@@ -337,6 +357,7 @@ class Timebase:
             else round((host_ns - self._last_edge_host) / 1e9, 3),
             "time_marks": self.stats.marks,
             "marks_disagreeing": self.stats.marks_disagreeing,
+            "relabels": self.stats.relabels,
             "reacquisitions": self.stats.reacquisitions,
             "nmea_outliers": self.stats.nmea_outliers,
             "nmea_restarts": self.stats.nmea_restarts,
@@ -349,7 +370,8 @@ class Timebase:
         pps = self._pps
         if len(pps.points) >= 2 and self._last_edge_host is not None:
             since = host_ns - self._last_edge_host
-            sigma = pps.sigma_ns(host_ns, floor_ns=1000.0)
+            # off-line edges since the last fitting one: the host clock may have stepped
+            sigma = max(pps.sigma_ns(host_ns, floor_ns=1000.0), float(self._off_by_ns))
             if since <= self._lock_timeout_ns:
                 best = (pps.gps(host_ns), TimeQuality.PPS_LOCKED, round(sigma))
             else:
@@ -358,7 +380,11 @@ class Timebase:
         line = self._nmea
         if line.points and (best is None or best[2] > self._nmea_sigma_ns):
             gps_ns = line.gps(host_ns) if len(line.points) >= 2 else _offset_only(line, host_ns)
-            best = (gps_ns, TimeQuality.NMEA_ONLY, round(self._nmea_sigma_ns))
+            # without new marks the line is extrapolated: a host clock off by up to
+            # MAX_RATE_ERROR moves it that much per second of age
+            age = max(0, host_ns - line.points[-1][0])
+            sigma = self._nmea_sigma_ns + MAX_RATE_ERROR * age
+            best = (gps_ns, TimeQuality.NMEA_ONLY, round(sigma))
         return best
 
     def _label(self, h: int) -> int | None:
@@ -374,11 +400,11 @@ class Timebase:
             tolerance = max(self._pps_tolerance_ns, 6 * sigma)
             if off <= tolerance:
                 self._off_line = 0
-                if from_fix is not None and from_fix != sec:
-                    self.stats.marks_disagreeing += 1
-                return int(sec)
+                self._off_by_ns = 0
+                return self._agreed_label(int(sec), from_fix)
             self.stats.reject("off-line")
             self._off_line += 1
+            self._off_by_ns = max(self._off_by_ns, off)  # widens sigma until an edge fits
             if self._off_line < self.config.reacquire_after:
                 return None
             # The line no longer describes the edges (host clock stepped? wrong start?).
@@ -403,6 +429,28 @@ class Timebase:
                 line.points.clear()
                 self._last_edge_host = None
                 self._last_label_s = None
+        return from_fix
+
+    def _agreed_label(self, sec: int, from_fix: int | None) -> int:
+        """The line's label of an edge, unless the receiver's messages have said another
+        second, by the same amount, for ``reacquire_after`` edges in a row: then the line
+        was labelled wrong at its start (messages more than a second late then, or a cold
+        receiver's default leap count) and is relabelled whole, as gpsd labels every edge
+        from the current fix."""
+        if from_fix is None or from_fix == sec:
+            self._disagreeing = (0, 0)
+            return sec
+        self.stats.marks_disagreeing += 1
+        delta = from_fix - sec
+        run = self._disagreeing[1] + 1 if self._disagreeing[0] == delta else 1
+        self._disagreeing = (delta, run)
+        if run < self.config.reacquire_after:
+            return sec
+        self.stats.relabels += 1
+        self._disagreeing = (0, 0)
+        self._pps.shift(delta * NS_PER_S)
+        if self._last_label_s is not None:
+            self._last_label_s += delta
         return from_fix
 
     def _fix_label(self, h: int) -> tuple[int | None, str]:

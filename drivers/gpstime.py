@@ -40,8 +40,17 @@ def leap_seconds_at_utc(utc_ns: int) -> int:
 def gps_to_utc_ns(week: int, tow_s: float, leap_seconds: int | None = None) -> int:
     """Full GPS week + time of week -> UTC ns.  Uses the table when leap is unknown."""
     gps_ns = week * WEEK_NS + round(tow_s * NS_PER_S)
-    approx_utc = GPS_EPOCH_UTC_NS + gps_ns - 18 * NS_PER_S
-    leap = leap_seconds if leap_seconds is not None else leap_seconds_at_utc(approx_utc)
+    if leap_seconds is not None:
+        return GPS_EPOCH_UTC_NS + gps_ns - leap_seconds * NS_PER_S
+    # The table is keyed on UTC, which depends on the leap count: start from today's count
+    # and look again until it holds (twice at most; a fixed guess of 18 s was 1 s off for
+    # up to 5 s after every leap second before 2017).
+    leap = 18
+    for _ in range(3):
+        found = leap_seconds_at_utc(GPS_EPOCH_UTC_NS + gps_ns - leap * NS_PER_S)
+        if found == leap:
+            break
+        leap = found
     return GPS_EPOCH_UTC_NS + gps_ns - leap * NS_PER_S
 
 

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from daemon.arrival import PeriodicSmoother
-from daemon.timebase import Timebase, TimebaseConfig, _Line, _offset_only
+from daemon.timebase import MAX_RATE_ERROR, Timebase, TimebaseConfig, _Line, _offset_only
 from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, utc_datetime_to_ns
 from drivers.records import GpsTimeMark, PpsEdge, Stamp, TimeQuality
 from tests.daemon.clocksim import ClockSim
@@ -137,8 +137,68 @@ def test_nmea_only_states_its_larger_uncertainty() -> None:
     out = run_sim(sim, cfg)
     samples = [(err, q, s) for t, err, q, s in out["imu"] if t > 5]
     assert all(q == TimeQuality.NMEA_ONLY for _, q, _ in samples)
-    assert all(s == 50_000_000 for _, _, s in samples)
+    # 50 ms, and 0.5 ms more per second since the last mark (a host clock off by 500 ppm)
+    assert all(50_000_000 <= s <= 50_600_000 for _, _, s in samples)
     assert _rms([e for e, _, _ in samples]) < 50_000_000
+
+
+def _feed(tb: Timebase, seconds: range, mark_offset_s: int = 0, late_s: float = 0.15) -> None:
+    """PPS edges on a host clock 100 ppm fast, each with its second's time mark after it
+    (late_s after the edge, stating mark_offset_s more than the truth)."""
+    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
+    for k in seconds:
+        host = 10**12 + round(k * NS_PER_S * (1 + 100e-6))
+        tb.pps(PpsEdge(host_ns=host, sequence=k, source="t"))
+        mark = GpsTimeMark(Stamp(host), "t", utc0 + (k + mark_offset_s) * NS_PER_S)
+        tb.time_mark(mark, host + round(late_s * NS_PER_S))
+
+
+def _error_s(tb: Timebase, k: int) -> float:
+    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
+    host = 10**12 + round((k + 0.5) * NS_PER_S * (1 + 100e-6))
+    found = tb.to_utc(host)
+    assert found is not None
+    return (found[0] - (utc0 + round((k + 0.5) * NS_PER_S))) / NS_PER_S
+
+
+def test_a_line_labelled_a_second_off_at_its_start_is_relabelled() -> None:
+    # A cold receiver states a wrong second (a default leap count) while the PPS line
+    # locks; once its messages are right, they disagree alike at every edge: the line
+    # was kept wrong for good (a whole second off with a microsecond sigma)
+    tb = Timebase(TimebaseConfig())
+    _feed(tb, range(30), mark_offset_s=-3)
+    assert abs(_error_s(tb, 29) + 3.0) < 1e-3  # locked 3 s off, as the receiver said
+    _feed(tb, range(30, 60))
+    assert tb.stats.relabels == 1
+    assert abs(_error_s(tb, 59)) < 1e-4
+    assert tb.to_utc(10**12)[1] == TimeQuality.PPS_LOCKED  # type: ignore[index]
+
+
+def test_one_time_mark_far_in_the_future_does_not_freeze_the_marks() -> None:
+    # a date corrupted past its checksum (or a receiver restarting ahead): the marks
+    # after it were all dropped as "the same second again" until true time passed it
+    tb = Timebase(TimebaseConfig())
+    _feed(tb, range(20))
+    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
+    tb.time_mark(GpsTimeMark(Stamp(0), "t", utc0 + 10 * 365 * 86400 * NS_PER_S), 10**12)
+    marks = tb.stats.marks
+    _feed(tb, range(20, 40))
+    assert tb.stats.marks == marks + 20
+    assert tb._marks[-1][1] > 0 and abs(_error_s(tb, 39)) < 1e-4
+    assert tb.stats.pps_rejected.get("fix-too-old", 0) == 0
+
+
+def test_nmea_only_sigma_grows_while_no_marks_come() -> None:
+    tb = Timebase(TimebaseConfig(nmea_sigma_ms=100.0))
+    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
+    for k in range(30):
+        host = 10**12 + k * NS_PER_S
+        tb.time_mark(GpsTimeMark(Stamp(host), "t", utc0 + k * NS_PER_S), host + 175_000_000)
+    last = 10**12 + 29 * NS_PER_S + 175_000_000
+    fresh, stale = tb.to_utc(last), tb.to_utc(last + 600 * NS_PER_S)
+    assert fresh is not None and stale is not None
+    assert fresh[2] == 100_000_000
+    assert stale[2] == 100_000_000 + round(MAX_RATE_ERROR * 600 * NS_PER_S)  # +300 ms
 
 
 def _edge_labels_ok(sim: ClockSim) -> list[tuple[int, int]]:
@@ -224,7 +284,7 @@ def _old_gps(tb: Timebase, host_ns: int) -> tuple[int, TimeQuality, int] | None:
     best: tuple[int, TimeQuality, int] | None = None
     if len(tb._pps.points) >= 2 and tb._last_edge_host is not None:
         since = host_ns - tb._last_edge_host
-        sigma = tb._pps.sigma_ns(host_ns, floor_ns=1000.0)
+        sigma = max(tb._pps.sigma_ns(host_ns, floor_ns=1000.0), float(tb._off_by_ns))
         if since <= cfg.lock_timeout_s * 1e9:
             best = (tb._pps.gps(host_ns), TimeQuality.PPS_LOCKED, round(sigma))
         else:
@@ -233,7 +293,9 @@ def _old_gps(tb: Timebase, host_ns: int) -> tuple[int, TimeQuality, int] | None:
     if tb._nmea.points and (best is None or best[2] > cfg.nmea_sigma_ms * 1e6):
         line = tb._nmea
         gps_ns = line.gps(host_ns) if len(line.points) >= 2 else _offset_only(line, host_ns)
-        best = (gps_ns, TimeQuality.NMEA_ONLY, round(cfg.nmea_sigma_ms * 1e6))
+        age = max(0, host_ns - line.points[-1][0])
+        sigma = cfg.nmea_sigma_ms * 1e6 + MAX_RATE_ERROR * age
+        best = (gps_ns, TimeQuality.NMEA_ONLY, round(sigma))
     return best
 
 

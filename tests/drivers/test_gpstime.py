@@ -33,3 +33,12 @@ def test_week_rollover_resolved_against_reference() -> None:
 def test_iso_format() -> None:
     utc = gpstime.utc_datetime_to_ns(dt.datetime(2019, 4, 7, 23, 59, 59))
     assert gpstime.utc_ns_to_iso(utc) == "2019-04-07T23:59:59.000Z"
+
+
+def test_gps_to_utc_right_after_every_leap_second() -> None:
+    # the leap count was looked up at GPS - 18 s, 1 s off for up to 5 s after each leap
+    # second before 2017 (the importers' times of old drives)
+    for y, m in ((1981, 7), (1999, 1), (2012, 7), (2015, 7), (2017, 1)):
+        utc = gpstime.utc_datetime_to_ns(dt.datetime(y, m, 1, 0, 0, 0, 500_000, tzinfo=dt.UTC))
+        week, tow = gpstime.utc_to_gps(utc)
+        assert gpstime.gps_to_utc_ns(week, tow) == utc, (y, m)
