@@ -198,6 +198,9 @@ class Navigator:
         self._imu_gap_s = config.imu_gap_s
         self.imu_gaps = 0  # gaps in the IMU stream coasted through (_coast)
         self.ahead_of_imu = 0  # measurements left out while the IMU stream had stopped
+        self.repeated_fixes = 0  # GPS fixes of an epoch already applied, left out
+        self._start_sigma_ne = (0.0, 0.0)  # of the fix the start position came from
+        self._last_fix_ns: int | None = None
         self._unseen: Matrix | None = None  # the process noise a gap adds to its window
         self._ar_t0_ns = 0
         self._ar_ticks = [0] * len(self.blocks)
@@ -228,7 +231,9 @@ class Navigator:
     def _initial_covariance(self, tilt_sigma_rad: float = math.radians(0.3)) -> Matrix:
         c = self.config
         P = np.zeros((self.dim, self.dim))
-        P[N, N] = P[E, E] = c.initial_position_sigma_m**2
+        sn, se = self._start_sigma_ne  # the fix the position came from (_take_position)
+        P[N, N] = max(c.initial_position_sigma_m, sn) ** 2
+        P[E, E] = max(c.initial_position_sigma_m, se) ** 2
         P[VN, VN] = P[VE, VE] = c.initial_velocity_sigma_mps**2
         P[PSI, PSI] = math.radians(c.initial_heading_sigma_deg) ** 2
         if self.tilt:
@@ -346,7 +351,8 @@ class Navigator:
         stream has stopped, and the state is not at the measurement's time.  It is counted
         and left out: applied from seconds back, it is refused by the gate, and every
         re-acquisition then scales P up, fix after fix, until P overflows."""
-        if lead_s <= self._imu_gap_s:
+        # the IMU's configured time offset moves every measurement by as much against it
+        if lead_s <= self._imu_gap_s + abs(self._offset_ns) * 1e-9:
             return False
         self.ahead_of_imu += 1
         return True
@@ -641,7 +647,7 @@ class Navigator:
         north, east = to_ne(fix.lat_rad, fix.lon_rad, *self.origin)
         self._detector.gps(fix.stamp.time_ns, fix.speed_mps)
         if self.phase is STATIC_INIT:
-            self.n, self.e = north, east
+            self._take_position(fix, north, east)
             if self._moving_start(fix):
                 return self._try_gps_heading(fix, north, east)
             if self._moving_from is None and (
@@ -657,11 +663,12 @@ class Navigator:
         lead = (fix.stamp.time_ns - self.time_ns) * 1e-9  # fix time relative to the filter
         if self._ahead_of_imu(lead):
             return False
+        if fix.stamp.time_ns == self._last_fix_ns:  # the same epoch again (NMEA and SiRF)
+            self.repeated_fixes += 1
+            return False
+        self._last_fix_ns = fix.stamp.time_ns
         if self.aids.gps_position:
-            sigma = c.gps_position_sigma_m
-            sn = sigma if sigma is not None else (fix.sigma_n_m or 5.0)
-            se = sigma if sigma is not None else (fix.sigma_e_m or 5.0)
-            sn, se = max(sn, c.gps_position_sigma_floor_m), max(se, c.gps_position_sigma_floor_m)
+            sn, se = self._fix_sigma_ne(fix)
             z = np.array([north - (self.n + self.vn * lead), east - (self.e + self.ve * lead)])
             H = np.zeros((2, self.dim))
             H[0, N] = H[1, E] = 1.0
@@ -803,7 +810,10 @@ class Navigator:
         self._init_count += 1
         self._init_gyro.add(t, wb[2])
         self._init_accel.add(t, math.sqrt(fb[0] ** 2 + fb[1] ** 2 + fb[2] ** 2))
-        if self._init_gyro.count > 10:
+        # a spread once the window has filled (it held > 10 samples only above ~20 Hz: at
+        # the paper's 20 Hz a slightly slow IMU clock left ZUPT and ZARU off for good)
+        window_ns = self.config.standstill.window_s * 1e9
+        if t - self._init_start_ns >= window_ns and self._init_gyro.count >= 3:
             self._gyro_spreads.append(self._init_gyro.std)
             self._accel_spreads.append(self._init_accel.std)
         self.time_ns = t
@@ -902,6 +912,9 @@ class Navigator:
             self._detector.calibrate(
                 float(np.median(self._gyro_spreads)), float(np.median(self._accel_spreads))
             )
+        else:  # too short or too sparse to measure a spread: the model's white noise
+            span_s = max((t - (self._init_start_ns or t)) * 1e-9, 1e-3)
+            self._calibrate_detector_from_model(self._init_count / span_s)
         self.P = self._initial_covariance()
         self._ar_t0_ns = t
         self.time_ns = t
@@ -912,15 +925,34 @@ class Navigator:
             self.psi = wrap(magnetic + self._declination)
             self._start(t)
 
+    def _fix_sigma_ne(self, fix: GpsFix) -> tuple[float, float]:
+        """The north and east 1-sigma a fix's position is taken with."""
+        c = self.config
+        sigma = c.gps_position_sigma_m
+        sn = sigma if sigma is not None else (fix.sigma_n_m or 5.0)
+        se = sigma if sigma is not None else (fix.sigma_e_m or 5.0)
+        return max(sn, c.gps_position_sigma_floor_m), max(se, c.gps_position_sigma_floor_m)
+
+    def _take_position(self, fix: GpsFix, north: float, east: float) -> None:
+        """The position of the filter's start is that fix's: so is its uncertainty (1 m
+        whatever the fix was made the first poses look 3-4 sigma off)."""
+        self.n, self.e = north, east
+        self._start_sigma_ne = self._fix_sigma_ne(fix)
+        if self.P.size:
+            floor = self.config.initial_position_sigma_m
+            self.P[N, N] = max(floor, self._start_sigma_ne[0]) ** 2
+            self.P[E, E] = max(floor, self._start_sigma_ne[1]) ** 2
+
     def _try_gps_heading(self, fix: GpsFix, north: float, east: float) -> bool:
         if self.config.heading_init == "compass" and self.declination_error is None:
-            self.n, self.e = north, east
+            self._take_position(fix, north, east)
             return True
         if fix.vel_n is None or fix.vel_e is None:
-            self.n, self.e = north, east
+            self._take_position(fix, north, east)
             return True
         speed = math.hypot(fix.vel_n, fix.vel_e)
-        self.n, self.e, self.vn, self.ve = north, east, fix.vel_n, fix.vel_e
+        self._take_position(fix, north, east)
+        self.vn, self.ve = fix.vel_n, fix.vel_e
         if speed < self.config.heading_init_speed_mps:
             return True
         self.psi = math.atan2(fix.vel_e, fix.vel_n)

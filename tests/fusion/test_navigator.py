@@ -172,6 +172,37 @@ def test_a_gap_in_the_imu_stream_is_coasted_through(
     assert horizontal_rms(after, drive) < 1.5 * gps_rms  # back to the GPS's accuracy
 
 
+@pytest.mark.parametrize("rate_hz", [10.0, 15.0])
+def test_the_standstill_aids_work_at_low_imu_rates(rate_hz: float) -> None:
+    # the detector's reference spreads were measured only from windows of > 10 samples:
+    # at 10 Hz never, at the paper's 20 Hz only with an IMU clock a little fast
+    traj = paper_drive(5, duration_s=150, static_start_s=30)
+    slow = simulate_drive(traj, SM, seed=5, imu_rate_hz=rate_hz)
+    cfg = config(slow, "full")
+    nav = Navigator(cfg, SM)
+    offline.run(offline.merge(slow.imu, slow.gps, slow.compass), cfg, SM, navigator=nav)
+    kinds = {r.kind for r in nav.nis_log}
+    assert {"zupt", "zaru"} <= kinds
+
+
+def test_a_fix_given_twice_is_applied_once(drive: SimulatedDrive) -> None:
+    # the same epoch from NMEA and SiRF on one receiver: applied twice, it halved R
+    cfg = config(drive, "paper-ar")
+    once, twice = Navigator(cfg, SM), Navigator(cfg, SM)
+    a = offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=once)
+    doubled = [f for fix in drive.gps for f in (fix, fix)]
+    b = offline.run(offline.merge(drive.imu, doubled, drive.compass), cfg, SM, navigator=twice)
+    assert twice.repeated_fixes >= len(drive.gps) - 40  # those after the start
+    assert [(p.north_m, p.sigma_north_m) for p in a] == [(p.north_m, p.sigma_north_m) for p in b]
+
+
+def test_the_start_position_is_as_uncertain_as_the_fix_it_came_from(drive: SimulatedDrive) -> None:
+    cfg = config(drive, "paper-ar", gps_position_sigma_m=3.0)
+    nav = Navigator(cfg, SM)
+    poses = offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    assert poses[0].sigma_north_m >= 2.9 and poses[0].sigma_east_m >= 2.9  # was 1 m
+
+
 def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDrive) -> None:
     records = offline.merge(drive.imu, drive.gps, drive.compass)
     configured = offline.run(records, config(drive, "paper-gm"), SM)
