@@ -37,7 +37,10 @@ def written_when_finished(path: Path) -> Iterator[PartialFile]:
         if out.keep:
             os.replace(partial, path)
     finally:
-        out.file.close()
+        # closing flushes the buffer, which fails on a full disk: the partial file goes
+        # all the same
+        with contextlib.suppress(OSError):
+            out.file.close()
         partial.unlink(missing_ok=True)
 
 

@@ -353,6 +353,8 @@ class RecorderStats:
     bytes_written: int = 0  # in finished files plus the current file at its last flush
     dropped_queue_full: int = 0
     dropped_not_recording: int = 0
+    lost_at_write_error: int = 0  # written since the last good flush when a write failed,
+    # or into a file deleted under the recorder: not on disk
     rejected: int = 0  # items that could not be encoded (a caller's bug), skipped
     queue_high_water: int = 0
     flushes: int = 0
@@ -361,7 +363,7 @@ class RecorderStats:
 
     @property
     def dropped(self) -> int:
-        return self.dropped_queue_full + self.dropped_not_recording
+        return self.dropped_queue_full + self.dropped_not_recording + self.lost_at_write_error
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -375,6 +377,7 @@ class RecorderStats:
             "dropped": self.dropped,
             "dropped_queue_full": self.dropped_queue_full,
             "dropped_not_recording": self.dropped_not_recording,
+            "lost_at_write_error": self.lost_at_write_error,
             "rejected": self.rejected,
             "queue_high_water": self.queue_high_water,
             "flushes": self.flushes,
@@ -443,6 +446,7 @@ class Recorder:
         self._sequence = 0
         self._directory = Path(config.directory)
         self._on_fallback = False
+        self._since_flush = 0  # items written since the last good flush (at risk on an error)
         self._closed = False
         self._reported_drops = 0
         self._next_space_check = 0.0
@@ -563,8 +567,7 @@ class Recorder:
             self._metadata[item[1]] = item[2]
             op = "write_metadata"
         if op == _ROTATE:
-            if self._file is not None:
-                self._finish_file()
+            if self._file is not None and self._finish_file():
                 self._open_file()
             return
         if self._file is None:
@@ -582,6 +585,7 @@ class Recorder:
                 log.error("recorder: %s rejected: %r", op, exc)
             return
         self.stats.items_written += 1
+        self._since_flush += 1
 
     def _tick(self, now: float) -> None:
         self._report_drops()
@@ -592,7 +596,10 @@ class Recorder:
         except OSError as exc:
             self._write_failed(exc)
             return
+        self._since_flush = 0
         self.stats.flushes += 1
+        if self._file_deleted():  # an fstat per flush
+            return
         self.stats.bytes_written = self._finished_bytes + self._file.size
         cfg = self.config
         if cfg.rotate_size_mb and self._file.size >= cfg.rotate_size_mb * _MB:
@@ -601,13 +608,37 @@ class Recorder:
             self._rotate_now("duration")
         if now >= self._next_space_check:
             self._next_space_check = now + cfg.free_space_check_s
-            if not self._enough_space(self._directory):
-                self._finish_file()  # cleanly, before the disk is actually full
+            # cleanly, before the disk is actually full (a finish that fails has failed
+            # over already)
+            if not self._enough_space(self._directory) and self._finish_file():
                 self._failover()
 
     def _rotate_now(self, reason: str) -> None:
-        self._finish_file()
-        self._open_file(reason)
+        if self._finish_file():  # one that fails has failed over, with a file open
+            self._open_file(reason)
+
+    def _file_deleted(self) -> bool:
+        """The recording file (or its directory) deleted under the recorder: its writes go
+        on succeeding into an unlinked file that no one will ever read.  Counted as lost,
+        reported, and recording goes on in a new file (the directory made again)."""
+        assert self._file is not None
+        try:
+            linked = os.fstat(self._file.stream.fileno()).st_nlink > 0
+        except (OSError, ValueError):
+            return False  # the next write tells
+        if linked:
+            return False
+        path, lost = self._file_path, sum(self._file.counts.values())
+        self.stats.lost_at_write_error += lost
+        self.stats.items_written -= lost
+        message = f"{path} was deleted while recording: {lost} messages lost"
+        log.error("recorder: %s", message)
+        self.stats.errors.append(message)
+        self._since_flush = 0
+        self._abandon_file(counted=False)
+        self._report("error", error=message, path=str(path))
+        self._open_file("file deleted")
+        return True
 
     def _report_drops(self) -> None:
         """Report queue overflows as they happen (drops while stopped were reported
@@ -687,9 +718,11 @@ class Recorder:
         self._report("error", error=str(exc), directory=str(directory))
         self._failover()
 
-    def _finish_file(self) -> None:
+    def _finish_file(self) -> bool:
+        """Finish the current file; False when that failed (then _write_failed has
+        abandoned it and failed over)."""
         if self._file is None:
-            return
+            return True
         file, path = self._file, self._file_path
         try:
             file.finish()
@@ -699,7 +732,8 @@ class Recorder:
             file.stream.close()
         except OSError as exc:
             self._write_failed(exc)
-            return
+            return False
+        self._since_flush = 0
         self._finished_bytes += size
         self.stats.bytes_written = self._finished_bytes
         self.stats.messages_by_topic.update(file.counts)
@@ -707,12 +741,14 @@ class Recorder:
         self._file_path = None
         self.stats.current_file = None
         self._report("file_closed", path=str(path), messages=sum(file.counts.values()), bytes=size)
+        return True
 
-    def _abandon_file(self) -> None:
+    def _abandon_file(self, counted: bool = True) -> None:
         """Drop the current file after an error; what was flushed stays recoverable."""
         if self._file is None:
             return
-        self.stats.messages_by_topic.update(self._file.counts)
+        if counted:
+            self.stats.messages_by_topic.update(self._file.counts)
         with contextlib.suppress(OSError, ValueError):
             self._finished_bytes += self._file.size
         with contextlib.suppress(OSError, ValueError):
@@ -725,6 +761,11 @@ class Recorder:
         path = self._file_path
         log.error("recorder: write to %s failed: %s", path, exc)
         self.stats.errors.append(f"{path}: {exc}")
+        # what came since the last good flush sat in the open chunk or the stream's
+        # buffer: not on disk (an upper bound: part of it may have reached the OS)
+        self.stats.lost_at_write_error += self._since_flush
+        self.stats.items_written -= self._since_flush
+        self._since_flush = 0
         self._abandon_file()
         self._report("error", error=str(exc), path=str(path), errno=exc.errno)
         self._failover()

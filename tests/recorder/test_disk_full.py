@@ -166,3 +166,76 @@ def test_malformed_item_is_rejected_and_recording_goes_on(tmp_path: Path) -> Non
     summary = rec.close()
     assert summary["rejected"] == 1 and summary["state"] == "closed"
     assert [x.data for x in primary_items(summary["files"][0])] == [b"fine"]
+
+
+def _on_a_filling_tmpfs(tmp_path: Path, scenario: str) -> dict[str, Any]:
+    """tests.recorder.tmpfs_child in its own mount namespace (root, as CI runs)."""
+    args = ["unshare", "--mount", "--propagation", "private", sys.executable, "-m",
+            "tests.recorder.tmpfs_child", str(tmp_path / "disk"), scenario]  # fmt: skip
+    proc = subprocess.run(args, cwd=REPO, capture_output=True, text=True, timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr
+    result: dict[str, Any] = json.loads(proc.stdout.splitlines()[-1])
+    return result
+
+
+def test_a_failover_whose_finish_fails_keeps_recording_and_says_so(tmp_path: Path) -> None:
+    # the low-space check finished the file on the full disk: that failure failed over
+    # already, and the second failover then reported "stopped" while a file was open
+    result = _on_a_filling_tmpfs(tmp_path, "low-space")
+    events = [s["event"] for s in result["statuses"]]
+    assert "fallback" in events and "stopped" not in events
+    after = result["statuses"][events.index("fallback") :]
+    assert all(s["state"] == "recording" for s in after if s["event"] != "closed")
+    assert any(f["path"].startswith(str(tmp_path / "disk" / "fallback")) for f in result["files"])
+
+
+def test_every_file_after_a_failed_rotation_is_finished(tmp_path: Path) -> None:
+    # a rotation whose finish failed opened a second file over the fallback's first,
+    # which was never finished nor closed
+    result = _on_a_filling_tmpfs(tmp_path, "rotation")
+    fallback = [f for f in result["files"] if "/fallback/" in f["path"]]
+    assert len(fallback) > 3
+    assert all(f["finished"] for f in fallback), [f for f in fallback if not f["finished"]]
+    opened = [s["path"] for s in result["statuses"] if s["event"] == "file_opened"]
+    closed = [s["path"] for s in result["statuses"] if s["event"] == "file_closed"]
+    assert [p for p in opened if "/fallback/" in p] == [p for p in closed if "/fallback/" in p]
+
+
+def test_messages_lost_at_a_write_error_are_counted(tmp_path: Path) -> None:
+    result = _on_a_filling_tmpfs(tmp_path, "write-error")
+    summary = result["summary"]
+    assert summary["lost_at_write_error"] > 0
+    assert summary["items_written"] + summary["dropped"] == result["sent"]
+    # what the files hold is at least what the recorder says reached them, less its own
+    # status messages; and never more than what was sent
+    held = sum(f["messages"] for f in result["files"] if f["finished"])
+    assert held <= result["sent"] + 200
+
+
+def test_a_recording_deleted_under_the_recorder_is_reported_and_recording_goes_on(
+    tmp_path: Path,
+) -> None:
+    # writes into an unlinked file never fail: the recorder went on into it, reporting
+    # nothing, until its next rotation (an hour by default)
+    import shutil
+
+    statuses: list[dict[str, Any]] = []
+    rec_dir = tmp_path / "rec"
+    config = RecorderConfig(directory=str(rec_dir), min_free_mb=0, flush_interval_s=0.05)
+    rec = Recorder(config, on_status=statuses.append)
+    for i in range(50):
+        rec.write_raw(RawChunk("imu", i, b"before"))
+    time.sleep(0.3)
+    shutil.rmtree(rec_dir)
+    time.sleep(0.3)
+    for i in range(50):
+        rec.write_raw(RawChunk("imu", 100 + i, b"after"))
+    summary = rec.close()
+    errors = [s for s in statuses if s["event"] == "error"]
+    assert errors and "was deleted while recording" in errors[0]["error"]
+    # the 50 chunks and the recorder's own status message of the file's opening
+    assert summary["lost_at_write_error"] == 51 == summary["dropped"]
+    (file,) = rec_dir.glob("*.mcap")  # the directory made again, a new file in it
+    from recorder.reader import read_messages
+
+    assert [m.record.data for m in read_messages(file, ["/imu/raw"])] == [b"after"] * 50
