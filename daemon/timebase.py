@@ -16,6 +16,8 @@ only cross-check it, until they disagree with it by the same whole seconds for
 start (messages more than a second late then, a cold receiver's default leap
 count) and is relabelled whole (``relabels``).  Off-line edges (a host clock
 step) widen the stated sigma by how far off they were until an edge fits again.
+Edges the marks place mid-second (a trailing edge: the line's polarity wrong) are
+refused as ``off-phase``.
 
 Time qualities, best first: PPS_LOCKED (an edge accepted within
 ``lock_timeout_s``), PPS_HOLDOVER (extrapolated, sigma growing at
@@ -41,6 +43,11 @@ from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, leap_seconds_at
 from drivers.records import ClockState, GpsTimeMark, PpsEdge, TimeQuality
 
 MARK_REPEAT_S = 2  # a mark up to this many seconds before the last is a repeat (dropped)
+# an edge the NMEA line puts further than this from its second's start is not its edge
+# (the line is biased by as much as nmea_delay_ms is off: 0.45 s leaves it 0-0.6 s)
+PHASE_LIMIT_S = 0.45
+OFF_SECOND_S = 0.2  # ... and one this far from any whole second is not on a second
+PHASE_MARKS_NS = 8 * NS_PER_S  # the marks the phase is taken from: the last 8 s
 MAX_RATE_ERROR = 500e-6  # a host clock is never off by more than this (crystal + NTP slew)
 NMEA_STEP_SIGMAS = 5.0  # a time mark this many nmea_sigma off the NMEA line is held out
 
@@ -176,6 +183,7 @@ class Timebase:
         self._off_line = 0
         self._off_by_ns = 0  # how far the off-line edges since the last fitting one were
         self._disagreeing = (0, 0)  # (seconds the marks say more than the line, edges)
+        self._off_phase_run = 0  # off-phase edges in a row
         self._nmea_held: tuple[int, int] | None = None  # the last mark held out of the line
         # Recent marks as (host_ns of first arrival, gps second): the latch of gpsd.
         self._marks: deque[tuple[int, int, int]] = deque(maxlen=8)  # (host, gps_s, frac_ns)
@@ -252,6 +260,8 @@ class Timebase:
             return False
         if self._last_label_s is not None and label <= self._last_label_s:
             self.stats.reject("second-already-used")
+            return False
+        if self._off_phase(h, label):
             return False
         self._pps.add(h, label * NS_PER_S)
         self._last_edge_host = h
@@ -430,6 +440,37 @@ class Timebase:
                 self._last_edge_host = None
                 self._last_label_s = None
         return from_fix
+
+    def _off_phase(self, h: int, label: int) -> bool:
+        """An edge the receiver's messages place far from the start of its second: a
+        trailing edge (the line's polarity wrong: ``dcd`` for ``dcd-low``), or a pulse
+        the receiver does not send on the second.  gpsd's labelling cannot see it, and a
+        line fitted on such edges is off by the pulse width with a microsecond sigma.
+
+        The messages' estimate of the edge's time is taken from the least delayed of the
+        whole-second marks of the last 8 s (a late read only makes its mark look earlier
+        in the second; over 8 s the host rate moves it by 4 ms at most).  Counted as
+        ``off-phase``; ``reacquire_after`` such edges in a row drop the PPS line fitted
+        before them.
+        """
+        recent = [g + (h - mh) for mh, g in self._nmea.points if 0 <= h - mh <= PHASE_MARKS_NS]
+        if not recent:
+            return False
+        # an edge on its second sits within the messages' delay error of its label; one
+        # whole seconds off, but on a second, is a wrong label (relabelled by
+        # _agreed_label), not a wrong edge
+        offset = max(recent) - label * NS_PER_S
+        off_second = (offset + NS_PER_S // 2) % NS_PER_S - NS_PER_S // 2
+        if abs(offset) <= PHASE_LIMIT_S * NS_PER_S or abs(off_second) <= OFF_SECOND_S * NS_PER_S:
+            self._off_phase_run = 0
+            return False
+        self.stats.reject("off-phase")
+        self._off_phase_run += 1
+        if self._off_phase_run >= self.config.reacquire_after:
+            self._pps.points.clear()
+            self._last_edge_host = None
+            self._last_label_s = None
+        return True
 
     def _agreed_label(self, sec: int, from_fix: int | None) -> int:
         """The line's label of an edge, unless the receiver's messages have said another

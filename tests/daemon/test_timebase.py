@@ -451,3 +451,28 @@ def test_a_reader_thread_sees_one_fit_or_the_next_never_half() -> None:
         reader.join()
         sys.setswitchinterval(interval)
     assert torn == []
+
+
+def test_edges_far_from_the_start_of_their_second_are_refused() -> None:
+    # the trailing edges of a 300 ms pulse (the line's polarity set wrong): gpsd's rule
+    # labels them, and the line locked 0.3 s off with a microsecond sigma (seen when
+    # nmea_delay_ms is near the receiver's; with the default 0, a 0.5 s square wave)
+    tb = Timebase(TimebaseConfig(nmea_delay_ms=150.0))
+    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
+    for k in range(40):
+        host = 10**12 + k * NS_PER_S
+        tb.time_mark(GpsTimeMark(Stamp(host), "t", utc0 + k * NS_PER_S), host + 150_000_000)
+        tb.pps(PpsEdge(host_ns=host + 300_000_000, sequence=k, source="t"))
+    assert tb.stats.pps_rejected["off-phase"] >= 35  # all once the NMEA line has 4 marks
+    found = tb.to_utc(10**12 + 39 * NS_PER_S)
+    assert found is not None and found[1] == TimeQuality.NMEA_ONLY  # honest: ~0.1 s
+
+
+def test_a_square_wave_s_trailing_edges_are_refused_with_the_default_delay() -> None:
+    tb = Timebase(TimebaseConfig())
+    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
+    for k in range(40):
+        host = 10**12 + k * NS_PER_S
+        tb.time_mark(GpsTimeMark(Stamp(host), "t", utc0 + k * NS_PER_S), host + 150_000_000)
+        tb.pps(PpsEdge(host_ns=host + 500_000_000, sequence=k, source="t"))
+    assert tb.stats.pps_rejected["off-phase"] >= 35
