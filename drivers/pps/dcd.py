@@ -53,6 +53,19 @@ def next_sequence(sequence: int, last_count: int | None, count: int | None) -> i
     return sequence + max(1, transitions // 2)
 
 
+def is_assert_wakeup(asserted: bool, transitions: int | None) -> bool:
+    """Whether a TIOCMIWAIT wake-up stands for an assert edge.
+
+    The level read after waking says which edge it was, except for a pulse shorter
+    than the wake-up latency: the line is clear again by then, and the DCD counter
+    (``transitions`` since the last wake-up, None without one) shows that both of
+    its edges went by.  gpsd takes such an "invisible pulse" too.
+    """
+    if asserted:
+        return True
+    return transitions is not None and transitions >= 2
+
+
 class DcdPpsSource(ThreadedPpsSource):
     def __init__(self, port: str | int, assert_level: Literal["high", "low"] = "high") -> None:
         super().__init__()
@@ -64,7 +77,8 @@ class DcdPpsSource(ThreadedPpsSource):
         self.source_name = f"dcd:{name}"
         self._assert_level = assert_level
         self._sequence = 0
-        self._last_count: int | None = None
+        self._last_count: int | None = None  # DCD transitions at the last assert
+        self._wake_count: int | None = None  # ... and at the last wake-up
 
     def _dcd_count(self) -> int | None:
         buf = bytearray(ICOUNTER.size)
@@ -82,7 +96,10 @@ class DcdPpsSource(ThreadedPpsSource):
         bits = bytearray(4)
         fcntl.ioctl(self._fd, termios.TIOCMGET, bits, True)
         count = self._dcd_count()
-        if not dcd_is_asserted(struct.unpack("=i", bits)[0], self._assert_level):
+        since_wake = None if count is None or self._wake_count is None else count - self._wake_count
+        self._wake_count = count
+        asserted = dcd_is_asserted(struct.unpack("=i", bits)[0], self._assert_level)
+        if not is_assert_wakeup(asserted, since_wake):
             return None  # the clear edge
         self._sequence = next_sequence(self._sequence, self._last_count, count)
         self._last_count = count

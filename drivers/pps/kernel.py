@@ -108,19 +108,28 @@ _FDATA_PACKED4 = struct.Struct("=II" + _KTIME + _KTIME + "i" + _KTIME)
 _KPARAMS = struct.Struct("=ii" + _KTIME + _KTIME)  # 40 B everywhere: no padding needed
 
 ABI_64BIT = PpsAbi("64-bit (x86_64, aarch64)", 8, _FDATA_ALIGNED8, _KPARAMS)
-ABI_ARM32 = PpsAbi("32-bit ARM EABI (armv7l, armhf)", 4, _FDATA_ALIGNED8, _KPARAMS)
+ABI_ARM32 = PpsAbi("32-bit ARM EABI on a 32-bit kernel (armv7l)", 4, _FDATA_ALIGNED8, _KPARAMS)
 ABI_I386 = PpsAbi("i386 (4-byte aligned __s64)", 4, _FDATA_PACKED4, _KPARAMS)
+# A 32-bit process on a 64-bit kernel goes through the kernel's compat ioctl, which reads
+# struct pps_fdata_compat: pps_ktime_compat is packed, aligned(4), so 60 bytes with the
+# timeout at 44 whatever the userland's own alignment (32-bit Raspberry Pi OS on its
+# 64-bit kernel, uname "aarch64"; linux32, "armv8l").
+ABI_COMPAT32 = PpsAbi("32-bit process on a 64-bit kernel (compat)", 4, _FDATA_PACKED4, _KPARAMS)
+_KERNELS_64 = ("aarch64", "arm64", "armv8l", "x86_64")
 
 
 def host_abi(machine: str | None = None, pointer_size: int | None = None) -> PpsAbi:
-    """The ABI of this interpreter (a 32-bit userland on a 64-bit CPU is 32-bit)."""
+    """The ABI of this interpreter against this kernel (``machine`` is the kernel's,
+    from uname: a 32-bit userland on a 64-bit kernel takes the compat layout)."""
     machine = (machine or platform.machine()).lower()
     pointer_size = pointer_size or struct.calcsize("P")
     if pointer_size == 8:
         return ABI_64BIT
-    if machine.startswith(("arm", "aarch64")):
+    if machine in _KERNELS_64:
+        return ABI_COMPAT32
+    if machine.startswith("arm"):
         return ABI_ARM32
-    if machine in {"i386", "i486", "i586", "i686", "x86", "x86_64"}:
+    if machine in {"i386", "i486", "i586", "i686", "x86"}:
         return ABI_I386
     raise OSError(errno.ENOSYS, f"PPS ioctl layout for 32-bit {machine!r} is not known")
 

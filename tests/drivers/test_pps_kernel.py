@@ -15,6 +15,7 @@ from drivers.pps import kernel
 from drivers.pps.kernel import (
     ABI_64BIT,
     ABI_ARM32,
+    ABI_COMPAT32,
     ABI_I386,
     PPS_TIME_INVALID,
     KInfo,
@@ -111,6 +112,13 @@ def test_host_abi_selection() -> None:
     assert host_abi("aarch64", 8) is ABI_64BIT
     assert host_abi("armv7l", 4) is ABI_ARM32
     assert host_abi("i686", 4) is ABI_I386
+    # a 32-bit process on a 64-bit kernel: the kernel's packed pps_fdata_compat (the
+    # timeout at 44, not 48: at 48 a 1.5 s timeout read as 2**32 s)
+    for kernel_machine in ("aarch64", "armv8l", "x86_64"):
+        abi = host_abi(kernel_machine, 4)
+        assert abi is ABI_COMPAT32 and abi.fdata.size == 60
+        packed = pack_fetch_request(abi, 1_500_000_000)
+        assert struct.unpack_from("=qiI", packed, 44) == (1, 500_000_000, 0)
     with pytest.raises(OSError):
         host_abi("mips", 4)
     assert host_abi().fdata.size == 64  # this machine is 64-bit

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from drivers.pps import DcdPpsSource, SimPpsSource, open_source
-from drivers.pps.dcd import dcd_is_asserted, next_sequence
+from drivers.pps.dcd import dcd_is_asserted, is_assert_wakeup, next_sequence
 from drivers.pps.sim import PpsSimSender
 from drivers.pps.source import PpsSource
 from drivers.pps.tracker import EdgeStatus, PpsTracker
@@ -185,3 +185,12 @@ def test_missed_and_duplicate_edges_over_the_socket(tmp_path: Path) -> None:
         EdgeStatus.MISSED,
         EdgeStatus.OK,
     ]
+
+
+def test_a_pulse_shorter_than_the_wake_up_is_still_an_assert() -> None:
+    # the line is clear again when the thread wakes: the counter shows both edges went
+    # by (a few-microsecond pulse); without the counter it was dropped, every second
+    assert is_assert_wakeup(asserted=True, transitions=1)
+    assert not is_assert_wakeup(asserted=False, transitions=1)  # the clear edge
+    assert is_assert_wakeup(asserted=False, transitions=2)  # a whole, short pulse
+    assert not is_assert_wakeup(asserted=False, transitions=None)  # no counter: the level
