@@ -65,7 +65,7 @@ from calibration.runs import AxisSummary, accel_table, gyro_table, summarize_run
 from drivers.records import MagneticField
 from fusion.sensor_model import AxisModel, SensorModel, SensorModelError, dumps
 from recorder.mcapscan import NotMcapError
-from recorder.partial import write_text_when_finished
+from recorder.partial import refuse_writing_over_an_input, write_text_when_finished
 from recorder.reader import read_messages
 
 DEFAULT_COMPASS_TOPIC = "/compass/magnetic_field"
@@ -142,12 +142,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.what != "compass" and args.ddof not in (0, 1):
             raise ModelInputError(f"--ddof {args.ddof}: 1 (sample std) or 0 (population)")
+        if getattr(args, "output", None) is not None:
+            refuse_writing_over_an_input(args.output, args.files)
         if args.what == "accel":
             return _accel(args)
         if args.what == "gyro":
             return _gyro(args)
         return _compass(args)
-    except (ModelInputError, SensorModelError, NotMcapError, OSError) as exc:
+    except (ModelInputError, SensorModelError, NotMcapError, OSError, ValueError) as exc:
         print(f"memsnav calibrate: error: {exc}", file=sys.stderr)
         return 1
 

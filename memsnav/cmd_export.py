@@ -8,6 +8,7 @@ from pathlib import Path
 
 from recorder.export import FORMATS, export
 from recorder.mcapscan import NotMcapError
+from recorder.partial import refuse_writing_over_an_input, write_text_when_finished
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,15 +25,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
+        if args.output:
+            refuse_writing_over_an_input(args.output, [args.file])
         text = export(args.file, args.format, args.topics)
     except OSError as exc:
         print(f"memsnav export: {exc}", file=sys.stderr)
         return 1
-    except NotMcapError as exc:
+    except (NotMcapError, ValueError) as exc:  # NotMcapError is a ValueError
         print(f"memsnav export: {exc}", file=sys.stderr)
         return 2
-    if args.output:
-        Path(args.output).write_text(text)
-    else:
+    if not args.output:
         sys.stdout.write(text)
+        return 0
+    try:  # whole or not at all: an earlier export of that name stays until this one is
+        write_text_when_finished(Path(args.output), text)
+    except OSError as exc:
+        print(f"memsnav export: {args.output}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
     return 0

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from drivers.tables import ConfigError
+from recorder.partial import refuse_writing_over_an_input
 from replay.importer import import_dataset, load_import_config
 
 
@@ -45,6 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
+        given = [args.imu_csv, args.gnss_csv, args.rtklib_pos, args.config]
+        refuse_writing_over_an_input(args.output, [g for g in given if g is not None])
         config, filter_table = load_import_config(args.config)
         summary = import_dataset(
             args.output,

@@ -37,7 +37,7 @@ from calibration.report import write_report
 from calibration.stochastic import AveragedModel, SeriesModel, average_models, model_series
 from fusion.sensor_model import AXES, AxisModel, SensorModelError, dumps
 from recorder.mcapscan import NotMcapError
-from recorder.partial import write_text_when_finished
+from recorder.partial import refuse_writing_over_an_input, write_text_when_finished
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -132,12 +132,14 @@ def _order(text: str) -> int | str:
 def run(args: argparse.Namespace) -> int:
     try:
         return _run(args)
-    except (ModelInputError, SensorModelError, NotMcapError, OSError) as exc:
+    except (ModelInputError, SensorModelError, NotMcapError, OSError, ValueError) as exc:
         print(f"memsnav model: error: {exc}", file=sys.stderr)
         return 1
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.sensor_model is not None:
+        refuse_writing_over_an_input(args.sensor_model, args.files)
     progress = None if args.quiet else StderrProgress("memsnav model")
     base = load_base(args.base) if args.base else None
     by_name: dict[str, list[SeriesModel]] = {}

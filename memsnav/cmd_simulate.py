@@ -20,9 +20,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
+import multiprocessing
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,7 @@ from replay.sim.devices import (
 from replay.sim.sensors import BodyMotion, simulate_drive
 from replay.sim.to_mcap import write_drive_mcap
 from replay.sim.trajectory import SCENARIOS, scenario
+from replay.workers import ignore_interrupts
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -166,6 +168,19 @@ def run(args: argparse.Namespace) -> int:
     if not args.imu_rate > 0:
         print("memsnav simulate: --imu-rate must be > 0", file=sys.stderr)
         return 2
+    problems = [
+        (
+            "--duration must be finite",
+            args.duration is not None and not math.isfinite(args.duration),
+        ),
+        ("--imu-baud must be > 0", args.imu_baud <= 0),
+        ("--drift-ppm must be finite", not math.isfinite(args.drift_ppm)),
+        ("--jobs must be >= 0 (0: one per core)", args.jobs < 0),
+    ]
+    for message, bad in problems:
+        if bad:
+            print(f"memsnav simulate: {message}", file=sys.stderr)
+            return 2
     outages = tuple(_outage(t) for t in args.gps_outage)
     specs = [
         RunSpec(
@@ -195,9 +210,16 @@ def run(args: argparse.Namespace) -> int:
             for result in map(simulate_one, specs):
                 print(json.dumps(result), flush=True)
             return 0
-        with ProcessPoolExecutor(max_workers=min(jobs, len(specs))) as pool:
-            for result in pool.map(simulate_one, specs):
+        # a multiprocessing pool, not concurrent.futures: leaving its block terminates
+        # the workers, so Ctrl-C stops every run (the executor finished the queued ones
+        # first, for half a minute, and then reported none of them)
+        with multiprocessing.Pool(min(jobs, len(specs)), initializer=ignore_interrupts) as pool:
+            for result in pool.imap(simulate_one, specs):
                 print(json.dumps(result), flush=True)
+    except KeyboardInterrupt:
+        for spec in specs:  # a terminated worker leaves its unfinished .partial file
+            Path(f"{spec.path}.partial").unlink(missing_ok=True)
+        raise
     except LinkOverloadedError as exc:
         print(f"memsnav simulate: {exc} (raise --imu-baud?)", file=sys.stderr)
         return 2

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
@@ -51,3 +51,17 @@ def write_text_when_finished(path: Path, text: str) -> None:
         out.file.write(text.encode("utf-8"))
         out.file.flush()
         os.fsync(out.file.fileno())
+
+
+def refuse_writing_over_an_input(output: str | Path, inputs: Iterable[str | Path]) -> None:
+    """ValueError when ``output`` is one of the ``inputs`` (the same file, by any path):
+    the command would destroy what it reads, or has just read.  Every command that reads
+    files and writes one calls this before it starts."""
+    out = Path(output)
+    if not out.exists():
+        return
+    for given in inputs:
+        path = Path(given)
+        if path.exists() and out.samefile(path):
+            raise ValueError(f"{output} is an input: writing it would destroy that input")
+

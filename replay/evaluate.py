@@ -48,6 +48,7 @@ from replay.metrics import (
     position_errors,
     rms_row,
 )
+from replay.workers import ignore_interrupts
 
 DEFAULT_MODELS = ("paper-gm", "paper-ar", "full")
 DEFAULT_INTERVALS = (1, 5, 10, 20, 30, 60)
@@ -249,7 +250,7 @@ def evaluate(
     workers = max(1, min(workers or os.cpu_count() or 1, jobs_total))
     with (
         tempfile.TemporaryDirectory(prefix="memsnav-evaluate-") as tmp,
-        _pool_context().Pool(workers) as pool,
+        _pool_context().Pool(workers, initializer=ignore_interrupts) as pool,
     ):
         loading = Progress(len(paths), progress, "decoded")
         drive_files: dict[int, str] = {}

@@ -39,7 +39,7 @@ from drivers.records import (
     TruthState,
 )
 from fusion.pose import Pose
-from recorder.partial import written_when_finished
+from recorder.partial import refuse_writing_over_an_input, written_when_finished
 from recorder.writer import FileWriter
 from replay import source
 from replay.pacer import MAX_SPEED, Clock, Pacer, Speed
@@ -175,8 +175,8 @@ def replay(
     The output appears when finished (recorder.partial.written_when_finished): a replay
     that fails leaves an earlier file of that name as it was; Ctrl-C ends the replay with
     a finished file of what came before.  Writing over the input itself is refused."""
-    if output_path is not None and output_path.exists() and output_path.samefile(input_path):
-        raise ValueError(f"{output_path} is the input: it would be overwritten while it is read")
+    if output_path is not None:
+        refuse_writing_over_an_input(output_path, [input_path])
     summary = ReplaySummary(
         str(input_path), None if output_path is None else str(output_path),
         "decoded" if decoded else "raw", str(speed),

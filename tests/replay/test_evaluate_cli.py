@@ -92,11 +92,47 @@ def test_a_drive_the_magnetic_model_refuses_is_noted(
     assert json.loads(capsys.readouterr().out)["notes"] == notes  # for scripts too
 
 
-@pytest.mark.parametrize("duration", ["0", "-5"])
-def test_simulate_refuses_a_duration_that_is_not_positive(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], duration: str
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--duration", "0", "--duration must be > 0"),  # 0 was "unset": a 600 s drive
+        ("--duration", "-5", "--duration must be > 0"),
+        ("--duration", "inf", "--duration must be finite"),  # ran until killed
+        ("--imu-baud", "0", "--imu-baud must be > 0"),  # ZeroDivisionError
+        ("--drift-ppm", "nan", "--drift-ppm must be finite"),  # a ValueError traceback
+    ],
+)
+def test_simulate_refuses_option_values_it_cannot_use(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str, message: str
 ) -> None:
-    # 0 was read as "unset" and gave the 600 s default drive
-    assert main(["simulate", "-o", str(tmp_path / "x.mcap"), "--duration", duration]) == 2
-    assert "--duration must be > 0" in capsys.readouterr().err
+    assert main(["simulate", "-o", str(tmp_path / "x.mcap"), option, value]) == 2
+    assert message in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_ctrl_c_stops_every_run_of_a_simulation_at_once(tmp_path: Path) -> None:
+    # the process pool finished its queued runs first (half a minute), then reported none
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    command = ["-m", "memsnav", "simulate", "-o", str(tmp_path / "s.mcap"),
+               "--runs", "3", "--duration", "3000", "--jobs", "2"]  # fmt: skip
+    # SIGINT back to its default first (a shell's background jobs ignore it; exec keeps
+    # a default disposition), in a process group of its own, as a terminal's job
+    with_ctrl_c = (
+        "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+        f"os.execv(sys.executable, [sys.executable, *{command!r}])"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", with_ctrl_c], stderr=subprocess.PIPE, text=True, process_group=0
+    )
+    time.sleep(3.0)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
+    started = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and time.monotonic() - started < 5.0
+    assert not list(tmp_path.iterdir())  # no run written, no .partial left
+    assert "Traceback" not in err and "ForkPoolWorker" not in err

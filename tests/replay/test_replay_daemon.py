@@ -253,7 +253,7 @@ def test_replay_never_writes_over_its_input(
     copy = tmp_path / "drive.mcap"
     copy.write_bytes(recording.read_bytes())
     assert main(["replay", str(copy), "-o", str(tmp_path / "." / "drive.mcap")]) == 2
-    assert "is the input" in capsys.readouterr().err
+    assert "is an input" in capsys.readouterr().err
     assert copy.read_bytes() == recording.read_bytes()  # it used to be truncated
 
 
