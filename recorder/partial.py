@@ -64,4 +64,3 @@ def refuse_writing_over_an_input(output: str | Path, inputs: Iterable[str | Path
         path = Path(given)
         if path.exists() and out.samefile(path):
             raise ValueError(f"{output} is an input: writing it would destroy that input")
-
