@@ -146,7 +146,9 @@ class MqttPublisher:
                     self.stats.disconnects += 1
                     log.warning("broker connection lost: %s", exc)
                 elif self.stats.last_error is None:  # the first failure of an outage
-                    log.warning("broker %s:%d not reachable: %s", *self._address(), exc)
+                    log.warning(
+                        "broker %s:%d not reachable: %s", self.config.host, self.config.port, exc
+                    )
                 else:
                     log.debug("broker not reachable: %s", exc)
                 if not self.stats.connected:
@@ -188,9 +190,6 @@ class MqttPublisher:
                 self._status = message
         else:
             self._queue.appendleft(message)
-
-    def _address(self) -> tuple[str, int]:
-        return self.config.host, self.config.port
 
     async def say_offline(self, reason: str, timeout_s: float = 2.0) -> bool:
         """Clean stop: a retained offline status (the will is only for lost connections)."""

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from recorder.mcapscan import NotMcapError
+from recorder.partial import refuse_writing_over_an_input
 from recorder.recovery import recover, recover_in_place
 
 
@@ -31,7 +32,9 @@ def run(args: argparse.Namespace) -> int:
                 if args.output
                 else source.with_name(f"{source.stem}-recovered.mcap")
             )
-            if target.resolve() == source.resolve():
+            try:
+                refuse_writing_over_an_input(target, [source])
+            except ValueError:
                 print("memsnav recover: use --in-place to replace the file", file=sys.stderr)
                 return 2
             report = recover(source, target)

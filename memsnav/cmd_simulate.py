@@ -21,7 +21,6 @@ import argparse
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import sys
 from dataclasses import dataclass
@@ -39,7 +38,7 @@ from replay.sim.devices import (
 from replay.sim.sensors import BodyMotion, simulate_drive
 from replay.sim.to_mcap import write_drive_mcap
 from replay.sim.trajectory import SCENARIOS, scenario
-from replay.workers import ignore_interrupts
+from replay.workers import ignore_interrupts, pool_context
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -159,20 +158,12 @@ def _outage(text: str) -> tuple[float, float]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.runs < 1:
-        print("memsnav simulate: --runs must be >= 1", file=sys.stderr)
-        return 2
-    if args.duration is not None and not args.duration > 0:  # 0 read as "unset": 600 s
-        print("memsnav simulate: --duration must be > 0", file=sys.stderr)
-        return 2
-    if not args.imu_rate > 0:
-        print("memsnav simulate: --imu-rate must be > 0", file=sys.stderr)
-        return 2
+    duration = args.duration
     problems = [
-        (
-            "--duration must be finite",
-            args.duration is not None and not math.isfinite(args.duration),
-        ),
+        ("--runs must be >= 1", args.runs < 1),
+        ("--duration must be > 0", duration is not None and not duration > 0),  # 0: "unset"
+        ("--imu-rate must be > 0", not args.imu_rate > 0),
+        ("--duration must be finite", duration is not None and not math.isfinite(duration)),
         ("--imu-baud must be > 0", args.imu_baud <= 0),
         ("--drift-ppm must be finite", not math.isfinite(args.drift_ppm)),
         ("--jobs must be >= 0 (0: one per core)", args.jobs < 0),
@@ -213,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
         # a multiprocessing pool, not concurrent.futures: leaving its block terminates
         # the workers, so Ctrl-C stops every run (the executor finished the queued ones
         # first, for half a minute, and then reported none of them)
-        with multiprocessing.Pool(min(jobs, len(specs)), initializer=ignore_interrupts) as pool:
+        with pool_context().Pool(min(jobs, len(specs)), initializer=ignore_interrupts) as pool:
             for result in pool.imap(simulate_one, specs):
                 print(json.dumps(result), flush=True)
     except KeyboardInterrupt:

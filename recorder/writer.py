@@ -629,12 +629,10 @@ class Recorder:
         if linked:
             return False
         path, lost = self._file_path, sum(self._file.counts.values())
-        self.stats.lost_at_write_error += lost
-        self.stats.items_written -= lost
+        self._lost(lost)
         message = f"{path} was deleted while recording: {lost} messages lost"
         log.error("recorder: %s", message)
         self.stats.errors.append(message)
-        self._since_flush = 0
         self._abandon_file(counted=False)
         self._report("error", error=message, path=str(path))
         self._open_file("file deleted")
@@ -757,15 +755,19 @@ class Recorder:
         self._file_path = None
         self.stats.current_file = None
 
+    def _lost(self, items: int) -> None:
+        """Items counted as written that are not on disk: lost, not written."""
+        self.stats.lost_at_write_error += items
+        self.stats.items_written -= items
+        self._since_flush = 0
+
     def _write_failed(self, exc: OSError) -> None:
         path = self._file_path
         log.error("recorder: write to %s failed: %s", path, exc)
         self.stats.errors.append(f"{path}: {exc}")
         # what came since the last good flush sat in the open chunk or the stream's
         # buffer: not on disk (an upper bound: part of it may have reached the OS)
-        self.stats.lost_at_write_error += self._since_flush
-        self.stats.items_written -= self._since_flush
-        self._since_flush = 0
+        self._lost(self._since_flush)
         self._abandon_file()
         self._report("error", error=str(exc), path=str(path), errno=exc.errno)
         self._failover()

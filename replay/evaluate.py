@@ -16,7 +16,6 @@ then the (recording, model, interval) jobs run in a process pool.
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import pickle
 import sys
@@ -48,7 +47,7 @@ from replay.metrics import (
     position_errors,
     rms_row,
 )
-from replay.workers import ignore_interrupts
+from replay.workers import ignore_interrupts, pool_context
 
 DEFAULT_MODELS = ("paper-gm", "paper-ar", "full")
 DEFAULT_INTERVALS = (1, 5, 10, 20, 30, 60)
@@ -191,12 +190,6 @@ def thin(track: Track, rate_hz: float) -> Track:
     return Track(track.time_ns[keep], track.lat_rad[keep], track.lon_rad[keep])
 
 
-def _pool_context() -> multiprocessing.context.BaseContext:
-    # fork: workers start at once and inherit the imported modules; spawn elsewhere
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-
-
 class Progress:
     """One line per step on stderr: ``[evaluate] 12/180 paper-ar 10 s drive03 (4.1 s)``."""
 
@@ -250,7 +243,7 @@ def evaluate(
     workers = max(1, min(workers or os.cpu_count() or 1, jobs_total))
     with (
         tempfile.TemporaryDirectory(prefix="memsnav-evaluate-") as tmp,
-        _pool_context().Pool(workers, initializer=ignore_interrupts) as pool,
+        pool_context().Pool(workers, initializer=ignore_interrupts) as pool,
     ):
         loading = Progress(len(paths), progress, "decoded")
         drive_files: dict[int, str] = {}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import multiprocessing.context
 import signal
 
 
@@ -10,3 +12,9 @@ def ignore_interrupts() -> None:
     terminates the workers); each worker printing its own traceback of the interrupt
     only cluttered the terminal."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def pool_context() -> multiprocessing.context.BaseContext:
+    """fork: workers start at once and inherit the imported modules; spawn elsewhere."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")

@@ -39,7 +39,8 @@ from fusion.mounting import Rotation, rotation_rpy, rotation_rpy_deg
 
 # rotation_rpy is re-exported for replay.importer
 __all__ = ["GNSS_COLUMNS", "IMU_COLUMNS", "ParseStats", "in_time_order", "largest_sigma",
-           "make_fix", "parse_gnss", "parse_imu", "rotation_rpy", "solution_kept"]  # fmt: skip
+           "make_fix", "parse_gnss", "parse_imu", "records_in_time_order", "rotation_rpy",
+           "solution_kept"]  # fmt: skip
 
 T = TypeVar("T")
 
@@ -268,7 +269,16 @@ def parse_gnss(
     TruthState of the same time; Q (RTKLIB's 1 fix, 2 float, ...) above ``max_quality``,
     and Q 0 (no solution), left out."""
     stats = stats if stats is not None else ParseStats()
-    epochs = _gnss_epochs(lines, source, max_quality, truth_max_quality, stats)
+    yield from records_in_time_order(
+        _gnss_epochs(lines, source, max_quality, truth_max_quality, stats), stats
+    )
+
+
+def records_in_time_order(
+    epochs: Iterable[tuple[int, tuple[GpsFix | TruthState, ...]]], stats: ParseStats
+) -> Iterator[GpsFix | TruthState]:
+    """The records of ``(time_ns, records)`` solution epochs kept by in_time_order, one
+    after another (both GNSS parsers give their epochs so)."""
     for epoch in in_time_order(epochs, stats):
         yield from epoch
 

@@ -41,9 +41,9 @@ from replay.importers.drive_csv import (
     TRUTH_MAX_QUALITY,
     ParseStats,
     epoch_records,
-    in_time_order,
     largest_sigma,
     make_fix,
+    records_in_time_order,
     solution_kept,
 )
 
@@ -133,9 +133,9 @@ def parse_pos(
     """``.pos`` lines -> per epoch a GpsFix then (Q up to ``truth_max_quality``) a
     TruthState; Q above ``max_quality`` (and Q 0, no solution) skipped."""
     stats = stats if stats is not None else ParseStats()
-    epochs = _epochs(lines, source, max_quality, truth_max_quality, stats)
-    for epoch in in_time_order(epochs, stats):
-        yield from epoch
+    yield from records_in_time_order(
+        _epochs(lines, source, max_quality, truth_max_quality, stats), stats
+    )
 
 
 def _epochs(

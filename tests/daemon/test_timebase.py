@@ -142,15 +142,28 @@ def test_nmea_only_states_its_larger_uncertainty() -> None:
     assert _rms([e for e, _, _ in samples]) < 50_000_000
 
 
-def _feed(tb: Timebase, seconds: range, mark_offset_s: int = 0, late_s: float = 0.15) -> None:
-    """PPS edges on a host clock 100 ppm fast, each with its second's time mark after it
-    (late_s after the edge, stating mark_offset_s more than the truth)."""
+def _feed(
+    tb: Timebase,
+    seconds: range,
+    mark_offset_s: int = 0,
+    late_s: float = 0.15,
+    edge_s: float = 0.0,
+) -> None:
+    """Seconds on a host clock 100 ppm fast: each second's time mark late_s after its
+    start (stating mark_offset_s more than the truth) and its PPS edge edge_s after it
+    (0: on the second; a trailing edge later), handed over in the order they come."""
     utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
     for k in seconds:
         host = 10**12 + round(k * NS_PER_S * (1 + 100e-6))
-        tb.pps(PpsEdge(host_ns=host, sequence=k, source="t"))
+        edge = PpsEdge(host_ns=host + round(edge_s * NS_PER_S), sequence=k, source="t")
         mark = GpsTimeMark(Stamp(host), "t", utc0 + (k + mark_offset_s) * NS_PER_S)
-        tb.time_mark(mark, host + round(late_s * NS_PER_S))
+        mark_host = host + round(late_s * NS_PER_S)
+        if edge_s > late_s:
+            tb.time_mark(mark, mark_host)
+            tb.pps(edge)
+        else:
+            tb.pps(edge)
+            tb.time_mark(mark, mark_host)
 
 
 def _error_s(tb: Timebase, k: int) -> float:
@@ -458,11 +471,7 @@ def test_edges_far_from_the_start_of_their_second_are_refused() -> None:
     # labels them, and the line locked 0.3 s off with a microsecond sigma (seen when
     # nmea_delay_ms is near the receiver's; with the default 0, a 0.5 s square wave)
     tb = Timebase(TimebaseConfig(nmea_delay_ms=150.0))
-    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
-    for k in range(40):
-        host = 10**12 + k * NS_PER_S
-        tb.time_mark(GpsTimeMark(Stamp(host), "t", utc0 + k * NS_PER_S), host + 150_000_000)
-        tb.pps(PpsEdge(host_ns=host + 300_000_000, sequence=k, source="t"))
+    _feed(tb, range(40), late_s=0.15, edge_s=0.3)
     assert tb.stats.pps_rejected["off-phase"] >= 35  # all once the NMEA line has 4 marks
     found = tb.to_utc(10**12 + 39 * NS_PER_S)
     assert found is not None and found[1] == TimeQuality.NMEA_ONLY  # honest: ~0.1 s
@@ -470,9 +479,5 @@ def test_edges_far_from_the_start_of_their_second_are_refused() -> None:
 
 def test_a_square_wave_s_trailing_edges_are_refused_with_the_default_delay() -> None:
     tb = Timebase(TimebaseConfig())
-    utc0 = utc_datetime_to_ns(dt.datetime(2026, 5, 1, 10, 0, tzinfo=dt.UTC))
-    for k in range(40):
-        host = 10**12 + k * NS_PER_S
-        tb.time_mark(GpsTimeMark(Stamp(host), "t", utc0 + k * NS_PER_S), host + 150_000_000)
-        tb.pps(PpsEdge(host_ns=host + 500_000_000, sequence=k, source="t"))
+    _feed(tb, range(40), late_s=0.15, edge_s=0.5)
     assert tb.stats.pps_rejected["off-phase"] >= 35
