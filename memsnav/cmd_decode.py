@@ -17,7 +17,7 @@ from collections import Counter
 from typing import Any
 
 from drivers import registry
-from drivers.gps.capture import capture_date, split_capture
+from drivers.gps.capture import capture_date, capture_date_problem, split_capture
 from drivers.jsonout import record_to_json
 from drivers.records import Record
 
@@ -58,7 +58,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"memsnav decode: {exc}", file=sys.stderr)
         return 2
     header, payload = split_capture(data)
-    date = capture_date(header)
+    date, problem = capture_date(header), capture_date_problem(header)
+    if problem is not None and args.protocol in _WEEK_PROTOCOLS:
+        print(f"memsnav decode: {args.file}: {problem}", file=sys.stderr)
     if args.protocol in _WEEK_PROTOCOLS and date and "reference_date" not in options:
         options["reference_date"] = date
     try:

@@ -176,12 +176,10 @@ class _Epoch:
     class default, so opening a cycle (once per second per receiver) sets two attributes."""
 
     time_ns: int | None = None  # trusted, dated UTC of the cycle
-    no_fix: bool = False  # some sentence of the cycle said "no fix"
-    valid_2d: bool = False  # RMC/GLL status A
-    gsa_mode: int | None = None
-    gga_quality: int | None = None
+    mode: FixMode | None = None  # what the cycle's sentences said, the last one winning
     lat_deg: float | None = None
     lon_deg: float | None = None
+    position_text: tuple[str, ...] = ()  # lat, N/S, lon, E/W as sent (GLL's late time)
     alt_m: float | None = None
     speed_mps: float | None = None
     track_deg: float | None = None
@@ -194,17 +192,8 @@ class _Epoch:
         self.tod_ns = tod_ns  # time of day that identifies the cycle (from any timed sentence)
         self.kinds: list[str] = []
 
-    def fix(self, previous_mode: FixMode, stamp: Stamp) -> GpsFix:
-        if self.no_fix:
-            mode = FixMode.NO_FIX
-        elif self.gsa_mode in (2, 3):
-            mode = FixMode.FIX_3D if self.gsa_mode == 3 else FixMode.FIX_2D
-        elif self.gga_quality:
-            mode = FixMode.FIX_3D if self.alt_m is not None else FixMode.FIX_2D
-        elif self.valid_2d:  # valid, dimension not stated (RMC/GLL only): as before, at least 2-D
-            mode = max(previous_mode, FixMode.FIX_2D)
-        else:
-            mode = FixMode.NO_FIX
+    def fix(self, stamp: Stamp) -> GpsFix:
+        mode = FixMode.NO_FIX if self.mode is None else self.mode
         source = _fix_source(tuple(self.kinds))
         if mode == FixMode.NO_FIX:
             return _new_fix(
@@ -241,7 +230,10 @@ class NmeaDecoder:
     def __init__(self, reference_date: str = DEFAULT_REFERENCE_DATE) -> None:
         self.stats: Counter[str] = Counter()
         self._reference = dt.date.fromisoformat(reference_date)
-        self._last_mode = FixMode.NO_FIX
+        self._last_mode = FixMode.NO_FIX  # of the last fix emitted
+        self._last_had_alt = False  # ... and whether it had an altitude
+        self._last_cycle: tuple[int | None, tuple[str, ...]] = (None, ())  # its time, position
+        self._sats_used = 0  # PRNs of the latest GSAs (kept across cycles, as gpsd does)
         self._date: dt.date | None = None
         self._last_tod_ns: int | None = None
         self._epoch: _Epoch | None = None
@@ -303,8 +295,9 @@ class NmeaDecoder:
         if epoch is not None:
             # a cycle of only ZDA (or VTG, GSV) says nothing about the fix: no GpsFix
             if not _FIX_SENTENCES.isdisjoint(epoch.kinds):
-                fix = epoch.fix(self._last_mode, self._stamp(epoch.last_arrival_ns))
-                self._last_mode = fix.fix_mode
+                fix = epoch.fix(self._stamp(epoch.last_arrival_ns))
+                self._last_mode, self._last_had_alt = fix.fix_mode, fix.alt_m is not None
+                self._last_cycle = (epoch.tod_ns, epoch.position_text)
                 out.append(fix)
             self._epoch = None
 
@@ -378,7 +371,9 @@ class NmeaDecoder:
     def _bad(self, kind: str, what: str) -> None:
         self.stats[f"invalid-field:{kind}.{what}"] += 1
 
-    def _position(self, epoch: _Epoch, f: list[str], i_lat: int, kind: str) -> None:
+    def _position(self, epoch: _Epoch, f: list[str], i_lat: int, kind: str) -> bool:
+        """The sentence's position into the cycle (the last one of a cycle wins, as in gpsd);
+        False when it has none."""
         text = f[i_lat : i_lat + 4]
         if text == self._position_text:  # GGA and RMC of a cycle repeat the same position
             value = self._position_value
@@ -389,8 +384,10 @@ class NmeaDecoder:
             self._position_text, self._position_value = text, value
         if value is None:
             self._bad(kind, "position")
-            return
+            return False
         epoch.lat_deg, epoch.lon_deg = value
+        epoch.position_text = tuple(text)
+        return True
 
     # -- sentences
 
@@ -405,16 +402,23 @@ class NmeaDecoder:
         if tod is not None:
             self._trusted_time(epoch, tod, None, frame, out)
         quality = to_int(f[_GGA_QUAL])
-        epoch.gga_quality = quality
-        epoch.num_sats = to_int(f[_GGA_SATS])
+        sats = epoch.num_sats = to_int(f[_GGA_SATS])
         hdop = to_float(f[_GGA_HDOP])
         if hdop:  # receivers fill a DOP they have not got with 0.0; no DOP is below 1
             epoch.hdop = hdop
-        if not quality:
-            epoch.no_fix = True
+        if not quality or not self._position(epoch, f, _GGA_LAT, "GGA"):
+            epoch.mode = FixMode.NO_FIX
             return
-        self._position(epoch, f, _GGA_LAT, "GGA")
-        epoch.alt_m = to_float(f[_GGA_ALT])
+        alt = epoch.alt_m = to_float(f[_GGA_ALT])
+        # gpsd: an altitude from 4 or more satellites is 3-D; fewer than 3 is no fix at all
+        # (a "quality 1" GGA with 0 satellites used is a receiver's stale position)
+        used = sats or 0
+        if used < 3:
+            epoch.mode = FixMode.NO_FIX
+        elif alt is not None and used >= 4:
+            epoch.mode = FixMode.FIX_3D
+        else:
+            epoch.mode = FixMode.FIX_2D
 
     def _rmc(self, f: list[str], frame: Frame, out: list[Record]) -> None:
         if len(f) < _RMC_DATE + 1:
@@ -424,13 +428,20 @@ class NmeaDecoder:
         epoch = self._open(tod, frame, out)
         if epoch is None:
             return
-        if f[_RMC_STATUS] != "A":
-            epoch.no_fix = True
+        if f[_RMC_STATUS] not in _VALID:
+            epoch.mode = FixMode.NO_FIX
             return
-        epoch.valid_2d = True
         if tod is not None:
             self._trusted_time(epoch, tod, self._rmc_date(f[_RMC_DATE]), frame, out)
-        self._position(epoch, f, _RMC_LAT, "RMC")
+        if not self._position(epoch, f, _RMC_LAT, "RMC"):
+            epoch.mode = FixMode.NO_FIX
+            return
+        # RMC states no dimension: gpsd keeps the last fix's 3-D, and takes 3-D from the
+        # GSA's satellite count or from an altitude already in the cycle
+        three_d = (
+            self._last_mode == FixMode.FIX_3D or self._sats_used > 3 or epoch.alt_m is not None
+        )
+        epoch.mode = FixMode.FIX_3D if three_d else FixMode.FIX_2D
         knots = to_float(f[_RMC_SPEED])
         if knots is not None:
             epoch.speed_mps = knots * KNOTS_TO_MPS
@@ -443,17 +454,48 @@ class NmeaDecoder:
             self._bad("GLL", "count")
             return
         tod = self._tod(f[_GLL_TIME])
+        if self._late_gll(f, tod, frame):
+            return
         epoch = self._open(tod, frame, out)
         if epoch is None:
             return
         if tod is not None:
             self._trusted_time(epoch, tod, None, frame, out)
-        if f[_GLL_STATUS] != "A":
-            epoch.no_fix = True
+        not_valid = len(f) > _GLL_MODE and f[_GLL_MODE] == "N"  # NMEA 2.3 mode indicator
+        if f[_GLL_STATUS] not in _VALID or not_valid:
+            epoch.mode = FixMode.NO_FIX
             return
-        epoch.valid_2d = True
-        if epoch.lat_deg is None:
-            self._position(epoch, f, _GLL_LAT, "GLL")
+        if not self._position(epoch, f, _GLL_LAT, "GLL"):
+            epoch.mode = FixMode.NO_FIX
+            return
+        # gpsd: 3-D with an altitude in the cycle or 4+ satellites used; else 2-D, unless
+        # the cycle already said 3-D and the last fix had an altitude
+        if epoch.alt_m is not None or self._sats_used > 3:
+            epoch.mode = FixMode.FIX_3D
+        elif epoch.mode != FixMode.FIX_3D or not self._last_had_alt:
+            epoch.mode = FixMode.FIX_2D
+
+    def _late_gll(self, f: list[str], tod: int | None, frame: Frame) -> bool:
+        """A valid GLL stamped one second after the cycle it follows, with that cycle's
+        position, is the same epoch (some receivers stamp GLL with the next second); it
+        joins that cycle instead of starting one of its own, as in gpsd's output."""
+        if tod is None or f[_GLL_STATUS] not in _VALID:
+            return False
+        position = tuple(f[_GLL_LAT : _GLL_LAT + 4])
+        epoch = self._epoch
+        if epoch is not None:
+            cycle_tod, cycle_position = epoch.tod_ns, epoch.position_text
+        else:
+            cycle_tod, cycle_position = self._last_cycle
+        if cycle_tod is None or (tod - cycle_tod) % DAY_NS != NS_PER_S:
+            return False
+        if not cycle_position or position != cycle_position:
+            return False
+        self.stats["gll-late-time"] += 1
+        if epoch is not None:
+            epoch.kinds.append(frame.kind)
+            epoch.last_arrival_ns = frame.arrival_ns
+        return True
 
     def _zda(self, f: list[str], frame: Frame, out: list[Record]) -> None:
         if len(f) < _ZDA_YEAR + 1:
@@ -481,10 +523,8 @@ class NmeaDecoder:
         if epoch is None:
             return
         mode = to_int(f[_GSA_MODE])
-        if mode == 1:
-            epoch.no_fix = True
-        elif mode in (2, 3):
-            epoch.gsa_mode = mode
+        if mode in (1, 2, 3):  # the cycle's mode so far is replaced, as in gpsd
+            epoch.mode = FixMode(mode)
         epoch.pdop = to_float(f[_GSA_PDOP]) or None  # 0.0: none (as for HDOP)
         hdop = to_float(f[_GSA_PDOP + 1])
         if hdop:
@@ -561,7 +601,9 @@ class NmeaDecoder:
         system = f[system_at] if len(f) > system_at else ""
         if not system:
             system = _SYSTEM_OF_TALKER.get(frame.data[1:3].decode("ascii"), "")
-        self._gsa_prns.setdefault(system, []).extend(f[_GSA_PRN0 : _GSA_PRN0 + GSA_PRN_SLOTS])
+        prns = f[_GSA_PRN0 : _GSA_PRN0 + GSA_PRN_SLOTS]
+        self._gsa_prns.setdefault(system, []).extend(prns)
+        self._sats_used = sum(1 for slots in self._gsa_prns.values() for x in slots if x.strip("0"))
         self._used_prns = {}
 
     def _used(self, talker: str) -> frozenset[int] | None:
@@ -597,6 +639,8 @@ _RMC_DATE = index("RMC", "datestamp")
 _GLL_LAT = index("GLL", "lat")
 _GLL_TIME = index("GLL", "timestamp")
 _GLL_STATUS = index("GLL", "status")
+_GLL_MODE = index("GLL", "faa_mode")
+_VALID = ("A", "D")  # RMC/GLL status: autonomous or differential fix
 _ZDA_TIME = index("ZDA", "timestamp")
 _ZDA_DAY = index("ZDA", "day")
 _ZDA_MONTH = index("ZDA", "month")

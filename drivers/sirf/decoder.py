@@ -60,6 +60,7 @@ _DAY_NS = 86_400 * gpstime.NS_PER_S
 _UNIX_ORDINAL = dt.date(1970, 1, 1).toordinal()
 _HALF_DEG = math.radians(0.5)
 _TWO_PI = 2 * math.pi
+_SAME_EPOCH_NS = 500_000_000  # two fix messages this close in time describe one epoch
 _ONE_AND_HALF_DEG = math.radians(1.5)
 # MID 41 fields by name (a namedtuple built from the layout table; typed loosely)
 Mid41: Any = collections.namedtuple("Mid41", MID41.names)  # type: ignore[misc]
@@ -92,6 +93,7 @@ class SirfDecoder:
         self._receiver_leap: int | None = None  # from MID 52, when it says the offset is valid
         self._leap_day, self._leap_value, self._last_leap_guess = -1, 0, 18
         self._weeks: dict[int, int] = {}  # 10-bit week -> full week
+        self._last_fix: tuple[str, int] | None = None  # MID and time of the last fix emitted
         self._handlers: dict[str, Callable[[bytes, Stamp], list[Record]]] = {
             "2": self._mid2,
             "4": self._mid4,
@@ -134,6 +136,23 @@ class SirfDecoder:
         self._last_leap_guess = leap
         return gps_ns - leap * gpstime.NS_PER_S
 
+    def _one_per_epoch(self, mid: str, fix: GpsFix) -> list[Record]:
+        """A receiver that sends two fix messages (MID 2 and u-blox MID 98) gives one fix per
+        epoch, as gpsd reports one: the second message of the same epoch is counted, not
+        emitted."""
+        time = fix.time_utc_ns
+        last_mid, last_time = self._last_fix or ("", 0)
+        if (
+            time is not None
+            and last_mid not in ("", mid)
+            and abs(time - last_time) < _SAME_EPOCH_NS
+        ):
+            self.stats[f"same-epoch:{mid}"] += 1
+            return []
+        if time is not None:
+            self._last_fix = (mid, time)
+        return [fix]
+
     def _size_ok(self, payload: bytes, layout: Layout, size: int) -> bool:
         if len(payload) < size:
             self.stats[f"short:{layout.mid}"] += 1
@@ -158,18 +177,17 @@ class SirfDecoder:
             fix = _new_fix(
                 stamp, "sirf:2", time, mode, num_sats=svs, hdop=hdop, gps_week=week, gps_tow_s=tow_s
             )
-            return [fix]
+            return self._one_per_epoch("2", fix)
         lat, lon, h = ecef.to_geodetic(x, y, z)
         vn, ve, vd = ecef.ecef_to_ned(lat, lon, vx / 8, vy / 8, vz / 8)
-        return [
-            _new_fix(
-                stamp, "sirf:2", time, mode,
-                lat_rad=lat, lon_rad=lon, alt_m=h if mode == FixMode.FIX_3D else None,
-                speed_mps=math.hypot(vn, ve), track_rad=math.atan2(ve, vn) % _TWO_PI,
-                vel_n=vn, vel_e=ve, vel_d=vd, num_sats=svs, hdop=hdop,
-                gps_week=week, gps_tow_s=tow_s,
-            )
-        ]  # fmt: skip
+        fix = _new_fix(
+            stamp, "sirf:2", time, mode,
+            lat_rad=lat, lon_rad=lon, alt_m=h if mode == FixMode.FIX_3D else None,
+            speed_mps=math.hypot(vn, ve), track_rad=math.atan2(ve, vn) % _TWO_PI,
+            vel_n=vn, vel_e=ve, vel_d=vd, num_sats=svs, hdop=hdop,
+            gps_week=week, gps_tow_s=tow_s,
+        )  # fmt: skip
+        return self._one_per_epoch("2", fix)
 
     def _mid41(self, payload: bytes, stamp: Stamp) -> list[Record]:
         if not self._size_ok(payload, MID41, _MID41.size):
@@ -192,25 +210,22 @@ class SirfDecoder:
             "hdop": f.hdop / 5 or None,
         }
         if mode == FixMode.NO_FIX:
-            out.append(_new_fix(stamp, "sirf:41", time, mode, **common))
-            return out
+            return out + self._one_per_epoch("41", _new_fix(stamp, "sirf:41", time, mode, **common))
         speed, track = f.speed_mps / 100, math.radians(f.course_deg / 100)
         ehpe, ehve = f.ehpe_m / 100, f.ehve_mps / 100
-        out.append(
-            _new_fix(
-                stamp, "sirf:41", time, mode,
-                lat_rad=math.radians(f.lat_deg * 1e-7),
-                lon_rad=math.radians(f.lon_deg * 1e-7),
-                alt_m=f.alt_msl_m / 100 if mode == FixMode.FIX_3D else None,
-                speed_mps=speed, track_rad=track,
-                vel_n=speed * math.cos(track), vel_e=speed * math.sin(track),
-                vel_d=-f.climb_mps / 100 if mode == FixMode.FIX_3D else None,
-                # EHPE is a horizontal estimate; taken as the 1-sigma of each axis (unconfirmed)
-                sigma_n_m=ehpe or None, sigma_e_m=ehpe or None, sigma_vel_mps=ehve or None,
-                **common,
-            )
+        fix = _new_fix(
+            stamp, "sirf:41", time, mode,
+            lat_rad=math.radians(f.lat_deg * 1e-7),
+            lon_rad=math.radians(f.lon_deg * 1e-7),
+            alt_m=f.alt_msl_m / 100 if mode == FixMode.FIX_3D else None,
+            speed_mps=speed, track_rad=track,
+            vel_n=speed * math.cos(track), vel_e=speed * math.sin(track),
+            vel_d=-f.climb_mps / 100 if mode == FixMode.FIX_3D else None,
+            # EHPE is a horizontal estimate; taken as the 1-sigma of each axis (unconfirmed)
+            sigma_n_m=ehpe or None, sigma_e_m=ehpe or None, sigma_vel_mps=ehve or None,
+            **common,
         )  # fmt: skip
-        return out
+        return out + self._one_per_epoch("41", fix)
 
     def _mid98(self, payload: bytes, stamp: Stamp) -> list[Record]:
         if not self._size_ok(payload, MID98, _MID98.size):
@@ -220,19 +235,20 @@ class SirfDecoder:
         time = self._utc_fields(f) if f.nav_type & MID98_UTC_VALID else None
         hdop, pdop = f.hdop / 5 or None, f.pdop / 5 or None
         if mode == FixMode.NO_FIX:
-            return [_new_fix(stamp, "sirf:98", time, mode, hdop=hdop, pdop=pdop)]
-        speed, track = f.speed_mps * 1e-3, (f.track_rad * 1e-8) % _TWO_PI
-        return [
-            _new_fix(
-                stamp, "sirf:98", time, mode,
-                lat_rad=f.lat_rad * 1e-8, lon_rad=f.lon_rad * 1e-8,
-                alt_m=f.alt_m * 1e-3 if mode == FixMode.FIX_3D else None,
-                speed_mps=speed, track_rad=track,
-                vel_n=speed * math.cos(track), vel_e=speed * math.sin(track),
-                vel_d=-f.climb_mps * 1e-3 if mode == FixMode.FIX_3D else None,
-                hdop=hdop, pdop=pdop,
+            return self._one_per_epoch(
+                "98", _new_fix(stamp, "sirf:98", time, mode, hdop=hdop, pdop=pdop)
             )
-        ]  # fmt: skip
+        speed, track = f.speed_mps * 1e-3, (f.track_rad * 1e-8) % _TWO_PI
+        fix = _new_fix(
+            stamp, "sirf:98", time, mode,
+            lat_rad=f.lat_rad * 1e-8, lon_rad=f.lon_rad * 1e-8,
+            alt_m=f.alt_m * 1e-3 if mode == FixMode.FIX_3D else None,
+            speed_mps=speed, track_rad=track,
+            vel_n=speed * math.cos(track), vel_e=speed * math.sin(track),
+            vel_d=-f.climb_mps * 1e-3 if mode == FixMode.FIX_3D else None,
+            hdop=hdop, pdop=pdop,
+        )  # fmt: skip
+        return self._one_per_epoch("98", fix)
 
     def _utc_fields(self, f: Any) -> int | None:
         if f.utc_year == 0:

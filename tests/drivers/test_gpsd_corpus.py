@@ -81,10 +81,10 @@ def decode(path: Path) -> Decoded:
     frames = framer.feed(payload) + framer.flush()
     options: dict[str, object] = {"leap_seconds": GPSD_LEAP_SECONDS}
     date = capture_date(header)
-    if date and any(f.protocol == "sirf" for f in frames):
-        # gpsd resolves SiRF's 10-bit weeks near the capture's date (bu303b: 2002), but
-        # moves NMEA RMC dates near its own build date (tn204's 2002 RMC dates -> 2022),
-        # which our default reference date does as well.
+    if date:
+        # as `memsnav decode` does: SiRF's 10-bit weeks and RMC's two-digit years are
+        # resolved near the capture's date (bu303b: 2002); gpsd keeps RMC dates as sent
+        # (tn204's 2002 stays 2002), which a capture's own date gives as well
         options["reference_date"] = date
     decoder = gps.make_decoder(options)
     fixes: list[GpsFix] = []
