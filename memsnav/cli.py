@@ -26,6 +26,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "import": ("memsnav.cmd_import", "import a public dataset (CSV, RTKLIB .pos) to MCAP"),
     "calibrate": ("memsnav.cmd_calibrate", "accelerometer / gyro lab calibration"),
     "model": ("memsnav.cmd_model", "stochastic model of a static record (AR, GM, Allan)"),
+    "experiment": ("memsnav.cmd_experiment", "the paper's procedure end to end: fits, Table 4"),
     "info": ("memsnav.cmd_info", "channels, counts, time range and gaps of a recording"),
     "recover": ("memsnav.cmd_recover", "rebuild a truncated recording"),
     "export": ("memsnav.cmd_export", "export positions and poses as CSV, GeoJSON or GPX"),

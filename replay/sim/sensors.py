@@ -49,6 +49,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -71,6 +72,9 @@ from fusion.models import load_default
 from fusion.sensor_model import KINDS, AxisModel, SensorModel, SensorModelError
 from replay.sim.clock import NS, HostClock, PpsModel, pps_edges
 from replay.sim.trajectory import Trajectory, TrajectorySample
+
+if TYPE_CHECKING:
+    from replay.sim.truth import TruthPreset
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -186,6 +190,8 @@ def simulate_drive(
     kind_override: str | None = None,
     body_motion: BodyMotion | None = None,
     pps_during_outages: bool = False,
+    imu_truth: TruthPreset | None = None,
+    imu_truth_start_s: float = 1200.0,
 ) -> SimulatedDrive:
     """Simulate the three devices on ``trajectory`` (see the module docstring).
 
@@ -199,6 +205,9 @@ def simulate_drive(
     ``body_motion``: body pitch/roll and ground slope (None: a level, rigid vehicle).
     ``pps_during_outages``: a receiver without a fix keeps pulsing (False: the
     pulse stops with the fix, as receivers that gate 1PPS on a valid fix do).
+    ``imu_truth``: draw the IMU errors of the axes it names from its composite processes
+    (:mod:`replay.sim.truth`) instead of ``sensor_model``'s; the drive starts
+    ``imu_truth_start_s`` after power-on (the paper's 20 min warm-up period).
     """
     if sensor_model is None:
         sensor_model = load_default("rga300ca-paper")
@@ -227,6 +236,17 @@ def simulate_drive(
     turn_on: dict[str, float] = {}
     for name in ("accel_x", "accel_y", "accel_z", "gyro_z"):
         axis = sensor_model.axes.get(name)
+        axis_truth = imu_truth.axes.get(name) if imu_truth is not None else None
+        if axis_truth is not None:
+            turn_on[name] = float(rng.normal(0.0, axis_truth.bias_sigma))
+            errors[name] = (
+                axis_truth.scale_factor * true[name]
+                + axis_truth.bias
+                + turn_on[name]
+                + axis_truth.errors(len(imu_t), imu_rate_hz, rng, imu_truth_start_s)
+            )
+            measured[name] = _quantised(name, true[name] + errors[name], quantisation)
+            continue
         if axis is None:
             measured[name] = true[name].copy()
             errors[name] = np.zeros_like(imu_t)
@@ -241,15 +261,7 @@ def simulate_drive(
             + axis_noise(axis, len(imu_t), imu_rate_hz, rng)
         )
         errors[name] = err
-        value = true[name] + err
-        if quantisation is not None:
-            lsb = (
-                quantisation.gyro_lsb_rps
-                if name.startswith("gyro")
-                else quantisation.accel_lsb_mps2
-            )
-            value = np.round(value / lsb) * lsb
-        measured[name] = value
+        measured[name] = _quantised(name, true[name] + err, quantisation)
     imu_time_ns = start + np.round(imu_t * NS).astype(np.int64)
     imu_arrival = clock.host_ns_array(imu_time_ns + round(imu_latency_s * NS))
     imu: list[ImuSample] = []
@@ -536,6 +548,14 @@ def _with_kind(axis: AxisModel, kind: str) -> AxisModel:
     except SensorModelError:
         return axis  # this axis has no parameters for that kind
     return changed
+
+
+def _quantised(name: str, value: FloatArray, quantisation: ImuQuantisation | None) -> FloatArray:
+    """``value`` rounded to the wire LSB of the axis (as sent), unless quantisation is off."""
+    if quantisation is None:
+        return value
+    lsb = quantisation.gyro_lsb_rps if name.startswith("gyro") else quantisation.accel_lsb_mps2
+    return _quantise(value, lsb)
 
 
 def _quantise(x: FloatArray, step: float) -> FloatArray:
