@@ -30,13 +30,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from scipy import stats
@@ -57,6 +59,8 @@ MODELLED_AXES = ("accel_x", "accel_y", "gyro_z")  # the paper's 2-D filter's sen
 PAPER_INTERVALS = (1, 5, 10, 20, 30, 60)
 PAPER_MODELS = ("paper-gm", "paper-ar", "full")
 Progress = Callable[[str], None]
+Job = TypeVar("Job")
+Out = TypeVar("Out")
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,26 +232,31 @@ def static_record(
     return out
 
 
+def model_record(job: tuple[ExperimentConfig, str, int, int]) -> SeriesModel:
+    """Draw one static record of one axis and run ``memsnav model``'s chain on it."""
+    config, name, axis_index, record = job
+    axis = preset(config.truth).axes[name]
+    # one generator per (axis, record): the fits do not depend on the run count
+    rng = np.random.default_rng([config.seed, 1000 + axis_index, record])
+    values = static_record(axis, config.static_hours, config.static_rate_hz, rng)
+    return model_series(
+        values,
+        config.static_rate_hz,
+        name,
+        axis.unit,
+        max_order=config.max_order,
+        warmup_s=config.warmup_cut_h * 3600.0,
+        allan_taus="octave",
+        plateau=config.plateau,
+        order="residual" if config.ar_order is None else config.ar_order,
+    )
+
+
 def fit_axis(
-    name: str, unit: str, records: Sequence[np.ndarray[Any, np.dtype[np.float64]]],
-    config: ExperimentConfig,
-) -> FittedAxis:  # fmt: skip
-    """Each record through ``memsnav model``'s chain, then the average at the common order."""
+    name: str, unit: str, models: Sequence[SeriesModel], config: ExperimentConfig
+) -> FittedAxis:
+    """The records' fits averaged at the order most of them chose, as the paper did."""
     rate = config.static_rate_hz
-    models: list[SeriesModel] = [
-        model_series(
-            r,
-            rate,
-            name,
-            unit,
-            max_order=config.max_order,
-            warmup_s=config.warmup_cut_h * 3600.0,
-            allan_taus="octave",
-            plateau=config.plateau,
-            order="residual" if config.ar_order is None else config.ar_order,
-        )
-        for r in records
-    ]
     orders = tuple(m.ar.order for m in models)
     counts = Counter(orders)
     order = min(o for o, c in counts.items() if c == max(counts.values()))
@@ -287,21 +296,33 @@ def fit_axis(
     )
 
 
-def fit_static(
-    truth: TruthPreset, config: ExperimentConfig, progress: Progress | None = None
-) -> dict[str, FittedAxis]:
+def fit_static(config: ExperimentConfig, progress: Progress | None = None) -> dict[str, FittedAxis]:
+    truth = preset(config.truth)
+    jobs = [
+        (config, name, k, record)
+        for k, name in enumerate(MODELLED_AXES)
+        for record in range(config.static_records)
+    ]
+    models = parallel_map(model_record, jobs, config.workers)
     fitted: dict[str, FittedAxis] = {}
-    for k, name in enumerate(MODELLED_AXES):
-        axis = truth.axes[name]
-        records = []
-        for record in range(config.static_records):
-            # one generator per (axis, record): the fits do not depend on the run count
-            rng = np.random.default_rng([config.seed, 1000 + k, record])
-            records.append(static_record(axis, config.static_hours, config.static_rate_hz, rng))
-        fitted[name] = fit_axis(name, axis.unit, records, config)
+    for name in MODELLED_AXES:
+        mine = [m for (_, axis, _, _), m in zip(jobs, models, strict=True) if axis == name]
+        fitted[name] = fit_axis(name, truth.axes[name].unit, mine, config)
         if progress:
             progress(f"fitted {name}: orders {list(fitted[name].orders)}")
     return fitted
+
+
+def parallel_map(fn: Callable[[Job], Out], jobs: Sequence[Job], workers: int | None) -> list[Out]:
+    """``fn`` over ``jobs`` in processes (in order); Ctrl-C cancels what has not started."""
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    if workers == 1:
+        return [fn(job) for job in jobs]
+    executor = ProcessPoolExecutor(workers)
+    try:
+        return list(executor.map(fn, jobs))
+    finally:
+        executor.shutdown(wait=True, cancel_futures=True)
 
 
 def sensor_models(fitted: dict[str, FittedAxis], truth_name: str) -> dict[str, SensorModel]:
@@ -339,25 +360,29 @@ def sensor_models(fitted: dict[str, FittedAxis], truth_name: str) -> dict[str, S
 # --- 4-6: kinematic drives and Table 4 ---------------------------------------------------
 
 
+def simulate_run(job: tuple[ExperimentConfig, int, Path]) -> Path:
+    """One kinematic drive of the paper's lot with the truth's IMU errors, to MCAP."""
+    config, run, folder = job
+    seed = config.seed + run
+    trajectory = scenario("paper", seed, duration_s=config.drive_duration_s)
+    drive = simulate_drive(
+        trajectory, load_default("rga300ca-paper"), seed,
+        clock=HostClock(utc0_ns=trajectory.start_utc_ns, drift_ppm=50.0),
+        body_motion=BodyMotion() if config.body_motion else None,
+        imu_truth=preset(config.truth),
+    )  # fmt: skip
+    path = folder / f"experiment-run{run + 1:02d}.mcap"
+    write_drive_mcap(str(path), device_streams(drive, dict(DEFAULT_PORTS)), scenario="paper")
+    return path
+
+
 def simulate_drives(
-    truth: TruthPreset, config: ExperimentConfig, folder: Path, progress: Progress | None
+    config: ExperimentConfig, folder: Path, progress: Progress | None
 ) -> list[Path]:
-    base = load_default("rga300ca-paper")
-    paths = []
-    for run in range(config.runs):
-        seed = config.seed + run
-        trajectory = scenario("paper", seed, duration_s=config.drive_duration_s)
-        drive = simulate_drive(
-            trajectory, base, seed,
-            clock=HostClock(utc0_ns=trajectory.start_utc_ns, drift_ppm=50.0),
-            body_motion=BodyMotion() if config.body_motion else None,
-            imu_truth=truth,
-        )  # fmt: skip
-        path = folder / f"experiment-run{run + 1:02d}.mcap"
-        write_drive_mcap(str(path), device_streams(drive, dict(DEFAULT_PORTS)), scenario="paper")
-        paths.append(path)
-        if progress:
-            progress(f"simulated drive {run + 1}/{config.runs}")
+    paths = parallel_map(simulate_run, [(config, run, folder) for run in range(config.runs)],
+                         config.workers)  # fmt: skip
+    if progress:
+        progress(f"simulated {len(paths)} drives")
     return paths
 
 
@@ -401,7 +426,7 @@ def run_experiment(
     truth = preset(config.truth)
     seconds: dict[str, float] = {}
     t0 = time.perf_counter()
-    fitted = fit_static(truth, config, progress)
+    fitted = fit_static(config, progress)
     models = sensor_models(fitted, truth.name)
     seconds["static_fits"] = time.perf_counter() - t0
     with tempfile.TemporaryDirectory(prefix="memsnav-experiment-") as tmp:
@@ -410,7 +435,7 @@ def run_experiment(
         model_file = Path(tmp) / "sensor-model-ar.toml"
         model_file.write_text(dumps(models["sensor-model-ar.toml"]), encoding="utf-8")
         t1 = time.perf_counter()
-        paths = simulate_drives(truth, config, folder, progress)
+        paths = simulate_drives(config, folder, progress)
         seconds["simulate"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         evaluation = evaluate(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -14,7 +15,6 @@ import pytest
 from calibration.ar import poles
 from fusion.sensor_model import load
 from replay.experiment import ExperimentConfig, fit_static
-from replay.sim.truth import preset
 
 SHORT = [
     "--runs", "2", "--static-records", "2", "--static-hours", "1", "--warmup-cut", "0.25",
@@ -86,11 +86,11 @@ def test_composite_truth_gives_an_ar_model_that_is_not_one_gauss_markov() -> Non
     weight and its slowest pole differs from the GM fit's correlation time; with the
     pure-GM truth the GM fit finds the truth's own correlation time."""
     config = ExperimentConfig(static_records=2, static_hours=3.0, warmup_cut_h=1.0)
-    composite = fit_static(preset("composite"), config)["accel_x"]
+    composite = fit_static(dataclasses.replace(config, truth="composite"))["accel_x"]
     assert composite.order >= 2
     radius = float(np.max(poles(composite.ar_coefficients)))
     ar_tau = -1.0 / (20.0 * math.log(radius))
     gm_tau = 1.0 / (composite.gm_beta_per_s or math.inf)
     assert abs(ar_tau - gm_tau) / gm_tau > 0.3
-    pure = fit_static(preset("pure-gm"), config)["accel_x"]
+    pure = fit_static(dataclasses.replace(config, truth="pure-gm"))["accel_x"]
     assert 1.0 / (pure.gm_beta_per_s or math.inf) == pytest.approx(60.0, rel=0.4)
