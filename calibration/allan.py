@@ -172,6 +172,10 @@ def _reliable(result: AllanDeviation) -> tuple[FloatArray, FloatArray, FloatArra
 def fit_terms(result: AllanDeviation) -> AllanTerms:
     """Non-negative weighted fit of the five IEEE 952 terms to the ADEV curve."""
     taus, adev, n = _reliable(result)
+    # an ADEV of exactly 0 (a periodic signal cancelling at that tau) has no relative error
+    # to weight it by: it would be an infinite weight (and numpy's warnings), so it is left out
+    positive = adev > 0.0
+    taus, adev, n = taus[positive], adev[positive], n[positive]
     if taus.size < 3:
         raise ModelInputError("too few Allan deviation points to fit noise terms")
     avar = adev**2

@@ -307,7 +307,10 @@ def standard_errors(x: FloatArray, coefficients: FloatArray, noise_variance: flo
     acov = autocovariance(data, p)
     gamma = acov[np.abs(np.subtract.outer(np.arange(p), np.arange(p)))]
     cov = noise_variance * np.linalg.inv(gamma) / data.size
-    return np.asarray(np.sqrt(np.diag(cov)), dtype=np.float64)
+    variance = np.diag(cov)
+    # a negative variance: Gamma_p is numerically singular (a near-deterministic series),
+    # so the error is unknown: NaN, said once by the model's stability warning, not numpy's
+    return np.where(variance >= 0.0, np.sqrt(np.abs(variance)), np.nan).astype(np.float64)
 
 
 def gauss_markov_from_ar1(a1: float, noise_variance: float, rate_hz: float) -> tuple[float, float]:

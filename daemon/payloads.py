@@ -49,16 +49,17 @@ def pose_payload(pose: Pose) -> dict[str, Any]:
 
 def dumps(payload: dict[str, Any]) -> bytes:
     """Compact JSON; a non-finite number (a diverged sigma) becomes null, never NaN."""
-    return json.dumps(_finite(payload), separators=(",", ":"), default=str).encode()
+    return json.dumps(finite_or_null(payload), separators=(",", ":"), default=str).encode()
 
 
-def _finite(value: Any) -> Any:
+def finite_or_null(value: Any) -> Any:
+    """``value`` with every NaN or infinite float replaced by None (JSON null)."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {k: finite_or_null(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
+        return [finite_or_null(v) for v in value]
     return value
 
 

@@ -14,6 +14,8 @@ import sys
 from collections.abc import Sequence
 
 from memsnav import __version__
+from memsnav.errors import BAD_INPUT, DONE, FAILED, INTERRUPTED, report
+from recorder.partial import OutputPathError
 
 # name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -54,16 +56,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     name = args[0]
     module_name, help_text = SUBCOMMANDS[name]
-    module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(prog=f"memsnav {name}", description=help_text)
-    module.add_arguments(parser)
-    ns = parser.parse_args(args[1:])
-    try:
+    try:  # Ctrl-C while numpy and the rest still load is an interrupt too, not a traceback
+        module = importlib.import_module(module_name)
+        parser = argparse.ArgumentParser(prog=f"memsnav {name}", description=help_text)
+        module.add_arguments(parser)
+        ns = parser.parse_args(args[1:])  # bad usage: argparse's one line, exit 2
         return int(module.run(ns))
     except KeyboardInterrupt:
-        return 130
+        return INTERRUPTED
     except BrokenPipeError:
-        return 0
+        return DONE
+    except OutputPathError as exc:  # a refused output found deep in a command
+        return report(name, exc, BAD_INPUT)
+    except OSError as exc:  # a disk full or a device gone midway: one line, not a traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        return report(name, f"{where}{exc.strerror or exc}", FAILED)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Every FILE is one run; several runs give the mean and standard deviation
 per parameter in the layout of the paper's Tables 2 (accelerometer) and 3
-(gyro).  ``--output CAL.toml`` (accel and gyro) writes the means (bias,
+(gyro).  ``--output CAL.toml`` (accel and gyro; compass: the JSON results) writes the means (bias,
 scale_factor) and the run-to-run bias std (bias_sigma) into a sensor-model
 file, or over ``--base``.  That file is an intermediate: the filter's model
 sets also need the noise model, which ``memsnav model --base CAL.toml``
@@ -64,8 +64,10 @@ from calibration.prepare import UNITS, ModelInputError
 from calibration.runs import AxisSummary, accel_table, gyro_table, summarize_runs
 from drivers.records import MagneticField
 from fusion.sensor_model import AxisModel, SensorModel, SensorModelError, dumps
+from memsnav.errors import BAD_INPUT, check_input_file, report
+from memsnav.progress import ticking
 from recorder.mcapscan import NotMcapError
-from recorder.partial import refuse_writing_over_an_input, write_text_when_finished
+from recorder.partial import check_output_path, write_text_when_finished
 from recorder.reader import read_messages
 
 DEFAULT_COMPASS_TOPIC = "/compass/magnetic_field"
@@ -74,8 +76,14 @@ DEFAULT_COMPASS_TOPIC = "/compass/magnetic_field"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="what", required=True, metavar="accel|gyro|compass")
     accel = sub.add_parser("accel", help="accelerometer bias and scale factor")
-    accel.add_argument("mode", choices=("static", "rotating"))
-    accel.add_argument("files", nargs="+", metavar="RUN")
+    accel.add_argument(
+        "mode",
+        choices=("static", "rotating"),
+        help="static: CSV columns accel_x, accel_y, accel_z and ref_x, ref_y, ref_z (the "
+        "reference specific force of each row's position in g: +1 axis up, -1 down); "
+        "rotating: CSV with a time column, or MCAP, on a table turning about a horizontal axis",
+    )
+    accel.add_argument("files", nargs="+", metavar="RUN", help="one file per run")
     accel.add_argument(
         "--axes", default=",".join(ACCEL_AXES), help="axes to calibrate (default %(default)s)"
     )
@@ -87,15 +95,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     _common(accel)
     gyro = sub.add_parser("gyro", help="gyro bias and scale factor from a stepped rate table")
-    gyro.add_argument("files", nargs="+", metavar="RUN")
+    gyro.add_argument(
+        "files", nargs="+", metavar="RUN", help="CSV (time column, or --rate) or MCAP per run"
+    )
     gyro.add_argument("--column", default="gyro_z", help="gyro axis (default %(default)s)")
     gyro.add_argument(
         "--rates",
         default="paper",
         help="step rates in deg/s, comma separated, or 'paper' (33 steps)",
     )
-    gyro.add_argument("--settle", type=float, default=PAPER_SETTLE_S, metavar="S")
-    gyro.add_argument("--sample", type=float, default=PAPER_SAMPLE_S, metavar="S")
+    gyro.add_argument(
+        "--settle",
+        type=float,
+        default=PAPER_SETTLE_S,
+        metavar="S",
+        help="seconds skipped after each rate step while the table settles "
+        "(default %(default)s, the paper's)",
+    )
+    gyro.add_argument(
+        "--sample",
+        type=float,
+        default=PAPER_SAMPLE_S,
+        metavar="S",
+        help="seconds averaged after the settling, per step (default %(default)s)",
+    )
     gyro.add_argument(
         "--start",
         default="0",
@@ -111,23 +134,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     _common(gyro)
     compass = sub.add_parser("compass", help="hard/soft-iron fit from a 360-degree turn")
-    compass.add_argument("files", nargs="+", metavar="TURN")
-    compass.add_argument("--topic", default=DEFAULT_COMPASS_TOPIC)
+    compass.add_argument(
+        "files", nargs="+", metavar="TURN", help="CSV with columns x, y (counts) or MCAP"
+    )
+    compass.add_argument(
+        "--topic", default=DEFAULT_COMPASS_TOPIC, help="MCAP channel (default %(default)s)"
+    )
     compass.add_argument(
         "--declination", type=float, metavar="DEG", help="configured declination, east positive"
     )
-    compass.add_argument("--lat", type=float, metavar="DEG")
-    compass.add_argument("--lon", type=float, metavar="DEG")
-    compass.add_argument("--alt", type=float, default=0.0, metavar="M")
+    compass.add_argument("--lat", type=float, metavar="DEG", help="for the WMM declination")
+    compass.add_argument("--lon", type=float, metavar="DEG", help="for the WMM declination")
+    compass.add_argument(
+        "--alt", type=float, default=0.0, metavar="M", help="for the WMM (default 0)"
+    )
     compass.add_argument("--date", metavar="YYYY-MM-DD", help="date for the WMM (default today)")
-    compass.add_argument("--json", action="store_true")
+    compass.add_argument("--json", action="store_true", help="print results as JSON")
+    compass.add_argument(
+        "--output",
+        type=Path,
+        metavar="COMPASS.json",
+        help="also write the results (what --json prints) to this file",
+    )
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--unit", choices=list(UNITS), help="unit of CSV values")
+    p.add_argument("--unit", choices=list(UNITS), help="unit of CSV values (default: SI)")
     p.add_argument("--rate", type=float, metavar="HZ", help="sample rate without a time column")
-    p.add_argument("--topic", default=inputs.DEFAULT_IMU_TOPIC)
-    p.add_argument("--ddof", type=int, default=1, help="std over runs: 1 sample, 0 population")
+    p.add_argument(
+        "--topic", default=inputs.DEFAULT_IMU_TOPIC, help="MCAP channel (default %(default)s)"
+    )
+    p.add_argument(
+        "--ddof", type=int, default=1, help="std over runs: 1 sample (default), 0 population"
+    )
     p.add_argument("--json", action="store_true", help="print results as JSON")
     p.add_argument(
         "--output",
@@ -142,16 +181,19 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.what != "compass" and args.ddof not in (0, 1):
             raise ModelInputError(f"--ddof {args.ddof}: 1 (sample std) or 0 (population)")
-        if getattr(args, "output", None) is not None:
-            refuse_writing_over_an_input(args.output, args.files)
-        if args.what == "accel":
-            return _accel(args)
-        if args.what == "gyro":
-            return _gyro(args)
-        return _compass(args)
+        for path in args.files:
+            check_input_file(path)
+        if args.output is not None:
+            base = getattr(args, "base", None)
+            check_output_path(args.output, [*args.files, *([base] if base else [])])
+        with ticking(f"calibrating {args.what}"):
+            if args.what == "accel":
+                return _accel(args)
+            if args.what == "gyro":
+                return _gyro(args)
+            return _compass(args)
     except (ModelInputError, SensorModelError, NotMcapError, OSError, ValueError) as exc:
-        print(f"memsnav calibrate: error: {exc}", file=sys.stderr)
-        return 1
+        return report("calibrate", f"error: {exc}", BAD_INPUT)
 
 
 def _cal_json(c: AxisCalibration) -> dict[str, Any]:
@@ -388,6 +430,8 @@ def _compass(args: argparse.Namespace) -> int:
         "heading_convention": "true = magnetic + declination (east positive); "
         "magnetic = atan2(-y, x) of corrected counts",
     }
+    if args.output is not None:
+        write_text_when_finished(args.output, jsonout.dumps(out) + "\n")
     if args.json:
         print(jsonout.dumps(out))
     else:

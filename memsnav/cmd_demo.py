@@ -28,11 +28,14 @@ import aiomqtt
 import numpy as np
 
 from daemon.config import parse_config
+from daemon.payloads import finite_or_null
 from daemon.pipeline import NullOutput
 from daemon.runtime import Daemon
 from drivers.records import GpsFix, Record
 from fusion.pose import Pose
+from memsnav.errors import BAD_INPUT, DONE, FAILED, INTERRUPTED, report
 from memsnav.mosquitto import Broker, BrokerMissingError, subscribe
+from recorder.partial import OutputPathError, check_output_dir
 from replay.metrics import fix_track, pose_track, position_errors, truth_track
 from replay.plots import plot_trajectory
 from replay.sim.config import daemon_config_text
@@ -47,6 +50,11 @@ STATIC_START_S = 12.0  # the filter initialises on a static start (PPS locks mea
 # never backwards; the simulation and the devices' start take about that long.
 GPS_CLOCK_AHEAD_S = 5
 STATIC_END_S = 3.0
+# The drive ends at the end of a leg of the lot, so it lasts within about 10 s of what was
+# asked; below 30 s there is no leg left to drive (the static start alone takes 12 s), and
+# an hour keeps the demo's memory (every pose and fix is kept for the plot) reasonable.
+MIN_DURATION_S = 30.0
+MAX_DURATION_S = 3600.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -54,12 +62,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--duration",
         type=float,
         default=90.0,
-        help="seconds of simulated drive (default 90; at least about 26: a 12 s static "
-        "start, 10 s of driving and a 3 s static end)",
+        help=f"seconds of simulated drive, {MIN_DURATION_S:g} to {MAX_DURATION_S:g} "
+        "(default %(default)s): a 12 s static start, the drive, a 3 s static end; the "
+        "drive ends at the end of a leg of the lot, so within about 10 s of this",
     )
-    parser.add_argument("--seed", type=int, default=1, help="which parking-lot drive")
     parser.add_argument(
-        "--output", "-o", type=Path, help="output folder (default ./memsnav-demo-<UTC time>)"
+        "--seed", type=int, default=1, help="which parking-lot drive (default %(default)s)"
+    )
+    parser.add_argument(
+        "--output",
+        "-o",
+        type=Path,
+        help="output folder, new or a folder (default ./memsnav-demo-<UTC time>)",
     )
     parser.add_argument("--no-mqtt", action="store_true", help="do not start a private broker")
 
@@ -144,9 +158,18 @@ async def _run_demo(
 
 
 def run(args: argparse.Namespace) -> int:
+    if not MIN_DURATION_S <= args.duration <= MAX_DURATION_S:  # NaN too
+        return report(
+            "demo",
+            f"--duration {args.duration:g}: from {MIN_DURATION_S:g} to {MAX_DURATION_S:g} s",
+            BAD_INPUT,
+        )
     stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    out: Path = args.output or Path(f"memsnav-demo-{stamp}")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out = check_output_dir(args.output or Path(f"memsnav-demo-{stamp}"))
+        out.mkdir(exist_ok=True)
+    except (OutputPathError, OSError) as exc:
+        return report("demo", exc, BAD_INPUT)
     driving_s = max(10.0, args.duration - STATIC_START_S - STATIC_END_S - 8.0)
     print(f"memsnav demo: simulating the paper's parking-lot drive (seed {args.seed})")
     trajectory = paper_drive(
@@ -176,7 +199,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"  devices on {', '.join(sim.ports.values())}")
             print(f"  publishing to {where}, topics memsnav/demo/#")
             print(f"  recording to {out / 'recordings'}")
-            print(f"  {sim.duration_s:.0f} s of drive at real pace ...")
+            print(
+                f"  {sim.duration_s:.0f} s of drive at real pace (asked {args.duration:g} s; "
+                "it ends at the end of a leg) ..."
+            )
             collector = Collector()
             daemon = Daemon(config, extra_outputs=[collector])
             received: dict[str, int] = {}
@@ -186,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if broker is not None:
             broker.stop()
-    report = _report(
+    result = _report(
         summary=summary,
         sent=sent,
         lost=lost,
@@ -197,9 +223,14 @@ def run(args: argparse.Namespace) -> int:
         mqtt=broker is not None,
         model_set=config.filter.model_set,
     )
-    (out / "summary.json").write_text(json.dumps(report, indent=2, default=str))
+    result["interrupted"] = not sim.done
+    # strict JSON: a value that could not be computed (no pose yet) is null, never NaN
+    text = json.dumps(finite_or_null(result), indent=2, default=str, allow_nan=False)
+    (out / "summary.json").write_text(text)
     print(f"  summary: {out / 'summary.json'}")
-    return 0 if report["poses"] > 0 else 1
+    if result["interrupted"]:
+        return INTERRUPTED
+    return DONE if result["poses"] > 0 else FAILED
 
 
 def _report(

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from memsnav.errors import BAD_INPUT, check_input_file, report
+from recorder.partial import check_output_dir
 from replay.evaluate import evaluate
 from replay.metrics import format_table4, parse_intervals
 
@@ -63,10 +65,16 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"memsnav evaluate: {exc}", file=sys.stderr)
         return 2
-    missing = [str(f) for f in [*args.files, args.config] if f and not f.is_file()]
-    if missing:
-        print(f"memsnav evaluate: no such file: {', '.join(missing)}", file=sys.stderr)
-        return 2
+    if args.workers is not None and args.workers < 1:
+        return report("evaluate", f"--workers {args.workers}: at least 1", BAD_INPUT)
+    try:
+        for given in [*args.files, args.config]:
+            if given is not None:
+                check_input_file(given)
+        if args.report is not None:
+            check_output_dir(args.report)
+    except ValueError as exc:  # a directory: "DIR is a directory: name a file"
+        return report("evaluate", exc, BAD_INPUT)
     try:
         result = evaluate(
             args.files,

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from recorder.export import FORMATS, export
-from recorder.mcapscan import NotMcapError
-from recorder.partial import refuse_writing_over_an_input, write_text_when_finished
+from memsnav.errors import BAD_INPUT, DONE, FAILED, check_input_file, report
+from recorder.export import FORMATS, format_points, track_points
+from recorder.partial import OutputPathError, check_output_path, write_text_when_finished
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", help="an MCAP recording")
-    parser.add_argument("--format", choices=FORMATS, default="csv")
+    parser.add_argument("--format", choices=FORMATS, default="csv", help="(default csv)")
     parser.add_argument("-o", "--output", help="output file (default: standard output)")
     parser.add_argument(
         "--topic",
@@ -25,21 +24,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        if args.output:
-            refuse_writing_over_an_input(args.output, [args.file])
-        text = export(args.file, args.format, args.topics)
-    except OSError as exc:
-        print(f"memsnav export: {exc}", file=sys.stderr)
-        return 1
-    except (NotMcapError, ValueError) as exc:  # NotMcapError is a ValueError
-        print(f"memsnav export: {exc}", file=sys.stderr)
-        return 2
-    if not args.output:
+        check_input_file(args.file)
+        output = None if args.output is None else check_output_path(args.output, [args.file])
+        points = track_points(args.file, args.topics)
+        if args.topics:
+            found = {p.track for p in points}
+            missing = [t for t in args.topics if t not in found]
+            if missing:
+                known = sorted({p.track for p in track_points(args.file)})
+                raise ValueError(
+                    f"{args.file}: no positions on {', '.join(missing)}; "
+                    f"tracks in this recording: {', '.join(known) or 'none'}"
+                )
+        text = format_points(points, args.format)
+    except (OSError, ValueError) as exc:  # NotMcapError, OutputPathError are ValueErrors
+        return report("export", exc, BAD_INPUT)
+    if output is None:
         sys.stdout.write(text)
-        return 0
+        return DONE
     try:  # whole or not at all: an earlier export of that name stays until this one is
-        write_text_when_finished(Path(args.output), text)
+        write_text_when_finished(output, text)
+    except OutputPathError as exc:
+        return report("export", exc, BAD_INPUT)
     except OSError as exc:
-        print(f"memsnav export: {args.output}: {exc.strerror or exc}", file=sys.stderr)
-        return 1
-    return 0
+        return report("export", f"{output}: {exc.strerror or exc}", FAILED)
+    return DONE

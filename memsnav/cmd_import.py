@@ -8,8 +8,10 @@ import sys
 from pathlib import Path
 
 from drivers.tables import ConfigError
-from recorder.partial import refuse_writing_over_an_input
-from replay.importer import import_dataset, load_import_config
+from memsnav.errors import BAD_INPUT, DONE, FAILED, check_text_file, report
+from memsnav.progress import ticking
+from recorder.partial import check_output_path
+from replay.importer import ImportSummary, import_dataset, load_import_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,28 +41,63 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         metavar="FILE",
         help="TOML: an [import] table (see docs/replay.md) and a [filter] table "
-        "recorded with the drive",
+        "recorded with the drive (default: none, the defaults)",
     )
-    parser.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.mcap")
+    parser.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="FILE.mcap", help="the recording"
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the counts as JSON (default: a summary)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
+    given = [g for g in (args.imu_csv, args.gnss_csv, args.rtklib_pos, args.config) if g]
     try:
-        given = [args.imu_csv, args.gnss_csv, args.rtklib_pos, args.config]
-        refuse_writing_over_an_input(args.output, [g for g in given if g is not None])
+        for path in given:
+            check_text_file(path)
+        check_output_path(args.output, given)
         config, filter_table = load_import_config(args.config)
-        summary = import_dataset(
-            args.output,
-            args.imu_csv,
-            gnss_csv=args.gnss_csv,
-            rtklib_pos=args.rtklib_pos,
-            config=config,
-            filter_table=filter_table,
-        )
+        with ticking(f"importing {args.imu_csv.name}"):
+            summary = import_dataset(
+                args.output,
+                args.imu_csv,
+                gnss_csv=args.gnss_csv,
+                rtklib_pos=args.rtklib_pos,
+                config=config,
+                filter_table=filter_table,
+            )
     except (ConfigError, ValueError, OSError) as exc:
-        print(f"memsnav import: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps({"output": str(args.output), **summary.as_dict()}, indent=2))
+        return report("import", exc, BAD_INPUT)
+    if args.json:
+        print(json.dumps({"output": str(args.output), **summary.as_dict()}, indent=2))
+    else:
+        print(_summary_line(args.output, summary))
     for warning in summary.warnings:  # also on stderr: the JSON alone is easy to miss
         print(f"memsnav import: warning: {warning}", file=sys.stderr)
-    return 0 if summary.usable else 1
+    if not summary.usable:
+        errors = summary.as_dict()["errors"]
+        first = f"; first error: {errors[0]}" if isinstance(errors, list) and errors else ""
+        return report(
+            "import",
+            f"nothing written to {args.output}: {summary.imu_samples} IMU samples and "
+            f"{summary.gps_fixes} GNSS fixes usable (both are needed){first}",
+            FAILED,
+        )
+    return DONE
+
+
+def _summary_line(output: Path, s: ImportSummary) -> str:
+    skipped = (
+        s.imu_stats.duplicates
+        + s.imu_stats.out_of_order
+        + s.imu_stats.bad
+        + s.gnss_stats.out_of_order
+        + s.gnss_stats.bad
+        + s.gnss_outside_imu
+    )
+    where = f"{output}: " if s.usable else "not written: "
+    return (
+        f"{where}{s.imu_samples} IMU samples, {s.gps_fixes} GNSS fixes, "
+        f"{s.truth_states} truth states; {skipped} rows skipped (--json for the counts)"
+    )

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 from drivers.gpstime import utc_ns_to_iso
+from memsnav.errors import BAD_INPUT, check_input_file, report
 from recorder.info import FileSummary, summarize
-from recorder.mcapscan import NotMcapError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,11 +24,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--min-gap", type=float, default=1.0, help="and longer than this (s, default 1)"
     )
-    parser.add_argument("--max-gaps", type=int, default=3, help="gaps listed per channel")
+    parser.add_argument(
+        "--max-gaps", type=int, default=3, help="gaps listed per channel (default 3)"
+    )
 
 
 def _time(ns: int | None) -> str:
     return "-" if ns is None else utc_ns_to_iso(ns, 3)
+
+
+def _one_line(value: object) -> str:
+    """A metadata value on one line of the layout: a text of several lines (the recorded
+    config) is summarised by its size; ``--json`` gives it whole."""
+    text = str(value)
+    if "\n" not in text.strip():
+        return text.strip()
+    return f"<{len(text.strip().splitlines())} lines, {len(text)} chars; --json shows it>"
 
 
 def format_summary(s: FileSummary, max_gaps: int) -> str:
@@ -52,7 +62,7 @@ def format_summary(s: FileSummary, max_gaps: int) -> str:
     if s.summary_error:
         lines.append(f"summary:     not used ({s.summary_error}): read record by record")
     for name, table in s.metadata.items():
-        items = ", ".join(f"{k}={v}" for k, v in table.items())
+        items = ", ".join(f"{k}={_one_line(v)}" for k, v in table.items())
         lines.append(f"metadata:    {name}: {items[:200]}{'...' if len(items) > 200 else ''}")
     for name, media_type, size in s.attachments:
         lines.append(f"attachment:  {name} ({media_type}, {size} B)")
@@ -75,13 +85,10 @@ def run(args: argparse.Namespace) -> int:
     status = 0
     for path in args.files:
         try:
+            check_input_file(path)
             summaries.append(summarize(path, gap_factor=args.gap_factor, min_gap_s=args.min_gap))
-        except OSError as exc:
-            print(f"memsnav info: {exc}", file=sys.stderr)
-            return 1
-        except NotMcapError as exc:  # the other files are still listed
-            print(f"memsnav info: {exc}", file=sys.stderr)
-            status = 2
+        except (OSError, ValueError) as exc:  # NotMcapError too: the other files are listed
+            status = report("info", exc, BAD_INPUT)
     if not summaries:
         return status
     if args.json:

@@ -10,7 +10,7 @@ Several FILEs are records of the same sensor: each series is modelled per
 record, and the AR (at the order chosen on the first record, or --order)
 and GM parameters are averaged over the records, as the paper did with 10
 static datasets.  Warnings (loading, trends, implausible units, unstable
-fits) go to stderr, progress too; ``--json`` prints only JSON on stdout,
+fits) go to stderr, progress too (on a terminal only); ``--json`` prints only JSON on stdout,
 with each series' warnings in its ``warnings`` list.
 
 ``--sensor-model`` takes the series named like the filter's axes
@@ -36,8 +36,10 @@ from calibration.progress import StderrProgress
 from calibration.report import write_report
 from calibration.stochastic import AveragedModel, SeriesModel, average_models, model_series
 from fusion.sensor_model import AXES, AxisModel, SensorModelError, dumps
+from memsnav.errors import BAD_INPUT, check_input_file, report
+from memsnav.progress import on_terminal
 from recorder.mcapscan import NotMcapError
-from recorder.partial import refuse_writing_over_an_input, write_text_when_finished
+from recorder.partial import check_output_dir, check_output_path, write_text_when_finished
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,13 +68,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=inputs.DEFAULT_IMU_TOPIC,
         help="IMU channel of an MCAP recording (default %(default)s)",
     )
-    parser.add_argument("--max-order", type=int, default=20, metavar="N")
-    parser.add_argument("--method", choices=METHODS, default="burg", help="AR estimator")
+    parser.add_argument(
+        "--max-order", type=int, default=20, metavar="N", help="highest AR order tried (default 20)"
+    )
+    parser.add_argument(
+        "--method", choices=METHODS, default="burg", help="AR estimator (default burg)"
+    )
     parser.add_argument(
         "--order",
         default="residual",
         metavar="RULE|N",
-        help="residual (plateau, the paper's), fpe, aic, mdl, or a number",
+        help="residual (plateau, the paper's; the default), fpe, aic, mdl, or a number",
     )
     parser.add_argument(
         "--plateau",
@@ -101,7 +107,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="block-average to this rate first (bias time scale)",
     )
     parser.add_argument("--no-detrend", action="store_true", help="keep the linear trend")
-    parser.add_argument("--gm-method", choices=GM_METHODS, default="acf")
+    parser.add_argument(
+        "--gm-method", choices=GM_METHODS, default="acf", help="Gauss-Markov fit (default acf)"
+    )
     parser.add_argument("--report", type=Path, metavar="DIR", help="write plots and summary.md")
     parser.add_argument("--json", action="store_true", help="print the fitted parameters as JSON")
     parser.add_argument(
@@ -120,9 +128,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--kind",
         choices=KINDS,
         default="auto",
-        help="bias model to write into the sensor-model file",
+        help="bias model to write into the sensor-model file (default auto)",
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress on stderr (shown on a terminal only)"
+    )
 
 
 def _order(text: str) -> int | str:
@@ -133,14 +143,18 @@ def run(args: argparse.Namespace) -> int:
     try:
         return _run(args)
     except (ModelInputError, SensorModelError, NotMcapError, OSError, ValueError) as exc:
-        print(f"memsnav model: error: {exc}", file=sys.stderr)
-        return 1
+        return report("model", f"error: {exc}", BAD_INPUT)
 
 
 def _run(args: argparse.Namespace) -> int:
+    for path in args.files:
+        check_input_file(path)
     if args.sensor_model is not None:
-        refuse_writing_over_an_input(args.sensor_model, args.files)
-    progress = None if args.quiet else StderrProgress("memsnav model")
+        check_output_path(args.sensor_model, [*args.files, *([args.base] if args.base else [])])
+    if args.report is not None:
+        check_output_dir(args.report)
+    # progress on a terminal only: piped or logged, stderr keeps the warnings alone
+    progress = None if args.quiet or not on_terminal() else StderrProgress("memsnav model")
     base = load_base(args.base) if args.base else None
     by_name: dict[str, list[SeriesModel]] = {}
     for path in args.files:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
+from memsnav.errors import BAD_INPUT, DONE, FAILED, check_input_file, report
 from recorder.mcapscan import NotMcapError
-from recorder.partial import refuse_writing_over_an_input
+from recorder.partial import OutputPathError, check_output_path
 from recorder.recovery import recover, recover_in_place
 
 
@@ -23,32 +23,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     source = Path(args.file)
     try:
+        check_input_file(source)  # an empty file has nothing to recover: none written
         if args.in_place:
             target = source
-            report = recover_in_place(source)
+            result = recover_in_place(source)
         else:
             target = (
                 Path(args.output)
                 if args.output
                 else source.with_name(f"{source.stem}-recovered.mcap")
             )
-            try:
-                refuse_writing_over_an_input(target, [source])
-            except ValueError:
-                print("memsnav recover: use --in-place to replace the file", file=sys.stderr)
-                return 2
-            report = recover(source, target)
+            check_output_path(target, [source])
+            result = recover(source, target)
+    except OutputPathError as exc:
+        hint = "; use --in-place to replace the file" if "is an input" in str(exc) else ""
+        return report("recover", f"{exc}{hint}", BAD_INPUT)
+    except (NotMcapError, ValueError) as exc:  # nothing to recover, and no file written
+        return report("recover", exc, BAD_INPUT)
     except OSError as exc:
-        print(f"memsnav recover: {exc}", file=sys.stderr)
-        return 1
-    except NotMcapError as exc:  # nothing to recover, and no file written
-        print(f"memsnav recover: {exc}", file=sys.stderr)
-        return 2
-    ended = "cleanly" if report.stopped_at is None else f"at {report.stopped_at}"
+        return report("recover", exc, FAILED)
+    ended = "cleanly" if result.stopped_at is None else f"at {result.stopped_at}"
     print(
-        f"{target}: {report.messages} messages on {report.channels} channels, "
-        f"{report.metadata} metadata, {report.attachments} attachments; "
-        f"source {'was finished' if report.was_finished else 'was not finished'}, "
-        f"reading ended {ended}; {report.skipped_chunks} bad chunks skipped"
+        f"{target}: {result.messages} messages on {result.channels} channels, "
+        f"{result.metadata} metadata, {result.attachments} attachments; "
+        f"source {'was finished' if result.was_finished else 'was not finished'}, "
+        f"reading ended {ended}; {result.skipped_chunks} bad chunks skipped"
     )
-    return 0
+    return DONE

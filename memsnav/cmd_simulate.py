@@ -12,7 +12,8 @@ With ``--runs N`` run k (1..N) uses seed ``SEED + k - 1`` and goes to
 file is exactly ``-o``.  Runs are simulated in parallel (``--jobs``).  Each
 file holds the raw device bytes, the decoded records, PPS, the clock model,
 the truth and the daemon configuration for the simulated devices (see
-docs/simulator.md).  A one-line JSON summary per file goes to stdout.
+docs/simulator.md).  One line per file goes to stdout: a short summary, or with
+``--json`` a JSON object (path, seed, samples per device); a progress bar on a terminal.
 """
 
 from __future__ import annotations
@@ -22,12 +23,14 @@ import dataclasses
 import json
 import math
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from daemon.pipeline import load_sensor_model
+from memsnav.errors import BAD_INPUT, DONE, report
+from memsnav.progress import bar, ticking
+from recorder.partial import check_output_path
 from replay.sim.clock import HostClock
 from replay.sim.devices import (
     DEFAULT_PORTS,
@@ -42,22 +45,46 @@ from replay.workers import ignore_interrupts, pool_context
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("-o", "--output", required=True, metavar="FILE.mcap")
+    parser.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="FILE.mcap",
+        help="the recording (with --runs N: FILE-run01.mcap ... beside it)",
+    )
     parser.add_argument(
         "--scenario",
         default="paper",
         metavar="NAME",
         help=f"{', '.join(SCENARIOS)}, or a route .toml file (default %(default)s)",
     )
-    parser.add_argument("--seed", type=int, default=0, metavar="N")
-    parser.add_argument("--runs", type=int, default=1, metavar="N", help="N drives, seeds SEED..")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="noise and route of the drive: the same seed, the same file (default %(default)s)",
+    )
+    parser.add_argument(
+        "--runs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="N drives, seeds SEED..SEED+N-1 (default %(default)s)",
+    )
     parser.add_argument(
         "--duration",
         type=float,
         metavar="S",
         help="driving time of the paper scenario / length of the static one (default 600)",
     )
-    parser.add_argument("--imu-rate", type=float, default=20.0, metavar="HZ")
+    parser.add_argument(
+        "--imu-rate",
+        type=float,
+        default=20.0,
+        metavar="HZ",
+        help="IMU output rate (default %(default)s, the paper's RGA300CA)",
+    )
     parser.add_argument(
         "--imu-baud",
         type=int,
@@ -65,7 +92,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="BAUD",
         help="IMU link (default %(default)s; 24-byte packets above ~150 Hz need 115200)",
     )
-    parser.add_argument("--gps", choices=("nmea", "sirf"), default="nmea", help="GPS output")
+    parser.add_argument(
+        "--gps", choices=("nmea", "sirf"), default="nmea", help="GPS output (default nmea)"
+    )
     parser.add_argument(
         "--sensor-model",
         default="rga300ca-paper",
@@ -79,14 +108,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="START:END",
         help="no GPS fix from START to END seconds after the drive's start (repeatable)",
     )
-    parser.add_argument("--drift-ppm", type=float, default=50.0, help="host clock drift")
+    parser.add_argument(
+        "--drift-ppm", type=float, default=50.0, help="host clock drift (default %(default)s)"
+    )
     parser.add_argument(
         "--body-motion",
         action="store_true",
         help="body pitch/roll on the suspension and the lot's slope (gravity leaks into the "
         "horizontal accelerometers; default: a level, rigid vehicle)",
     )
-    parser.add_argument("--jobs", type=int, default=0, metavar="N", help="processes (0: cores)")
+    parser.add_argument(
+        "--jobs", type=int, default=0, metavar="N", help="processes (default 0: one per core)"
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="one JSON object per file (default: a summary line)"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,7 +170,6 @@ def simulate_one(spec: RunSpec) -> dict[str, Any]:
     if spec.gps == "sirf":
         ports["gps"] = SIRF_GPS_PORT
     streams = device_streams(drive, ports)
-    Path(spec.path).parent.mkdir(parents=True, exist_ok=True)
     summary = write_drive_mcap(spec.path, streams, scenario=spec.scenario)
     return {
         "path": summary["path"],
@@ -151,9 +186,9 @@ def _outage(text: str) -> tuple[float, float]:
     try:
         start, end = (float(x) for x in text.split(":"))
     except ValueError:
-        raise SystemExit(f"memsnav simulate: --gps-outage {text!r}: expected START:END") from None
+        raise ValueError(f"--gps-outage {text!r}: expected START:END") from None
     if end <= start:
-        raise SystemExit(f"memsnav simulate: --gps-outage {text!r}: END must be after START")
+        raise ValueError(f"--gps-outage {text!r}: END must be after START")
     return start, end
 
 
@@ -162,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
     problems = [
         ("--runs must be >= 1", args.runs < 1),
         ("--duration must be > 0", duration is not None and not duration > 0),  # 0: "unset"
-        ("--imu-rate must be > 0", not args.imu_rate > 0),
+        ("--imu-rate must be > 0 and finite", not 0 < args.imu_rate < math.inf),
         ("--duration must be finite", duration is not None and not math.isfinite(duration)),
         ("--imu-baud must be > 0", args.imu_baud <= 0),
         ("--drift-ppm must be finite", not math.isfinite(args.drift_ppm)),
@@ -170,9 +205,11 @@ def run(args: argparse.Namespace) -> int:
     ]
     for message, bad in problems:
         if bad:
-            print(f"memsnav simulate: {message}", file=sys.stderr)
-            return 2
-    outages = tuple(_outage(t) for t in args.gps_outage)
+            return report("simulate", message, BAD_INPUT)
+    try:
+        outages = tuple(_outage(t) for t in args.gps_outage)
+    except ValueError as exc:
+        return report("simulate", exc, BAD_INPUT)
     specs = [
         RunSpec(
             path=path,
@@ -192,26 +229,45 @@ def run(args: argparse.Namespace) -> int:
     try:
         scenario(args.scenario, args.seed, duration_s=5.0)  # a bad name fails before any work
         load_sensor_model(args.sensor_model)
+        for spec in specs:  # before any work: each run's file, and its .partial
+            check_output_path(spec.path)
+            check_output_path(f"{spec.path}.partial")
     except (ValueError, OSError) as exc:
-        print(f"memsnav simulate: {exc}", file=sys.stderr)
-        return 2
+        return report("simulate", exc, BAD_INPUT)
     jobs = args.jobs or os.cpu_count() or 1
+
+    def show(result: dict[str, Any]) -> None:
+        print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+
     try:
-        if len(specs) == 1 or jobs == 1:
-            for result in map(simulate_one, specs):
-                print(json.dumps(result), flush=True)
-            return 0
-        # a multiprocessing pool, not concurrent.futures: leaving its block terminates
-        # the workers, so Ctrl-C stops every run (the executor finished the queued ones
-        # first, for half a minute, and then reported none of them)
-        with pool_context().Pool(min(jobs, len(specs)), initializer=ignore_interrupts) as pool:
-            for result in pool.imap(simulate_one, specs):
-                print(json.dumps(result), flush=True)
+        with bar("simulating", total=len(specs), unit="drive") as progress:
+            if len(specs) == 1 or jobs == 1:
+                for spec in specs:
+                    with ticking(f"simulating {Path(spec.path).name}"):
+                        result = simulate_one(spec)
+                    progress.update()
+                    show(result)
+                return DONE
+            # a multiprocessing pool, not concurrent.futures: leaving its block terminates
+            # the workers, so Ctrl-C stops every run (the executor finished the queued ones
+            # first, for half a minute, and then reported none of them)
+            pool = pool_context().Pool(min(jobs, len(specs)), initializer=ignore_interrupts)
+            with pool:
+                for result in pool.imap(simulate_one, specs):
+                    progress.update()
+                    show(result)
     except KeyboardInterrupt:
         for spec in specs:  # a terminated worker leaves its unfinished .partial file
             Path(f"{spec.path}.partial").unlink(missing_ok=True)
         raise
     except LinkOverloadedError as exc:
-        print(f"memsnav simulate: {exc} (raise --imu-baud?)", file=sys.stderr)
-        return 2
-    return 0
+        return report("simulate", f"{exc} (raise --imu-baud?)", BAD_INPUT)
+    return DONE
+
+
+def _summary_line(result: dict[str, Any]) -> str:
+    samples = ", ".join(f"{n} {name}" for name, n in result["samples"].items())
+    return (
+        f"{result['path']}: {result['scenario']} seed {result['seed']}, "
+        f"{result['duration_s']:.0f} s: {samples}, {result['pps_edges']} PPS edges"
+    )

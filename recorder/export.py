@@ -183,7 +183,11 @@ def to_gpx(points: list[TrackPoint]) -> str:
 
 
 def export(path: str | Path, fmt: str, topics: Iterable[str] | None = None) -> str:
-    points = track_points(path, topics)
+    return format_points(track_points(path, topics), fmt)
+
+
+def format_points(points: list[TrackPoint], fmt: str) -> str:
+    """``points`` in one of FORMATS."""
     if fmt == "csv":
         return to_csv(points)
     if fmt == "geojson":

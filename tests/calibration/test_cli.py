@@ -92,7 +92,7 @@ def test_model_column_rate_and_report(tmp_path: Path, capsys: pytest.CaptureFixt
     assert code == 0
     captured = capsys.readouterr()
     assert "AR yule-walker order 4" in captured.out
-    assert "[memsnav model]" in captured.err  # progress on stderr
+    assert "[memsnav model]" not in captured.err  # progress: on a terminal only
     for name in ("autocorrelation", "residual_variance", "allan", "psd"):
         png = report / f"accel_x_{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -205,7 +205,7 @@ def test_model_reads_mcap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     assert set(by_name) == {"gyro_z", "accel_x"}  # axes the IMU does not send are left out
     assert by_name["gyro_z"]["input_rate_hz"] == pytest.approx(RATE)
     assert by_name["accel_x"]["ar"]["order"] == 4
-    assert main(["model", str(path), "--topic", "/gps/fix", "--quiet"]) == 1
+    assert main(["model", str(path), "--topic", "/gps/fix", "--quiet"]) == 2
     assert "no ImuSample" in capsys.readouterr().err
 
 
@@ -246,7 +246,7 @@ def test_model_bad_input_is_a_clear_error(
 ) -> None:
     path = tmp_path / "bad.csv"
     path.write_text(content)
-    assert main(["model", str(path), "--quiet", *args]) == 1
+    assert main(["model", str(path), "--quiet", *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("memsnav model: error:")
     assert message in err
@@ -369,7 +369,7 @@ def test_compass_csv_with_wmm_declination(
     decl = json.loads(capsys.readouterr().out)["declination"]
     assert decl["source"] == "WMM-2025"
     assert 11.0 < decl["degrees_east"] < 16.0
-    assert main([*args, "--date", "2008-06-01"]) == 1  # no WMM for the paper's year
+    assert main([*args, "--date", "2008-06-01"]) == 2  # no WMM for the paper's year
     assert "life span" in capsys.readouterr().err
 
 

@@ -150,7 +150,7 @@ def test_calibrate_gyro_in_deg_s_is_refused_naming_the_unit(
     """A deg/s column read as rad/s gave a 5600 % scale factor, rc 0, and wrote it."""
     csv = _gyro_table(tmp_path / "deg.csv", scale=180 / math.pi)
     out = tmp_path / "cal.toml"
-    assert main(["calibrate", "gyro", str(csv), "--output", str(out)]) == 1
+    assert main(["calibrate", "gyro", str(csv), "--output", str(out)]) == 2
     err = _error_line(capsys.readouterr().err, "calibrate")
     assert f"{csv}: gyro_z: scale factor +5" in err
     assert "use --unit deg/s" in err
@@ -166,7 +166,7 @@ def test_calibrate_accel_in_g_or_mg_is_refused_naming_the_unit(
 ) -> None:
     csv = _static_positions(tmp_path / "s.csv", scale=scale)
     out = tmp_path / "cal.toml"
-    assert main(["calibrate", "accel", "static", str(csv), "--output", str(out)]) == 1
+    assert main(["calibrate", "accel", "static", str(csv), "--output", str(out)]) == 2
     err = _error_line(capsys.readouterr().err, "calibrate")
     assert f"accel_x: scale factor {'-89' if unit == 'g' else '+1'}" in err
     assert f"use --unit {unit}" in err
@@ -180,7 +180,7 @@ def test_calibrate_a_reversed_axis_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     csv = _gyro_table(tmp_path / "rev.csv", scale=-1.0)
-    assert main(["calibrate", "gyro", str(csv)]) == 1
+    assert main(["calibrate", "gyro", str(csv)]) == 2
     err = _error_line(capsys.readouterr().err, "calibrate")
     assert "reads against its reference" in err
 
@@ -194,7 +194,7 @@ def test_model_rate_that_contradicts_a_recording_is_refused(
     """--rate 100 on a 20 Hz recording silently replaced the measured rate."""
     mcap = _imu_mcap(tmp_path / "static.mcap", 4000)
     args = ["model", str(mcap), "--quiet", "--json", "--max-order", "4"]
-    assert main([*args, "--rate", "100"]) == 1
+    assert main([*args, "--rate", "100"]) == 2
     err = _error_line(capsys.readouterr().err, "model")
     assert "--rate 100 Hz disagrees with the recording's time stamps (20 Hz)" in err
     assert main([*args, "--rate", "20.1"]) == 0  # within 1 %: the nominal rate is used
@@ -262,7 +262,7 @@ def test_calibrate_bad_input_is_one_line(
         (["gyro", table, "--base", str(binary), "--output", str(tmp_path / "o.toml")], "UTF-8"),
     ]
     for args, message in cases:
-        assert main(["calibrate", *args]) == 1, args
+        assert main(["calibrate", *args]) == 2, args
         assert message in _error_line(capsys.readouterr().err, "calibrate"), args
 
 
@@ -280,7 +280,7 @@ def test_model_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
         ([str(ok), "--rate", "20", "--warmup", "5000"], "is longer than the record (1000 samples"),
     ]
     for args, message in cases:
-        assert main(["model", *args, "--quiet"]) == 1, args
+        assert main(["model", *args, "--quiet"]) == 2, args
         assert message in _error_line(capsys.readouterr().err, "model"), args
 
 
@@ -291,7 +291,7 @@ def test_model_sensor_model_with_no_sensor_axis_is_refused(
     csv = tmp_path / "ax.csv"
     np.savetxt(csv, white(1e-3, RATE, 1000, 1), header="ax", comments="")
     out = tmp_path / "ax.toml"
-    assert main(["model", str(csv), "--rate", "20", "--quiet", "--sensor-model", str(out)]) == 1
+    assert main(["model", str(csv), "--rate", "20", "--quiet", "--sensor-model", str(out)]) == 2
     err = _error_line(capsys.readouterr().err, "model")
     assert "no series is named like a sensor axis" in err and "(series: ax)" in err
     assert not out.exists()
@@ -305,7 +305,7 @@ def test_rotating_table_that_did_not_rotate_is_refused(
 ) -> None:
     """Every axis came out "bias only", and gravity (-1000 mg on accel_z) was the bias."""
     csv = _rotating(tmp_path / "still.csv", rate_deg_s=0.0)
-    assert main(["calibrate", "accel", "rotating", str(csv)]) == 1
+    assert main(["calibrate", "accel", "rotating", str(csv)]) == 2
     err = _error_line(capsys.readouterr().err, "calibrate")
     assert f"{csv}: no axis swings by 0.1 g" in err and "the table did not rotate" in err
 
@@ -331,18 +331,18 @@ def test_static_errors_name_the_file_axis_and_column(
     head = "accel_x,accel_y,accel_z,ref_x,ref_y,ref_z\n"
     one = tmp_path / "one.csv"
     one.write_text(head + "9.8,0,0,1,0,0\n" * 5)
-    assert main(["calibrate", "accel", "static", str(one)]) == 1
+    assert main(["calibrate", "accel", "static", str(one)]) == 2
     err = _error_line(capsys.readouterr().err, "calibrate")
     assert f"{one}: 1 position(s): bias and scale factor need at least two" in err
     x_only = tmp_path / "x_only.csv"  # +x and -x: accel_y and accel_z see 0 g both times
     x_only.write_text(head + "9.8,0,0,1,0,0\n-9.8,0,0,-1,0,0\n")
-    assert main(["calibrate", "accel", "static", str(x_only)]) == 1
+    assert main(["calibrate", "accel", "static", str(x_only)]) == 2
     err = _error_line(capsys.readouterr().err, "calibrate")
     assert f"{x_only}: accel_y: least squares: the positions/rates do not separate" in err
     nan = _static_positions(tmp_path / "nan.csv")
     lines = nan.read_text().splitlines()
     lines[7] = ",".join([*lines[7].split(",")[:4], "nan", "0"])  # ref_y
     nan.write_text("\n".join(lines) + "\n")
-    assert main(["calibrate", "accel", "static", str(nan)]) == 1
+    assert main(["calibrate", "accel", "static", str(nan)]) == 2
     err = _error_line(capsys.readouterr().err, "calibrate")
     assert f"{nan}: column ref_y: 1 NaN or infinite values (first in data row 7)" in err

@@ -14,7 +14,7 @@ def test_demo_runs_and_reports(tmp_path: Path) -> None:
     mosquitto_path()  # fails clearly when mosquitto is missing
     out = tmp_path / "demo"
     result = subprocess.run(
-        [sys.executable, "-m", "memsnav", "demo", "--duration", "20", "--output", str(out)],
+        [sys.executable, "-m", "memsnav", "demo", "--duration", "30", "--output", str(out)],
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert result.returncode == 0, result.stdout + result.stderr

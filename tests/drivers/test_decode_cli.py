@@ -43,7 +43,7 @@ def test_nmea_capture(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_sirf_capture_uses_the_header_date_for_the_week(capsys: pytest.CaptureFixture[str]) -> None:
     path = str(gpsd_corpus() / "bu303b-nofix.log")
-    code, lines, summary = run(["--protocol", "sirf", path, "-o", "leap_seconds=18"], capsys)
+    code, lines, summary = run(["--protocol", "sirf", path, "--option", "leap_seconds=18"], capsys)
     assert code == 0
     times = [line["time_utc"] for line in lines if line["class"] == "GpsFix"]
     assert times[0] == "2002-11-10T00:05:59.970Z"  # what gpsd prints
@@ -74,7 +74,7 @@ def test_bad_option_and_missing_file_exit_2(
     assert cli.main(["decode", "--protocol", "nmea", str(tmp_path / "none.log")]) == 2
     f = tmp_path / "x.log"
     f.write_bytes(b"$GPGGA\r\n")
-    assert cli.main(["decode", "--protocol", "sirf", str(f), "-o", "no_such=1"]) == 2
+    assert cli.main(["decode", "--protocol", "sirf", str(f), "--option", "no_such=1"]) == 2
     assert "sirf.no_such" in capsys.readouterr().err
 
 

@@ -60,6 +60,6 @@ def test_an_import_named_over_its_imu_file_is_refused(
 def test_an_export_into_a_missing_directory_is_one_line(
     recording: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["export", str(recording), "-o", str(tmp_path / "no" / "x.csv")]) == 1
+    assert main(["export", str(recording), "-o", str(tmp_path / "no" / "x.csv")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("memsnav export: ") and len(err.splitlines()) == 1

@@ -80,7 +80,7 @@ def test_memsnav_simulate_runs_name_their_files(tmp_path: Path) -> None:
     out = tmp_path / "paper.mcap"
     proc = subprocess.run(
         [sys.executable, "-m", "memsnav", "simulate", "-o", str(out), "--runs", "2",
-         "--seed", "3", "--scenario", "static", "--duration", "20", "--jobs", "2"],
+         "--seed", "3", "--scenario", "static", "--duration", "20", "--jobs", "2", "--json"],
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
