@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from drivers.tables import ConfigError
-from memsnav.errors import BAD_INPUT, DONE, FAILED, check_text_file, report
+from memsnav.errors import BAD_INPUT, DONE, check_text_file, report
 from memsnav.progress import ticking
 from recorder.partial import check_output_path
 from replay.importer import ImportSummary, import_dataset, load_import_config
@@ -73,17 +73,19 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"output": str(args.output), **summary.as_dict()}, indent=2))
     else:
         print(_summary_line(args.output, summary))
-    for warning in summary.warnings:  # also on stderr: the JSON alone is easy to miss
-        print(f"memsnav import: warning: {warning}", file=sys.stderr)
-    if not summary.usable:
+    if not summary.usable:  # bad input: one line naming the file that gave nothing
         errors = summary.as_dict()["errors"]
         first = f"; first error: {errors[0]}" if isinstance(errors, list) and errors else ""
+        empty = args.imu_csv if summary.imu_samples == 0 else (args.gnss_csv or args.rtklib_pos)
         return report(
             "import",
-            f"nothing written to {args.output}: {summary.imu_samples} IMU samples and "
-            f"{summary.gps_fixes} GNSS fixes usable (both are needed){first}",
-            FAILED,
+            f"{empty}: nothing usable ({summary.imu_samples} IMU samples, "
+            f"{summary.gps_fixes} GNSS fixes; both are needed), {args.output} not written"
+            f"{first}",
+            BAD_INPUT,
         )
+    for warning in summary.warnings:  # also on stderr: the JSON alone is easy to miss
+        print(f"memsnav import: warning: {warning}", file=sys.stderr)
     return DONE
 
 

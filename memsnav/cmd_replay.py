@@ -10,7 +10,15 @@ from typing import Any
 from daemon.pipeline import NullOutput, PipelineOutput
 from drivers.tables import ConfigError
 from fusion.pose import Pose
-from memsnav.errors import BAD_INPUT, DONE, FAILED, INTERRUPTED, check_input_file, report
+from memsnav.errors import (
+    BAD_INPUT,
+    DONE,
+    FAILED,
+    INTERRUPTED,
+    check_input_file,
+    check_text_file,
+    report,
+)
 from memsnav.progress import bar
 from recorder.partial import check_output_path
 from replay.mqtt import PosePublisher
@@ -56,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         speed = parse_speed(args.speed)
         check_input_file(args.input)
-        check_output_path(args.output, [args.input])
+        if args.config is not None:
+            check_text_file(args.config)
+        check_output_path(args.output, [args.input, *([args.config] if args.config else [])])
         config = recording_config(args.input, args.config)
     except (ValueError, ConfigError, OSError) as exc:
         return report("replay", exc, BAD_INPUT)

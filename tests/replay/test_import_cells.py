@@ -105,7 +105,7 @@ def test_drive0708_with_nan_velocities_is_still_evaluated(
     gnss.write_text("\n".join(rows) + "\n")
     out = tmp_path / "nan.mcap"
     args = ["--imu-csv", str(data / "imu.csv"), "--gnss-csv", str(gnss), "-o", str(out)]
-    assert main(["import", *args]) == 0
+    assert main(["import", "--json", *args]) == 0
     assert json.loads(capsys.readouterr().out)["gps_fixes"] == 1186
     assert main(["evaluate", str(out), "--models", "full", "--intervals", "1", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)["results"][0]
@@ -140,7 +140,7 @@ def test_a_header_with_missing_or_unknown_names_refuses_the_file(
     imu.write_text("\n".join(lines) + "\n")
     out = tmp_path / "x.mcap"
     args = ["--imu-csv", str(imu), "--gnss-csv", str(drive0708() / "gnss_rtk.csv")]
-    assert main(["import", *args, "-o", str(out)]) == 1
+    assert main(["import", "--json", *args, "-o", str(out)]) == 2
     summary = json.loads(capsys.readouterr().out)
     assert summary["written"] is False and summary["imu_bad_rows"] == 1
     assert not out.exists()

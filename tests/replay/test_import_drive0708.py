@@ -27,7 +27,9 @@ def import_drive0708(out: Path, *extra: str, gnss: str = "csv") -> int:
         solution = ["--gnss-csv", str(data / "gnss_rtk.csv")]
     else:
         solution = ["--rtklib-pos", str(data / "raw" / "gnss_1934_sf.pos")]
-    return main(["import", "--imu-csv", str(data / "imu.csv"), *solution, *extra, "-o", str(out)])
+    return main(
+        ["import", "--json", "--imu-csv", str(data / "imu.csv"), *solution, *extra, "-o", str(out)]
+    )
 
 
 def _messages(path: Path) -> dict[str, list[object]]:
@@ -137,7 +139,7 @@ def test_a_drive_cut_while_moving_is_navigated_from_its_start(
         cut[name].write_text("\n".join([lines[0], *kept]) + "\n")
     drive, replayed = tmp_path / "moving.mcap", tmp_path / "replayed.mcap"
     args = ["--imu-csv", str(cut["imu.csv"]), "--gnss-csv", str(cut["gnss_rtk.csv"])]
-    assert main(["import", *args, "-o", str(drive)]) == 0
+    assert main(["import", "--json", *args, "-o", str(drive)]) == 0
     assert main(["replay", str(drive), "--decoded", "-o", str(replayed)]) == 0
     messages = _messages(replayed)
     first_fix = messages["/gps/fix"][0]
@@ -154,7 +156,7 @@ def test_a_drive_cut_while_moving_is_navigated_from_its_start(
     waiting = tmp_path / "import.toml"
     waiting.write_text("[filter]\ninit_in_motion = false\n")
     late = tmp_path / "late.mcap"
-    assert main(["import", *args, "--config", str(waiting), "-o", str(late)]) == 0
+    assert main(["import", "--json", *args, "--config", str(waiting), "-o", str(late)]) == 0
     capsys.readouterr()
     assert main(["evaluate", str(late), "--models", "full", "--intervals", "1", "--quiet"]) == 0
     note = capsys.readouterr().out.splitlines()[-1]
@@ -177,7 +179,7 @@ def test_a_gnss_solution_longer_than_the_imu_log_is_trimmed_to_it(
     )
     out = tmp_path / "part.mcap"
     args = ["--imu-csv", str(imu), "--gnss-csv", str(data / "gnss_rtk.csv"), "-o", str(out)]
-    assert main(["import", *args]) == 0
+    assert main(["import", "--json", *args]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert 400 < summary["gnss_outside_imu_skipped"] < 420  # 100 s + 3.4 s at 4 Hz
     assert summary["gps_fixes"] == 1200 - summary["gnss_outside_imu_skipped"]
@@ -195,7 +197,7 @@ def test_swapped_files_write_nothing_and_keep_the_old_output(
     capsys.readouterr()
     data = drive0708()
     swapped = ["--imu-csv", str(data / "gnss_rtk.csv"), "--gnss-csv", str(data / "imu.csv")]
-    assert main(["import", *swapped, "-o", str(out)]) == 1
+    assert main(["import", "--json", *swapped, "-o", str(out)]) == 2
     summary = json.loads(capsys.readouterr().out)
     assert summary["written"] is False and summary["imu_samples"] == 0
     assert any("unexpected header" in e for e in summary["errors"])

@@ -101,7 +101,7 @@ def test_a_clock_that_steps_back_for_good_is_warned_about(
     imu = tmp_path / "imu.csv"
     imu.write_text("\n".join(rows) + "\n")
     args = ["--imu-csv", str(imu), "--gnss-csv", str(data / "gnss_rtk.csv")]
-    assert main(["import", *args, "-o", str(tmp_path / "x.mcap")]) == 0
+    assert main(["import", "--json", *args, "-o", str(tmp_path / "x.mcap")]) == 0
     captured = capsys.readouterr()
     summary = json.loads(captured.out)
     skipped = summary["imu_out_of_order_skipped"]
@@ -126,7 +126,7 @@ def test_drive0708_with_one_row_an_hour_ahead_loses_that_row_only(
     imu.write_text("\n".join(rows) + "\n")
     out = tmp_path / "glitch.mcap"
     args = ["--imu-csv", str(imu), "--gnss-csv", str(data / "gnss_rtk.csv"), "-o", str(out)]
-    assert main(["import", *args]) == 0
+    assert main(["import", "--json", *args]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["imu_samples"] == 29_038 - 1  # drive0708 gives 29,038 samples
     assert summary["imu_out_of_order_skipped"] == 1 and summary["warnings"] == []
