@@ -102,7 +102,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     gyro.add_argument(
         "--rates",
         default="paper",
-        help="step rates in deg/s, comma separated, or 'paper' (33 steps)",
+        help="step rates in deg/s, comma separated, or 'paper' (33 steps; the default)",
     )
     gyro.add_argument(
         "--settle",
@@ -123,7 +123,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--start",
         default="0",
         metavar="S|auto",
-        help="time of the first step from the run's start, or auto",
+        help="time of the first step from the run's start, or auto (default 0)",
     )
     gyro.add_argument(
         "--earth-rate",

@@ -207,6 +207,7 @@ def run(args: argparse.Namespace) -> int:
             daemon = Daemon(config, extra_outputs=[collector])
             received: dict[str, int] = {}
             summary = asyncio.run(_run_demo(daemon, sim, broker, received))
+            interrupted = not sim.done  # Ctrl-C: the daemon stopped before the drive ended
             sent = dict(sim.sent)
             lost = dict(sim.lost)
     finally:
@@ -223,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
         mqtt=broker is not None,
         model_set=config.filter.model_set,
     )
-    result["interrupted"] = not sim.done
+    result["interrupted"] = interrupted
     # strict JSON: a value that could not be computed (no pose yet) is null, never NaN
     text = json.dumps(finite_or_null(result), indent=2, default=str, allow_nan=False)
     (out / "summary.json").write_text(text)

@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--models",
         default="paper-gm,paper-ar,full",
-        help="filter model sets (paper-rc, paper-gm, paper-ar, full)",
+        help="filter model sets (paper-rc, paper-gm, paper-ar, full; default %(default)s)",
     )
     parser.add_argument(
         "--report",

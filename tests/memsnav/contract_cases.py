@@ -11,6 +11,7 @@ import io
 import json
 import os
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +52,9 @@ INPUT_COMMANDS: dict[str, str] = {
 }
 
 
+INPUT_KINDS = ("garbage", "empty", "binary", "directory")
+
+
 @dataclass(frozen=True)
 class Files:
     root: Path
@@ -89,20 +93,39 @@ def make_files(root: Path) -> Files:
     return Files(root)
 
 
-def _read_only_child(place: Path, root: Path) -> None:
+def _run(argv: list[str]) -> tuple[int, str]:
+    """``main(argv)``: its exit code and all it wrote to stderr (warnings and log lines
+    of a real process included: nothing here captures them as pytest would)."""
     from memsnav.cli import main
 
+    err = io.StringIO()
+    out = io.TextIOWrapper(io.BytesIO())  # with a .buffer, as a process's stdout has
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, err.getvalue()
+
+
+def _child(place: Path, root: Path) -> None:
+    """Every output command into the read-only PLACE, then every unusable input: one JSON
+    line per run, as a real process (no pytest) sees them."""
     files = Files(root)
     for name, (template, input_name) in OUTPUT_COMMANDS.items():
-        out = place / "out.x"
         given = files[input_name] if input_name else None
-        argv = [p.format(IN=given, OUT=out, **files.paths()) for p in template.split()]
-        err = io.StringIO()
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            code = main(argv)
+        argv = [p.format(IN=given, OUT=place / "out.x", **files.paths()) for p in template.split()]
+        code, err = _run(argv)
         left = sorted(os.listdir(place))
-        print(json.dumps({"command": name, "code": code, "err": err.getvalue(), "left": left}))
+        print(json.dumps({"case": "read-only", "command": name, "code": code, "err": err,
+                          "left": left}))  # fmt: skip
+    for name, template in INPUT_COMMANDS.items():
+        for kind in INPUT_KINDS:
+            bad = files[kind]
+            with tempfile.TemporaryDirectory() as writable:  # outside the read-only place
+                out = Path(writable) / "out.x"
+                argv = [p.format(IN=bad, OUT=out, **files.paths()) for p in template.split()]
+                code, err = _run(argv)
+            print(json.dumps({"case": kind, "command": name, "code": code, "err": err,
+                              "file": str(bad)}))  # fmt: skip
 
 
 if __name__ == "__main__":
-    _read_only_child(Path(sys.argv[1]), Path(sys.argv[2]))
+    _child(Path(sys.argv[1]), Path(sys.argv[2]))

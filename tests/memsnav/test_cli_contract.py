@@ -26,6 +26,7 @@ from memsnav.cli import main
 from tests.memsnav.contract_cases import (
     FOLDER_OUTPUTS,
     INPUT_COMMANDS,
+    INPUT_KINDS,
     OUTPUT_COMMANDS,
     Files,
     make_files,
@@ -141,7 +142,11 @@ def test_export_onto_dev_full_as_a_process_leaves_the_device(files: Files) -> No
     assert stat.S_ISCHR(os.lstat("/dev/full").st_mode)
 
 
-def test_outputs_into_a_read_only_place_are_refused(files: Files, tmp_path: Path) -> None:
+def test_as_a_process_read_only_places_and_bad_inputs_are_one_line(
+    files: Files, tmp_path: Path
+) -> None:
+    """The read-only place, and every bad input again, in one real process (no pytest
+    capturing its warnings or log lines)."""
     place = tmp_path / "ro"
     place.mkdir()
     child = [sys.executable, "-m", "tests.memsnav.contract_cases", str(place), str(files.root)]
@@ -156,17 +161,23 @@ def test_outputs_into_a_read_only_place_are_refused(files: Files, tmp_path: Path
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     results = [json.loads(line) for line in proc.stdout.splitlines()]
-    assert {r["command"] for r in results} == set(OUTPUT_COMMANDS)
-    for r in results:
+    read_only = [r for r in results if r["case"] == "read-only"]
+    assert {r["command"] for r in read_only} == set(OUTPUT_COMMANDS)
+    for r in read_only:
         assert r["code"] == 2, r
         _one_line(r["err"], r["command"], "not writable")
         assert r["left"] == [], r
+    inputs = [r for r in results if r["case"] != "read-only"]
+    assert len(inputs) == len(INPUT_COMMANDS) * len(INPUT_KINDS)
+    for r in inputs:
+        assert r["code"] == 2, r
+        _one_line(r["err"], r["command"], r["file"])
 
 
 # -- inputs -----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("kind", ["garbage", "empty", "binary", "directory"])
+@pytest.mark.parametrize("kind", INPUT_KINDS)
 @pytest.mark.parametrize("command", list(INPUT_COMMANDS))
 def test_an_unusable_input_is_one_line_naming_it(
     command: str, kind: str, files: Files, tmp_path: Path, capsys: pytest.CaptureFixture[str]
