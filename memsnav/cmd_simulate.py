@@ -29,7 +29,7 @@ from typing import Any
 
 from daemon.pipeline import load_sensor_model
 from memsnav.errors import BAD_INPUT, DONE, report
-from memsnav.progress import bar, ticking
+from memsnav.progress import bar, say, ticking
 from recorder.partial import check_output_path
 from replay.sim.clock import HostClock
 from replay.sim.devices import (
@@ -237,14 +237,18 @@ def run(args: argparse.Namespace) -> int:
     jobs = args.jobs or os.cpu_count() or 1
 
     def show(result: dict[str, Any]) -> None:
-        print(json.dumps(result) if args.json else _summary_line(result), flush=True)
+        say(json.dumps(result) if args.json else _summary_line(result))
 
     try:
-        with bar("simulating", total=len(specs), unit="drive") as progress:
-            if len(specs) == 1 or jobs == 1:
+        if len(specs) == 1:
+            with ticking(f"simulating {Path(specs[0].path).name}"):
+                result = simulate_one(specs[0])
+            show(result)
+            return DONE
+        with bar("simulating", total=len(specs), unit=" drives") as progress:
+            if jobs == 1:
                 for spec in specs:
-                    with ticking(f"simulating {Path(spec.path).name}"):
-                        result = simulate_one(spec)
+                    result = simulate_one(spec)
                     progress.update()
                     show(result)
                 return DONE

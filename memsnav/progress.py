@@ -21,7 +21,12 @@ def on_terminal() -> bool:
 
 
 def bar(
-    description: str, total: float | None = None, unit: str = "it", *, quiet: bool = False
+    description: str,
+    total: float | None = None,
+    unit: str = "it",
+    *,
+    quiet: bool = False,
+    bar_format: str | None = None,
 ) -> tqdm[Any]:
     """A bar on stderr, disabled off a terminal or when ``quiet``; ``update(n)`` it."""
     return tqdm(
@@ -32,6 +37,7 @@ def bar(
         disable=quiet or not on_terminal(),
         leave=False,
         dynamic_ncols=True,
+        bar_format=bar_format,
     )
 
 
@@ -39,7 +45,7 @@ def bar(
 def ticking(description: str, *, quiet: bool = False) -> Iterator[None]:
     """Elapsed time on a terminal while a block runs whose work has no count to show
     (an import, one simulated drive): redrawn twice a second by a thread."""
-    with bar(description, unit="s", quiet=quiet) as shown:
+    with bar(description, quiet=quiet, bar_format="{desc} ... {elapsed}") as shown:
         if shown.disable:
             yield
             return
@@ -56,3 +62,9 @@ def ticking(description: str, *, quiet: bool = False) -> Iterator[None]:
         finally:
             done.set()
             ticker.join()
+
+
+def say(line: str) -> None:
+    """Print ``line`` on stdout above any progress bar (not through it)."""
+    tqdm.write(line, file=sys.stdout)
+    sys.stdout.flush()
