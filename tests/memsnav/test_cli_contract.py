@@ -100,16 +100,22 @@ def _snapshot(path: Path) -> tuple[int, bytes | None, str | None]:
     return st.st_mode, None, str(st.st_rdev)
 
 
-@pytest.mark.parametrize("case", list(OUTPUTS))
-@pytest.mark.parametrize("command", list(OUTPUT_COMMANDS))
+def _applies(command: str, case: str) -> bool:
+    """A folder output may be an existing folder; a command without input has no input
+    to write over."""
+    if case == "directory":
+        return command not in FOLDER_OUTPUTS
+    return case != "input" or OUTPUT_COMMANDS[command][1] is not None
+
+
+@pytest.mark.parametrize(
+    ("command", "case"),
+    [(c, k) for c in OUTPUT_COMMANDS for k in OUTPUTS if _applies(c, k)],
+)
 def test_an_output_that_would_destroy_something_is_refused_in_one_line(
     command: str, case: str, files: Files, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     template, input_name = OUTPUT_COMMANDS[command]
-    if command in FOLDER_OUTPUTS and case == "directory":
-        pytest.skip(f"{command} writes a folder: an existing one is used")
-    if case == "input" and input_name is None:
-        pytest.skip(f"{command} reads no input file")
     given = files[input_name] if input_name else None
     if case == "input":
         assert given is not None
