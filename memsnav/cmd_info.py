@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     status = 0
     for path in args.files:
         try:
-            check_input_file(path)
+            check_input_file(path, empty_ok=True)  # empty: a recording cut before its magic
             summaries.append(summarize(path, gap_factor=args.gap_factor, min_gap_s=args.min_gap))
         except (OSError, ValueError) as exc:  # NotMcapError too: the other files are listed
             status = report("info", exc, BAD_INPUT)

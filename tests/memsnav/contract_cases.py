@@ -53,6 +53,9 @@ INPUT_COMMANDS: dict[str, str] = {
 
 
 INPUT_KINDS = ("garbage", "empty", "binary", "directory")
+# info lists an empty file as a recording cut before its magic (docs/recording.md): what
+# the recorder leaves when killed at once, so not an error there
+EMPTY_IS_A_RECORDING = ("info",)
 
 
 @dataclass(frozen=True)
@@ -118,6 +121,8 @@ def _child(place: Path, root: Path) -> None:
                           "left": left}))  # fmt: skip
     for name, template in INPUT_COMMANDS.items():
         for kind in INPUT_KINDS:
+            if kind == "empty" and name in EMPTY_IS_A_RECORDING:
+                continue
             bad = files[kind]
             with tempfile.TemporaryDirectory() as writable:  # outside the read-only place
                 out = Path(writable) / "out.x"

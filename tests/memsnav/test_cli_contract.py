@@ -24,6 +24,7 @@ import pytest
 
 from memsnav.cli import main
 from tests.memsnav.contract_cases import (
+    EMPTY_IS_A_RECORDING,
     FOLDER_OUTPUTS,
     INPUT_COMMANDS,
     INPUT_KINDS,
@@ -174,7 +175,8 @@ def test_as_a_process_read_only_places_and_bad_inputs_are_one_line(
         _one_line(r["err"], r["command"], "not writable")
         assert r["left"] == [], r
     inputs = [r for r in results if r["case"] != "read-only"]
-    assert len(inputs) == len(INPUT_COMMANDS) * len(INPUT_KINDS)
+    expected = len(INPUT_COMMANDS) * len(INPUT_KINDS) - len(EMPTY_IS_A_RECORDING)
+    assert len(inputs) == expected
     for r in inputs:
         assert r["code"] == 2, r
         _one_line(r["err"], r["command"], r["file"])
@@ -183,8 +185,15 @@ def test_as_a_process_read_only_places_and_bad_inputs_are_one_line(
 # -- inputs -----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("kind", INPUT_KINDS)
-@pytest.mark.parametrize("command", list(INPUT_COMMANDS))
+@pytest.mark.parametrize(
+    ("command", "kind"),
+    [
+        (c, k)
+        for c in INPUT_COMMANDS
+        for k in INPUT_KINDS
+        if not (k == "empty" and c in EMPTY_IS_A_RECORDING)
+    ],
+)
 def test_an_unusable_input_is_one_line_naming_it(
     command: str, kind: str, files: Files, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -198,6 +207,13 @@ def test_an_unusable_input_is_one_line_naming_it(
     _one_line(capsys.readouterr().err, command, str(bad))
     assert code == 2
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_info_lists_an_empty_file_as_a_recording_cut_short(
+    files: Files, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["info", str(files["empty"])]) == 0
+    assert "NOT finished" in capsys.readouterr().out
 
 
 def test_no_records_in_a_capture_is_exit_2_with_a_hint(
