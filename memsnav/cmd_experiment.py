@@ -16,6 +16,8 @@ import json
 import sys
 from pathlib import Path
 
+from memsnav.errors import DONE, FAILED, report
+from recorder.partial import check_output_dir
 from replay.experiment import PAPER_INTERVALS, ExperimentConfig, run_experiment
 from replay.experiment_report import summary, write_report
 from replay.sim.truth import DEFAULT_PRESET, PRESETS
@@ -72,8 +74,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         intervals = tuple(int(x) for x in args.intervals.split(",") if x.strip())
     except ValueError:
-        print(f"memsnav experiment: --intervals {args.intervals!r}: integers", file=sys.stderr)
-        return 2
+        return report("experiment", f"--intervals {args.intervals!r}: integers")
     config = ExperimentConfig(
         runs=args.runs,
         seed=args.seed,
@@ -89,31 +90,23 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
     )
     if args.workers is not None and args.workers < 1:
-        print("memsnav experiment: --workers must be >= 1", file=sys.stderr)
-        return 2
-    if args.report is not None and args.report.exists() and not args.report.is_dir():
-        print(f"memsnav experiment: --report {args.report}: not a directory", file=sys.stderr)
-        return 2
+        return report("experiment", "--workers must be >= 1")
     try:
         config.check()
-    except ValueError as exc:
-        print(f"memsnav experiment: {exc}", file=sys.stderr)
-        return 2
+        if args.report is not None:
+            check_output_dir(args.report)
+    except ValueError as exc:  # OutputPathError is one
+        return report("experiment", exc)
 
     def progress(text: str) -> None:
         if not args.quiet:
             print(f"memsnav experiment: {text}", file=sys.stderr, flush=True)
 
     result = run_experiment(config, progress)
-
     if args.report is not None:
         try:
             write_report(args.report, result)
         except OSError as exc:
-            print(f"memsnav experiment: --report {args.report}: {exc}", file=sys.stderr)
-            return 1
-    if args.json:
-        print(json.dumps(result.to_json()))
-    else:
-        print(summary(result))
-    return 0
+            return report("experiment", f"--report {args.report}: {exc}", FAILED)
+    print(json.dumps(result.to_json()) if args.json else summary(result))
+    return DONE
