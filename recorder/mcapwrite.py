@@ -153,6 +153,10 @@ class McapWriter:
         first_seen = {**self._message_counts, **self._index}
         return {channel_id: messages[channel_id] for channel_id in first_seen}
 
+    def written_counts(self) -> dict[int, int]:
+        """Messages per channel id in the chunks written to the stream so far."""
+        return dict(self._message_counts)
+
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Written at once, ahead of the open chunk (as mcap's Writer does)."""
         offset = self._stream.tell()

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import errno
 import functools
 import importlib.metadata
+import io
 import json
 import logging
 import os
@@ -198,6 +200,12 @@ class FileWriter:
         topics_by_id = self._topics
         return Counter({topics_by_id[c]: n for c, n in self._writer.message_counts().items()})
 
+    @property
+    def written_counts(self) -> Counter[str]:
+        """Messages per topic in the chunks written to the stream (the open chunk's not)."""
+        topics_by_id = self._topics
+        return Counter({topics_by_id[c]: n for c, n in self._writer.written_counts().items()})
+
     # -- the write_* API (same names as Recorder) ------------------------------------
 
     def write_raw(
@@ -260,7 +268,7 @@ class FileWriter:
         self._view(topics.TRUTH_LOCATION, LocationFix, views.truth_location_bytes(truth), lt, pt)
 
     def write_status(self, status: Mapping[str, Any], log_time_ns: int | None = None) -> None:
-        lt = time.time_ns() if log_time_ns is None else log_time_ns
+        lt = self.to_utc(time.monotonic_ns()) if log_time_ns is None else log_time_ns
         data = json.dumps(status, default=str, separators=(",", ":")).encode()
         self._add_message(self._channel(topics.STATUS, _STATUS_SCHEMA, {}), lt, data, lt)
 
@@ -338,38 +346,102 @@ def write_file(
 
 # -- the session recorder -------------------------------------------------------------
 
+# Backoff of the attempts to open a file while the recorder cannot write: doubling from
+# the first delay, capped, so a fault that has ended is noticed within RETRY_MAX_S
+# (plus one batch interval) however long it lasted.
+RETRY_FIRST_S = 0.1
+RETRY_MAX_S = 1.0
+PRIMARY_PROBE_S = 1.0  # recording on the fallback: how often the main directory is tried
+MAX_ERRORS_KEPT = 20  # the newest error messages kept in the stats (error_count counts all)
+
+# the Recorder's queued operations -> the channel of the one message each writes
+_OP_TOPICS = {
+    "write_pps": topics.PPS,
+    "write_clock": topics.CLOCK,
+    "write_pose": topics.POSE,
+    "write_truth": topics.TRUTH,
+    "write_status": topics.STATUS,
+    "write_log": topics.LOG,
+}
+_VIEW_TOPICS = frozenset(
+    {topics.POSE_LOCATION, topics.POSE_LOCAL, topics.TF, topics.TRUTH_LOCATION}
+)
+
+
+def _own_channel(topic: str) -> bool:
+    """A queued item's own message (a view beside it, like /gps/location, is not)."""
+    return topic not in _VIEW_TOPICS and not topic.endswith(f"/{topics.LOCATION}")
+
+
+def _item_topic(item: tuple[Any, ...]) -> str:
+    """The channel of a queued item's own message; "" for metadata and rotations."""
+    op = item[0]
+    try:
+        if op == "write_raw":
+            return topics.raw(item[1].port)
+        if op == "write_record":
+            return topics.record(item[1], type(item[2]))
+    except (AttributeError, KeyError, TypeError):
+        return "?"  # a malformed item: it would have been rejected
+    return _OP_TOPICS.get(op, "")
+
 
 @dataclass(slots=True)
 class RecorderStats:
-    """Live counters (read from any thread; written by the recorder thread, except
-    ``dropped_queue_full``, which the callers of write_* increment)."""
+    """Live counters (read from any thread; written by the recorder thread, except the
+    drops at the queue, which the callers of write_* count).
 
-    state: str = "starting"  # starting, recording, stopped, closed
+    Every item handed to write_* ends in exactly one of: ``items_written``,
+    ``dropped_queue_full``, ``dropped_not_recording``, ``lost_at_write_error``,
+    ``rejected``, or the queue (``queue_depth``); ``dropped_by_topic`` splits the three
+    drops by the channel of each item's own message (a view beside it not counted).
+    """
+
+    state: str = "starting"  # starting, recording, retrying (cannot write), stopped, closed
     directory: str = ""
     current_file: str | None = None
+    on_fallback: bool = False
     files: list[str] = field(default_factory=list)
     items_written: int = 0  # write_* calls that reached a file
     messages_by_topic: Counter[str] = field(default_factory=Counter)  # of finished files
     bytes_written: int = 0  # in finished files plus the current file at its last flush
-    dropped_queue_full: int = 0
-    dropped_not_recording: int = 0
-    lost_at_write_error: int = 0  # written since the last good flush when a write failed,
-    # or into a file deleted under the recorder: not on disk
+    dropped_queue_full: int = 0  # the writer fell behind while recording
+    dropped_not_recording: int = 0  # no file could be written (queue full meanwhile), the
+    # recorder disabled, or still queued at the stop
+    lost_at_write_error: int = 0  # in the open chunk when a write failed, or in a file
+    # deleted under the recorder: not on disk
+    dropped_by_topic: Counter[str] = field(default_factory=Counter)
     rejected: int = 0  # items that could not be encoded (a caller's bug), skipped
     queue_high_water: int = 0
     flushes: int = 0
-    errors: list[str] = field(default_factory=list)
+    open_attempts_failed: int = 0  # while retrying (and the main directory's probes)
+    resumed: int = 0  # times recording came back by itself after not recording
+    not_recording_s: float = 0.0  # total time without a file since the first one opened
+    not_recording_since_mono: float | None = None  # set while not recording
+    internal_errors: int = 0  # the recorder thread's own failures (restarted)
+    last_error: str | None = None
+    error_count: int = 0
+    errors: list[str] = field(default_factory=list)  # the newest MAX_ERRORS_KEPT
     recovered: list[str] = field(default_factory=list)
+
+    @property
+    def recording(self) -> bool:
+        return self.state == "recording"
 
     @property
     def dropped(self) -> int:
         return self.dropped_queue_full + self.dropped_not_recording + self.lost_at_write_error
 
     def as_dict(self) -> dict[str, Any]:
+        since = self.not_recording_since_mono
+        for_s = None if since is None else round(time.monotonic() - since, 3)
         return {
+            "recording": self.recording,
             "state": self.state,
+            "not_recording_for_s": for_s,
             "directory": self.directory,
             "current_file": self.current_file,
+            "on_fallback": self.on_fallback,
             "files": list(self.files),
             "items_written": self.items_written,
             "messages_by_topic": dict(sorted(self.messages_by_topic.items())),
@@ -378,19 +450,21 @@ class RecorderStats:
             "dropped_queue_full": self.dropped_queue_full,
             "dropped_not_recording": self.dropped_not_recording,
             "lost_at_write_error": self.lost_at_write_error,
+            "dropped_by_topic": dict(sorted(self.dropped_by_topic.items())),
             "rejected": self.rejected,
             "queue_high_water": self.queue_high_water,
             "flushes": self.flushes,
+            "open_attempts_failed": self.open_attempts_failed,
+            "resumed": self.resumed,
+            "not_recording_s": round(self.not_recording_s + (for_s or 0.0), 3),
+            "internal_errors": self.internal_errors,
+            "last_error": self.last_error,
+            "error_count": self.error_count,
             "errors": list(self.errors),
             "recovered": list(self.recovered),
         }
 
 
-class _Stop:
-    pass
-
-
-_STOP = _Stop()
 _ROTATE = "rotate"
 # The writer thread takes what is queued in batches this far apart instead of waking
 # for every message: each wake-up is a thread switch and a GIL hand-over that the
@@ -408,6 +482,22 @@ def _fsync_directory(directory: Path) -> None:
         os.close(fd)
 
 
+class _WholeWrites(io.FileIO):
+    """A file whose writes go straight to the OS, whole or raising (no buffer between):
+    what the MCAP writer has written is in the OS, so the messages of its finished
+    chunks are on disk and a write error loses exactly those of the open chunk."""
+
+    def write(self, data: Any) -> int:
+        view = memoryview(data).cast("B")
+        total = len(view)
+        while view:
+            written = super().write(view)
+            if not written:  # a full disk reports itself on the next call: make it
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), self.name)
+            view = view[written:]
+        return total
+
+
 def file_name(prefix: str, session_utc_ns: int, sequence: int) -> str:
     """``<prefix>-YYYYmmddTHHMMSS.mmmZ-<seq>.mcap``, the time being the session's start:
     the files of a session sort in order even when the clock steps (GPS lock on a host
@@ -417,11 +507,17 @@ def file_name(prefix: str, session_utc_ns: int, sequence: int) -> str:
 
 
 class Recorder:
-    """The daemon's recorder: thread, bounded queue, timed flush, rotation, failover.
+    """The daemon's recorder: thread, bounded queue, timed flush, rotation, healing.
+
+    When it cannot write (full disk, read-only or vanished directory, I/O error) it
+    keeps what is queued (bounded: beyond ``queue_size`` items are dropped and counted),
+    tries the fallback directory, retries on a capped backoff and resumes by itself
+    once a file can be written; on the fallback it tries the main directory again
+    every PRIMARY_PROBE_S.  A SIGHUP (:meth:`rotate`) while not recording retries at
+    once.
 
     ``to_utc`` maps host monotonic ns to UTC ns (default: the realtime-monotonic
-    offset at start); it is called by write_* in the caller's thread, so the
-    mapping in force when a message arrived is the one recorded.
+    offset at start); it is called by write_* in the caller's thread.
     """
 
     def __init__(
@@ -438,16 +534,21 @@ class Recorder:
         self._on_status = on_status
         self.to_utc = to_utc or realtime_offset_to_utc()
         self.stats = RecorderStats(directory=config.directory)
-        self._queue: queue.Queue[Any] = queue.Queue(maxsize=config.queue_size)
+        self._queue: queue.Queue[tuple[Any, ...]] = queue.Queue(maxsize=config.queue_size)
         self._file: FileWriter | None = None
         self._file_path: Path | None = None
+        self._file_directory = Path(config.directory)
         self._file_opened_mono = 0.0
         self._finished_bytes = 0
         self._sequence = 0
-        self._directory = Path(config.directory)
-        self._on_fallback = False
-        self._since_flush = 0  # items written since the last good flush (at risk on an error)
         self._closed = False
+        self._stopping = threading.Event()
+        self._retry_now = threading.Event()
+        self._retry_at = 0.0
+        self._retry_delay = RETRY_FIRST_S
+        self._reopen_reason = "start"
+        self._recovery_done = False
+        self._next_primary_probe = 0.0
         self._reported_drops = 0
         self._next_space_check = 0.0
         self._fallback_to_utc = realtime_offset_to_utc()
@@ -462,12 +563,22 @@ class Recorder:
 
     def _put(self, item: tuple[Any, ...]) -> None:
         if self._closed or not self.config.enabled:
-            self.stats.dropped_not_recording += 1
+            self._drop(item, not_recording=True)
             return
         try:
             self._queue.put_nowait(item)
         except queue.Full:
+            self._drop(item, not_recording=self._file is None)
+
+    def _drop(self, item: tuple[Any, ...], not_recording: bool) -> None:
+        topic = _item_topic(item)
+        if not topic:
+            return  # metadata, a rotation: no message
+        if not_recording:
+            self.stats.dropped_not_recording += 1
+        else:
             self.stats.dropped_queue_full += 1
+        self.stats.dropped_by_topic[topic] += 1
 
     def write_raw(self, chunk: RawChunk) -> None:
         self._put(("write_raw", chunk, self._utc(chunk.arrival_ns)))
@@ -493,6 +604,8 @@ class Recorder:
         self._put(("write_status", dict(status), self._utc(time.monotonic_ns())))
 
     def write_log(self, level: int, name: str, message: str, time_ns: int) -> None:
+        """``time_ns``: UTC ns on the recording's log-time scale (``to_utc`` of a
+        monotonic time; see LogHandler)."""
         self._put(("write_log", level, name, message, time_ns))
 
     def set_metadata(self, name: str, table: Mapping[str, str]) -> None:
@@ -502,16 +615,23 @@ class Recorder:
         self._put(("set_metadata", name, dict(table)))
 
     def rotate(self) -> None:
-        """Finish the current file and start the next one."""
+        """Finish the current file and start the next one (not recording: retry now)."""
         self._put((_ROTATE,))
+        self._retry_now.set()
 
     def close(self, timeout_s: float = 30.0) -> dict[str, Any]:
-        """Drain the queue, finish the file, stop the thread; returns the summary."""
+        """Drain the queue, finish the file, stop the thread; returns the summary.
+
+        Whatever is still queued at the end (the recorder could not write, or its thread
+        did not finish within ``timeout_s``) is counted as dropped, not recording."""
         if not self._closed:
             self._closed = True
+            self._stopping.set()
             if self._thread.is_alive():
-                self._queue.put(_STOP)
                 self._thread.join(timeout_s)
+            if self._thread.is_alive():
+                log.error("recorder: did not stop within %.1f s", timeout_s)
+            self._drop_queued()
         self.stats.state = "closed"
         return self.stats.as_dict()
 
@@ -522,61 +642,101 @@ class Recorder:
     # -- the recorder thread ----------------------------------------------------------
 
     def _run(self) -> None:
-        try:
-            self._loop()
-        except Exception as exc:  # supervised: a bug must not kill recording silently
-            log.exception("recorder thread failed")
-            self._closed = True  # later writes are counted as not recorded
-            self._abandon_file()
-            self.stats.errors.append(f"internal: {exc!r}")
-            self.stats.state = "stopped"
-            self._report("error", error=f"internal: {exc!r}")
+        """Supervised: a bug in the loop is counted, reported, and the loop restarted
+        (recording must not end over it)."""
+        delay = RETRY_FIRST_S
+        while True:
+            try:
+                self._loop()
+                return
+            except Exception as exc:
+                log.exception("recorder thread failed")
+                self._abandon_file()
+                self.stats.internal_errors += 1
+                self._fault(f"internal: {exc!r}")
+                self._not_recording()
+                if self._stopping.wait(delay):
+                    self._drop_queued()
+                    return
+                delay = min(RETRY_MAX_S, delay * 2)
 
     def _loop(self) -> None:
-        if self.config.recover_on_start:
+        if self.config.recover_on_start and not self._recovery_done:
+            self._recovery_done = True  # once, even if the loop is restarted
             self._recover_leftovers()
-        self._open_file()
         interval = self.config.flush_interval_s
         next_flush = time.monotonic() + interval
-        stopping = False
-        while not stopping:
-            time.sleep(max(0.0, min(BATCH_INTERVAL_S, next_flush - time.monotonic())))
-            while True:
-                try:
-                    item = self._queue.get_nowait()
-                except queue.Empty:
+        last_try = False
+        while True:
+            stopping = self._stopping.is_set()  # what close() found queued is queued now
+            if self._file is None:
+                now = time.monotonic()
+                if self._retry_now.is_set() or now >= self._retry_at or stopping:
+                    if stopping:
+                        if last_try:
+                            break
+                        last_try = True  # one more attempt at the stop, then what is left
+                    self._retry_now.clear()
+                    self._open_anywhere(self._reopen_reason)
+            if self._file is not None:
+                self._drain()
+                if stopping and self._queue.empty():
                     break
-                if item is _STOP:
-                    stopping = True
-                    break
-                self._handle(item)
+            if stopping:
+                continue  # drained again (or, not recording, the last attempt)
             now = time.monotonic()
-            if now >= next_flush and not stopping:
+            if now >= next_flush:
                 self._tick(now)
                 next_flush = now + interval
+            if self._file is not None:
+                self._retry_now.clear()  # only means something while not recording
+                wake = next_flush
+            else:
+                wake = min(next_flush, self._retry_at)
+            self._stopping.wait(max(0.0, min(BATCH_INTERVAL_S, wake - time.monotonic())))
         self._report_drops()
+        self._drain()  # what came meanwhile, and the reports above
+        self._drop_queued()
         self._finish_file()
+        self._end_outage()
         self.stats.state = "closed"
         self._report("closed")
 
+    def _drain(self) -> None:
+        """Write what is queued while a file is open (after a write error the rest waits
+        in the queue for the next file)."""
+        get = self._queue.get_nowait
+        while self._file is not None:
+            try:
+                item = get()
+            except queue.Empty:
+                return
+            self._handle(item)
+
+    def _drop_queued(self) -> None:
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._drop(item, not_recording=True)
+
     def _handle(self, item: tuple[Any, ...]) -> None:
+        assert self._file is not None
         depth = self._queue.qsize() + 1
         self.stats.queue_high_water = max(self.stats.queue_high_water, depth)
         op = item[0]
+        if op == _ROTATE:
+            self._retry_now.clear()
+            self._rotate_now("rotate")
+            return
         if op == "set_metadata":
             self._metadata[item[1]] = item[2]
             op = "write_metadata"
-        if op == _ROTATE:
-            if self._file is not None and self._finish_file():
-                self._open_file()
-            return
-        if self._file is None:
-            self.stats.dropped_not_recording += 1
-            return
         try:
             getattr(self._file, op)(*item[1:])
         except OSError as exc:
-            self._write_failed(exc)
+            self._write_failed(exc)  # the item's message, if added, is counted with it
             return
         except (TypeError, ValueError, AttributeError) as exc:
             # a malformed item (bad port name, wrong type): skip it, keep recording
@@ -584,8 +744,8 @@ class Recorder:
             if self.stats.rejected <= 10:
                 log.error("recorder: %s rejected: %r", op, exc)
             return
-        self.stats.items_written += 1
-        self._since_flush += 1
+        if op != "write_metadata":
+            self.stats.items_written += 1
 
     def _tick(self, now: float) -> None:
         self._report_drops()
@@ -596,7 +756,6 @@ class Recorder:
         except OSError as exc:
             self._write_failed(exc)
             return
-        self._since_flush = 0
         self.stats.flushes += 1
         if self._file_deleted():  # an fstat per flush
             return
@@ -606,16 +765,18 @@ class Recorder:
             self._rotate_now("size")
         elif cfg.rotate_duration_s and now - self._file_opened_mono >= cfg.rotate_duration_s:
             self._rotate_now("duration")
-        if now >= self._next_space_check:
+        if self._file is not None and now >= self._next_space_check:
             self._next_space_check = now + cfg.free_space_check_s
-            # cleanly, before the disk is actually full (a finish that fails has failed
-            # over already)
-            if not self._enough_space(self._directory) and self._finish_file():
-                self._failover()
+            # cleanly, before the disk is actually full
+            if not self._enough_space(self._file_directory):
+                self._rotate_now("low disk space")
+        if self.stats.on_fallback and self._file is not None and now >= self._next_primary_probe:
+            self._next_primary_probe = now + PRIMARY_PROBE_S
+            self._back_to_primary()
 
     def _rotate_now(self, reason: str) -> None:
-        if self._finish_file():  # one that fails has failed over, with a file open
-            self._open_file(reason)
+        if self._finish_file():  # one that failed left no file: the loop reopens
+            self._open_anywhere(reason)
 
     def _file_deleted(self) -> bool:
         """The recording file (or its directory) deleted under the recorder: its writes go
@@ -628,24 +789,26 @@ class Recorder:
             return False  # the next write tells
         if linked:
             return False
-        path, lost = self._file_path, sum(self._file.counts.values())
-        self._lost(lost)
+        path, file = self._file_path, self._file
+        lost = self._lose(file.counts)
         message = f"{path} was deleted while recording: {lost} messages lost"
-        log.error("recorder: %s", message)
-        self.stats.errors.append(message)
+        self._fault(message, path=str(path))
         self._abandon_file(counted=False)
-        self._report("error", error=message, path=str(path))
-        self._open_file("file deleted")
+        self._reopen_reason = "file deleted"
+        self._retry_at = 0.0  # at once: the directory is made again
         return True
 
     def _report_drops(self) -> None:
-        """Report queue overflows as they happen (drops while stopped were reported
-        by the stop itself and are only counted)."""
-        dropped = self.stats.dropped_queue_full
+        """Report queue overflows as they happen."""
+        dropped = self.stats.dropped_queue_full + self.stats.dropped_not_recording
         if dropped != self._reported_drops:
             self._reported_drops = dropped
             log.warning("recorder queue full: %d messages dropped so far", dropped)
-            self._report("dropped", dropped_queue_full=dropped)
+            self._report(
+                "dropped",
+                dropped_queue_full=self.stats.dropped_queue_full,
+                dropped_not_recording=self.stats.dropped_not_recording,
+            )
 
     def _enough_space(self, directory: Path) -> bool:
         try:
@@ -655,31 +818,58 @@ class Recorder:
         if free >= self.config.min_free_mb * _MB:
             return True
         message = f"free space {free / _MB:.1f} MB below min_free_mb={self.config.min_free_mb:g}"
-        log.error("recorder: %s in %s", message, directory)
-        self.stats.errors.append(f"{directory}: {message}")
-        self._report("low_disk_space", error=message, directory=str(directory))
+        self._fault(f"{directory}: {message}", event="low_disk_space", directory=str(directory))
         return False
 
-    def _open_file(self, reason: str = "start") -> None:
-        directory = self._directory
+    def _directories(self) -> list[Path]:
+        fallback = self.config.fallback_directory
+        return [Path(self.config.directory), *([Path(fallback)] if fallback else [])]
+
+    def _open_anywhere(self, reason: str) -> bool:
+        """A new file in the main directory, else in the fallback; else not recording
+        (retried on the backoff)."""
+        for directory in self._directories():
+            primary = directory == Path(self.config.directory)
+            if not primary and not self.stats.on_fallback and self.stats.state != "retrying":
+                log.warning("recorder: switching to fallback directory %s", directory)
+                self._report("fallback", directory=str(directory))
+            opened = self._create(directory, reason if primary else "fallback")
+            if opened is not None:
+                self._adopt(*opened, directory, reason if primary else "fallback")
+                return True
+        self._reopen_reason = reason
+        self._not_recording()
+        return False
+
+    def _back_to_primary(self) -> None:
+        """On the fallback: a file in the main directory as soon as it can be written."""
+        primary = Path(self.config.directory)
+        opened = self._create(primary, "main directory writable again", quiet=True)
+        if opened is None:
+            return
+        self._finish_file()  # the fallback's file (a failure there is counted by it)
+        self._adopt(*opened, primary, "main directory writable again")
+
+    def _create(
+        self, directory: Path, reason: str, quiet: bool = False
+    ) -> tuple[FileWriter, Path] | None:
+        """A started file in ``directory`` (header, metadata, attachments on disk), or
+        None (the error counted and, unless ``quiet`` or already said, reported)."""
+        path: Path | None = None
+        stream: _WholeWrites | None = None
         try:
             directory.mkdir(parents=True, exist_ok=True)
-            if not self._enough_space(directory):
-                self._failover()
-                return
+            enough = self._space_ok(directory) if quiet else self._enough_space(directory)
+            if not enough:
+                self.stats.open_attempts_failed += 1
+                return None
             while True:
                 path = directory / file_name(self.config.prefix, self._session_utc, self._sequence)
                 self._sequence += 1
                 if not path.exists():
                     break
-            stream = open(path, "xb")  # noqa: SIM115 (lives until _finish_file)
-            if self.config.fsync:
-                _fsync_directory(directory)  # so the new name survives a power cut
-        except OSError as exc:
-            self._open_failed(directory, exc)
-            return
-        try:
-            self._file = FileWriter(
+            stream = _WholeWrites(path, "xb")
+            writer = FileWriter(
                 stream,
                 to_utc=self.to_utc,
                 metadata=self._metadata,
@@ -689,36 +879,95 @@ class Recorder:
                 file_info={
                     "file_sequence": str(self._sequence - 1),
                     "session_start_utc_ns": str(self._session_utc),
-                    "file_start_utc_ns": str(self._now_utc()),
+                    "file_start_utc_ns": str(self.now_utc()),
                     "opened_because": reason,
                     "previous_file": self.stats.files[-1] if self.stats.files else "",
                 },
             )
-            self._file.flush()
+            writer.flush()
+            if self.config.fsync:
+                _fsync_directory(directory)  # so the new name survives a power cut
         except OSError as exc:
-            self._file = None
-            with contextlib.suppress(OSError):
-                stream.close()
-            self._open_failed(directory, exc)
-            return
-        self._file_path = path
+            self.stats.open_attempts_failed += 1
+            if stream is not None:  # nothing of the session's data in it: not kept
+                with contextlib.suppress(OSError):
+                    stream.close()
+                if path is not None:
+                    with contextlib.suppress(OSError):
+                        path.unlink()
+            if not quiet:
+                message = f"cannot open a file in {directory}: {exc}"
+                self._fault(message, directory=str(directory), errno=exc.errno)
+            return None
+        return writer, path
+
+    def _space_ok(self, directory: Path) -> bool:
+        try:
+            return shutil.disk_usage(directory).free >= self.config.min_free_mb * _MB
+        except OSError:
+            return True
+
+    def _adopt(self, writer: FileWriter, path: Path, directory: Path, reason: str) -> None:
+        self._file, self._file_path, self._file_directory = writer, path, directory
         self._file_opened_mono = time.monotonic()
+        self._retry_delay = RETRY_FIRST_S
+        self._next_space_check = 0.0
+        fallback = directory != Path(self.config.directory)
+        if fallback and not self.stats.on_fallback:
+            self._next_primary_probe = time.monotonic() + PRIMARY_PROBE_S
+        self.stats.on_fallback = fallback
         self.stats.files.append(str(path))
         self.stats.current_file = str(path)
         self.stats.directory = str(directory)
+        was = self.stats.state
         self.stats.state = "recording"
         log.info("recording to %s", path)
         self._report("file_opened", path=str(path), reason=reason)
+        if was == "retrying":
+            away = self._end_outage()
+            self.stats.resumed += 1
+            log.warning("recorder: recording again after %.1f s, to %s", away, path)
+            self._report("resumed", path=str(path), not_recording_s=round(away, 3))
 
-    def _open_failed(self, directory: Path, exc: OSError) -> None:
-        log.error("recorder: cannot open a file in %s: %s", directory, exc)
-        self.stats.errors.append(f"{directory}: {exc}")
-        self._report("error", error=str(exc), directory=str(directory))
-        self._failover()
+    def _end_outage(self) -> float:
+        since = self.stats.not_recording_since_mono
+        if since is None:
+            return 0.0
+        away = time.monotonic() - since
+        self.stats.not_recording_s += away
+        self.stats.not_recording_since_mono = None
+        return away
+
+    def _not_recording(self) -> None:
+        """No file could be opened: retry on the backoff; what comes meanwhile waits in
+        the queue (beyond its size it is dropped, counted as not recording)."""
+        if self.stats.state != "retrying":
+            self.stats.state = "retrying"
+            if self.stats.not_recording_since_mono is None:
+                self.stats.not_recording_since_mono = time.monotonic()
+            self._retry_delay = RETRY_FIRST_S
+            log.error("recorder: not recording; retrying every %g s at most", RETRY_MAX_S)
+            self._report("retrying", retry_s=RETRY_MAX_S)
+        else:
+            self._retry_delay = min(RETRY_MAX_S, self._retry_delay * 2)
+        self._retry_at = time.monotonic() + self._retry_delay
+
+    def _fault(self, message: str, event: str = "error", **details: Any) -> None:
+        """Count an error; log and report it unless it repeats the last one while not
+        recording (a retry every second would flood the log and the status)."""
+        self.stats.error_count += 1
+        repeated = self.stats.state == "retrying" and message == self.stats.last_error
+        self.stats.last_error = message
+        if repeated:
+            return
+        self.stats.errors.append(message)
+        del self.stats.errors[:-MAX_ERRORS_KEPT]
+        log.error("recorder: %s", message)
+        self._report(event, error=message, **details)
 
     def _finish_file(self) -> bool:
         """Finish the current file; False when that failed (then _write_failed has
-        abandoned it and failed over)."""
+        counted what was lost and abandoned it)."""
         if self._file is None:
             return True
         file, path = self._file, self._file_path
@@ -731,7 +980,6 @@ class Recorder:
         except OSError as exc:
             self._write_failed(exc)
             return False
-        self._since_flush = 0
         self._finished_bytes += size
         self.stats.bytes_written = self._finished_bytes
         self.stats.messages_by_topic.update(file.counts)
@@ -742,62 +990,55 @@ class Recorder:
         return True
 
     def _abandon_file(self, counted: bool = True) -> None:
-        """Drop the current file after an error; what was flushed stays recoverable."""
+        """Drop the current file after an error; what was written stays recoverable."""
         if self._file is None:
             return
         if counted:
-            self.stats.messages_by_topic.update(self._file.counts)
+            self.stats.messages_by_topic.update(self._file.written_counts)
         with contextlib.suppress(OSError, ValueError):
             self._finished_bytes += self._file.size
         with contextlib.suppress(OSError, ValueError):
-            self._file.stream.close()  # its buffered tail may fail again; the fd is closed
+            self._file.stream.close()
         self._file = None
         self._file_path = None
         self.stats.current_file = None
 
-    def _lost(self, items: int) -> None:
-        """Items counted as written that are not on disk: lost, not written."""
-        self.stats.lost_at_write_error += items
-        self.stats.items_written -= items
-        self._since_flush = 0
+    def _lose(self, counts: Counter[str]) -> int:
+        """Messages counted as written that are not on disk: lost, not written."""
+        own = Counter({t: n for t, n in counts.items() if n > 0 and _own_channel(t)})
+        lost = sum(own.values())
+        self.stats.dropped_by_topic.update(own)
+        self.stats.lost_at_write_error += lost
+        self.stats.items_written -= lost
+        return lost
 
     def _write_failed(self, exc: OSError) -> None:
-        path = self._file_path
-        log.error("recorder: write to %s failed: %s", path, exc)
-        self.stats.errors.append(f"{path}: {exc}")
-        # what came since the last good flush sat in the open chunk or the stream's
-        # buffer: not on disk (an upper bound: part of it may have reached the OS)
-        self._lost(self._since_flush)
+        path, file = self._file_path, self._file
+        assert file is not None
+        # the open chunk's messages are not on disk; the finished chunks are
+        self._lose(file.counts - file.written_counts)
         self._abandon_file()
-        self._report("error", error=str(exc), path=str(path), errno=exc.errno)
-        self._failover()
-
-    def _failover(self) -> None:
-        fallback = self.config.fallback_directory
-        if fallback is not None and not self._on_fallback:
-            self._on_fallback = True
-            self._directory = Path(fallback)
-            log.warning("recorder: switching to fallback directory %s", fallback)
-            self._report("fallback", directory=fallback)
-            self._open_file("fallback")
-            return
-        self.stats.state = "stopped"
-        log.error("recorder: recording stopped; the daemon keeps running")
-        self._report("stopped")
+        self._fault(f"write to {path} failed: {exc}", path=str(path), errno=exc.errno)
+        self._reopen_reason = "after a write error"
+        self._retry_at = 0.0  # a new file at once (another directory if need be)
 
     def _report(self, event: str, **details: Any) -> None:
         status = {
             "component": "recorder",
             "event": event,
             "state": self.stats.state,
+            "recording": self.stats.recording,
             "file": self.stats.current_file,
             "items_written": self.stats.items_written,
             "dropped": self.stats.dropped,
             **details,
         }
-        if self._file is not None:
-            with contextlib.suppress(OSError):  # the next write or flush reports it
-                self._file.write_status(status, self._now_utc())
+        # recorded like any other item: in this file, or the next one if none is open
+        if not self._closed or self._file is not None:
+            try:
+                self._queue.put_nowait(("write_status", status, self.now_utc()))
+            except queue.Full:
+                self._drop(("write_status",), not_recording=self._file is None)
         if self._on_status is not None:
             try:
                 self._on_status(status)
@@ -812,7 +1053,8 @@ class Recorder:
         except Exception:
             return self._fallback_to_utc(mono_ns)
 
-    def _now_utc(self) -> int:
+    def now_utc(self) -> int:
+        """Now on the recording's log-time scale (``to_utc`` of the monotonic clock)."""
         return self._utc(time.monotonic_ns())
 
     def _recover_leftovers(self) -> None:
@@ -828,8 +1070,7 @@ class Recorder:
                 try:
                     report = recovery.recover_in_place(path)
                 except (OSError, NotMcapError) as exc:  # left as it is, and said
-                    self.stats.errors.append(f"{path}: recovery failed: {exc}")
-                    self._report("error", error=f"recovery failed: {exc}", path=str(path))
+                    self._fault(f"{path}: recovery failed: {exc}", path=str(path))
                     continue
                 self.stats.recovered.append(str(path))
                 log.warning("recovered %s: %d messages", path, report.messages)
@@ -852,8 +1093,8 @@ class LogHandler(logging.Handler):
             message = record.getMessage()
             if record.exc_info:
                 message += "\n" + logging.Formatter().formatException(record.exc_info)
-            self.recorder.write_log(
-                record.levelno, record.name, message, round(record.created * 1e9)
-            )
+            # the recording's log time (monotonic now, as every channel), not the
+            # record's wall-clock `created`, which steps with the host clock
+            self.recorder.write_log(record.levelno, record.name, message, self.recorder.now_utc())
         except Exception:
             self.handleError(record)

@@ -6,11 +6,14 @@ import json
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from drivers.records import RawChunk
 from recorder.config import RecorderConfig
+from recorder.mcapscan import is_finished
+from recorder.reader import read_messages
 from recorder.recovery import recover
 from recorder.writer import Recorder
 from tests.recorder.helpers import key_of, our_counts, primary_items
@@ -49,43 +52,61 @@ def _check_prefix_intact(file: Path, tmp: Path, logged: list[list[int]], before_
     return len(got)
 
 
-def test_file_size_limit_stops_recording_cleanly(tmp_path: Path) -> None:
+def _recorded_by_topic(files: list[str], tmp: Path) -> Counter[str]:
+    """Messages per topic in ``files`` as read back (an unfinished one recovered first)."""
+    counts: Counter[str] = Counter()
+    for i, name in enumerate(files):
+        path = Path(name)
+        if not path.exists():
+            continue
+        if not is_finished(path):
+            path = tmp / f"recovered-{i}.mcap"
+            recover(name, path)
+        counts.update(m.topic for m in read_messages(path))
+    return counts
+
+
+def test_a_file_size_limit_ends_each_file_and_recording_goes_on(tmp_path: Path) -> None:
+    # before: the first EFBIG stopped recording for the rest of the run
     rec_dir = tmp_path / "rec"
     result = _child(rec_dir, limit=120_000)
     events = [s["event"] for s in result["statuses"]]
-    assert events[:3] == ["file_opened", "error", "stopped"]
+    assert events[:3] == ["file_opened", "error", "file_opened"]
     error = result["statuses"][1]
     assert error["errno"] == EFBIG and "File too large" in error["error"]
     summary = result["summary"]
     assert summary["state"] == "closed" and summary["errors"]
-    assert summary["dropped_not_recording"] > 0  # later writes are counted, not raised
-    (file,) = rec_dir.glob("*.mcap")
-    assert file.stat().st_size == 120_000
-    n = _check_prefix_intact(file, tmp_path, result["logged"], error["mono_ns"] - MARGIN_NS)
+    assert summary["dropped_not_recording"] == 0
+    files = sorted(rec_dir.glob("*.mcap"))
+    assert len(files) >= 3 and files == [Path(f) for f in summary["files"]]
+    n = _check_prefix_intact(files[0], tmp_path, result["logged"], error["mono_ns"] - MARGIN_NS)
     assert n > 100
-
-
-def test_file_size_limit_switches_to_fallback(tmp_path: Path) -> None:
-    rec_dir, fallback = tmp_path / "rec", tmp_path / "fallback"
-    result = _child(rec_dir, limit=100_000, fallback=fallback)
-    events = [s["event"] for s in result["statuses"]]
-    assert events[:4] == ["file_opened", "error", "fallback", "file_opened"]
-    assert result["statuses"][3]["path"].startswith(str(fallback))
-    (first,) = rec_dir.glob("*.mcap")
-    error_ns = result["statuses"][1]["mono_ns"]
-    n = _check_prefix_intact(first, tmp_path, result["logged"], error_ns - MARGIN_NS)
-    (second,) = fallback.glob("*.mcap")
-    out = tmp_path / "second.mcap"
-    recover(second, out)  # the fallback file may itself have hit the limit
-    from recorder.reader import read_messages
-
-    status = [m.record for m in read_messages(out, ["/status"])]
-    assert status[0]["event"] == "file_opened" and status[0]["reason"] == "fallback"
-    got = primary_items(out)
+    # every item written is in a file, or counted as lost with its topic: the sum is exact
+    recorded = _recorded_by_topic(summary["files"], tmp_path)
+    sent = Counter(_topic(kill_item(i, a)) for i, a in result["logged"])
+    for topic, n_sent in sent.items():
+        assert recorded[topic] + summary["dropped_by_topic"].get(topic, 0) == n_sent, topic
+    # in order, no item twice
+    keys = [key_of(x) for f in summary["files"] for x in _items(f, tmp_path)]
     logged_keys = [key_of(kill_item(i, a)) for i, a in result["logged"]]
-    start = logged_keys.index(key_of(got[0]))
-    assert start >= n  # continues after what the first file holds
-    assert [key_of(x) for x in got] == logged_keys[start : start + len(got)]
+    position = {k: j for j, k in enumerate(logged_keys)}
+    assert [position[k] for k in keys] == sorted({position[k] for k in keys})
+
+
+def _topic(item: object) -> str:
+    if isinstance(item, RawChunk):
+        return "/imu/raw"
+    if isinstance(item, tuple):
+        return "/imu/imu" if item[0] == "imu" else "/gps/fix"
+    return "/pose"
+
+
+def _items(name: str, tmp: Path) -> list[object]:
+    path = Path(name)
+    if not is_finished(path):
+        path = tmp / (path.stem + "-items.mcap")
+        recover(name, path)
+    return primary_items(path)
 
 
 def test_unwritable_directory_falls_back(tmp_path: Path) -> None:
@@ -113,8 +134,12 @@ def test_min_free_space_guard(tmp_path: Path) -> None:
     )
     rec.write_raw(RawChunk("gps", time.monotonic_ns(), b"x"))
     summary = rec.close()
-    assert [s["event"] for s in statuses[:2]] == ["low_disk_space", "stopped"]
-    assert summary["files"] == [] and summary["dropped_not_recording"] == 1
+    assert [s["event"] for s in statuses[:2]] == ["low_disk_space", "retrying"]
+    assert not statuses[1]["recording"]
+    # the chunk and the two reports waited in the queue for a file that never came:
+    # counted at the stop
+    assert summary["files"] == [] and summary["dropped_not_recording"] == 3
+    assert summary["dropped_by_topic"] == {"/gps/raw": 1, "/status": 2}
     assert not list(tmp_path.glob("*.mcap"))
 
 
@@ -130,7 +155,10 @@ def test_queue_overflow_is_counted_and_reported(tmp_path: Path) -> None:
     time.sleep(0.05)
     summary = rec.close()
     assert summary["dropped_queue_full"] > 0
-    assert summary["items_written"] + summary["dropped_queue_full"] == 5000
+    # dropped while the first file was still being opened, or while the writer fell
+    # behind: each counted with its reason and its topic
+    dropped = summary["dropped_by_topic"]["/imu/raw"]
+    assert summary["messages_by_topic"]["/imu/raw"] + dropped == 5000
     assert any(s["event"] == "dropped" for s in statuses)
 
 
@@ -204,12 +232,13 @@ def test_every_file_after_a_failed_rotation_is_finished(tmp_path: Path) -> None:
 def test_messages_lost_at_a_write_error_are_counted(tmp_path: Path) -> None:
     result = _on_a_filling_tmpfs(tmp_path, "write-error")
     summary = result["summary"]
-    assert summary["lost_at_write_error"] > 0
-    assert summary["items_written"] + summary["dropped"] == result["sent"]
-    # what the files hold is at least what the recorder says reached them, less its own
-    # status messages; and never more than what was sent
-    held = sum(f["messages"] for f in result["files"] if f["finished"])
-    assert held <= result["sent"] + 200
+    assert any(s["event"] == "error" for s in result["statuses"])
+    # exact: what the files hold (the abandoned one recovered) plus what is counted as
+    # lost is what was sent; the chunks written before the error are not counted lost
+    recorded = sum(f["by_topic"].get("/imu/raw", 0) for f in result["files"])
+    dropped = summary["dropped_by_topic"].get("/imu/raw", 0)
+    assert summary["lost_at_write_error"] == dropped
+    assert recorded + dropped == result["sent"]
 
 
 def test_a_recording_deleted_under_the_recorder_is_reported_and_recording_goes_on(

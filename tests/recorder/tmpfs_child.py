@@ -12,6 +12,7 @@ import json
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ from mcap.reader import make_reader
 
 from drivers.records import RawChunk
 from recorder.config import RecorderConfig
+from recorder.recovery import recover
 from recorder.writer import Recorder
 
 SCENARIOS: dict[str, dict[str, Any]] = {
@@ -41,6 +43,8 @@ def _fill(path: Path) -> None:
 
 
 def _files(directory: Path) -> list[dict[str, Any]]:
+    """Each file as the official mcap reader sees it; ``by_topic``: its messages per topic,
+    an unfinished file read through a recovered copy (``memsnav recover``'s own code)."""
     out = []
     for path in sorted(directory.glob("*.mcap")):
         info: dict[str, Any] = {"path": str(path), "finished": False, "messages": 0}
@@ -50,6 +54,13 @@ def _files(directory: Path) -> list[dict[str, Any]]:
             info["finished"] = True
         except Exception as exc:  # an unfinished file: the official reader refuses it
             info["error"] = f"{type(exc).__name__}: {exc}"
+        readable = path
+        if not info["finished"]:
+            readable = path.with_suffix(".recovered")
+            recover(path, readable)
+        with open(readable, "rb") as f:
+            by_topic = Counter(c.topic for _, c, _ in make_reader(f).iter_messages())
+        info["by_topic"] = dict(by_topic)
         out.append(info)
     return out
 
