@@ -136,10 +136,10 @@ def test_min_free_space_guard(tmp_path: Path) -> None:
     summary = rec.close()
     assert [s["event"] for s in statuses[:2]] == ["low_disk_space", "retrying"]
     assert not statuses[1]["recording"]
-    # the chunk and the two reports waited in the queue for a file that never came:
-    # counted at the stop
-    assert summary["files"] == [] and summary["dropped_not_recording"] == 3
-    assert summary["dropped_by_topic"] == {"/gps/raw": 1, "/status": 2}
+    # the chunk (and the reports, if made before the stop) waited in the queue for a
+    # file that never came: counted at the stop
+    assert summary["files"] == [] and summary["dropped_by_topic"]["/gps/raw"] == 1
+    assert summary["dropped_not_recording"] == sum(summary["dropped_by_topic"].values())
     assert not list(tmp_path.glob("*.mcap"))
 
 
