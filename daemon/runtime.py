@@ -131,11 +131,12 @@ class Daemon:
             sensor_model=model,
             magnetic_model=magnetic_model,
         )
-        timebase = self.pipeline.timebase
 
         def to_utc(host_ns: int) -> int:
-            found = timebase.to_utc(host_ns)
-            return host_ns + offset if found is None else found[0]
+            # log_time: the host clock at arrival, by the realtime-monotonic offset of
+            # the start (as rosbag2): never steps back, at PPS lock or when the host's
+            # clock is set; the GPS-locked measurement time is the publish_time
+            return host_ns + offset
 
         self.recorder = Recorder(
             config.recorder,
@@ -247,6 +248,7 @@ class Daemon:
         state = "degraded" if self.state == "running" and self.degraded(now_ns) else self.state
         status.update(
             state=state,
+            recording=self.recorder.stats.recording,
             vehicle=self.config.daemon.vehicle,
             uptime_s=round((now_ns - self.started_ns) / 1e9, 1),
             pps={"source": self.config.pps.source, "missing": self._pps_missing},
@@ -269,7 +271,7 @@ class Daemon:
     def _one_line(self, status: Mapping[str, Any]) -> str:
         clock = status["clock"]
         ports = status["ports"]
-        parts = [str(status["state"]), f"clock {clock['quality']}"]
+        parts = [str(status["state"]), self._recording_words(), f"clock {clock['quality']}"]
         for name, port in ports.items():
             parts.append(f"{name} {sum(port['records'].values())}")
         filt = status["filter"]
@@ -277,6 +279,16 @@ class Daemon:
         if self.mqtt is not None:
             parts.append("mqtt up" if self.mqtt.stats.connected else "mqtt down")
         return ", ".join(parts)
+
+    def _recording_words(self) -> str:
+        """ "recording" or "NOT RECORDING (why)", for the one-line status systemd shows."""
+        stats = self.recorder.stats
+        if stats.recording:
+            return "recording" + (" (fallback)" if stats.on_fallback else "")
+        if not self.config.recorder.enabled:
+            return "recording disabled"
+        why = f": {stats.last_error}" if stats.last_error else ""
+        return f"NOT RECORDING ({stats.state}{why})"
 
     # -- tasks -------------------------------------------------------------------------
 

@@ -498,6 +498,10 @@ class _WholeWrites(io.FileIO):
         return total
 
 
+def _os_error(exc: OSError) -> str:
+    return f"[Errno {exc.errno}] {exc.strerror}" if exc.strerror else str(exc)
+
+
 def file_name(prefix: str, session_utc_ns: int, sequence: int) -> str:
     """``<prefix>-YYYYmmddTHHMMSS.mmmZ-<seq>.mcap``, the time being the session's start:
     the files of a session sort in order even when the clock steps (GPS lock on a host
@@ -857,6 +861,7 @@ class Recorder:
         None (the error counted and, unless ``quiet`` or already said, reported)."""
         path: Path | None = None
         stream: _WholeWrites | None = None
+        sequence = self._sequence  # a failed attempt does not use up a number
         try:
             directory.mkdir(parents=True, exist_ok=True)
             enough = self._space_ok(directory) if quiet else self._enough_space(directory)
@@ -889,6 +894,7 @@ class Recorder:
                 _fsync_directory(directory)  # so the new name survives a power cut
         except OSError as exc:
             self.stats.open_attempts_failed += 1
+            self._sequence = sequence
             if stream is not None:  # nothing of the session's data in it: not kept
                 with contextlib.suppress(OSError):
                     stream.close()
@@ -896,7 +902,8 @@ class Recorder:
                     with contextlib.suppress(OSError):
                         path.unlink()
             if not quiet:
-                message = f"cannot open a file in {directory}: {exc}"
+                # the same words for every attempt (no file name): repeats are not retold
+                message = f"cannot open a file in {directory}: {_os_error(exc)}"
                 self._fault(message, directory=str(directory), errno=exc.errno)
             return None
         return writer, path
@@ -1018,7 +1025,7 @@ class Recorder:
         # the open chunk's messages are not on disk; the finished chunks are
         self._lose(file.counts - file.written_counts)
         self._abandon_file()
-        self._fault(f"write to {path} failed: {exc}", path=str(path), errno=exc.errno)
+        self._fault(f"write to {path} failed: {_os_error(exc)}", path=str(path), errno=exc.errno)
         self._reopen_reason = "after a write error"
         self._retry_at = 0.0  # a new file at once (another directory if need be)
 
