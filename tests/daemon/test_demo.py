@@ -28,3 +28,31 @@ def test_demo_runs_and_reports(tmp_path: Path) -> None:
     assert (out / "trajectory.png").stat().st_size > 10_000
     assert list((out / "recordings").glob("*.mcap"))
     assert (out / "demo.toml").exists()
+    _log_time_never_goes_back(out / "recordings")
+
+
+def _log_time_never_goes_back(recordings: Path) -> None:
+    """log_time non-decreasing on every channel, in file order, by the official mcap
+    reader (issue 17: at PPS lock it stepped back 130-210 ms; players expect it not to)."""
+    from mcap.reader import make_reader
+
+    from drivers.records import TimeQuality
+    from recorder.reader import read_messages
+
+    (path,) = recordings.glob("*.mcap")
+    last: dict[str, int] = {}
+    backwards: dict[str, int] = {}
+    imu_gap_ns = 0  # at lock, every channel's log_time jumped 3.6 s forward too
+    with path.open("rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            topic = channel.topic
+            if message.log_time < last.get(topic, 0):
+                backwards[topic] = backwards.get(topic, 0) + 1
+            if topic == "/imu/imu" and topic in last:
+                imu_gap_ns = max(imu_gap_ns, message.log_time - last[topic])
+            last[topic] = message.log_time
+    assert imu_gap_ns < 500_000_000  # the IMU sends every 50 ms
+    clock = [m.record.quality for m in read_messages(path, ["/clock"])]
+    assert TimeQuality.PPS_LOCKED in clock and clock[0] != TimeQuality.PPS_LOCKED  # a lock
+    assert backwards == {}
+    assert {"/imu/imu", "/imu/raw", "/compass/heading", "/gps/fix", "/pose"} <= set(last)
