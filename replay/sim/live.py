@@ -307,6 +307,11 @@ class LiveSimulator:
     def _play(self) -> None:
         pps_sequence = 0
         outage_bytes: dict[int, bytes] = {}
+        # (message, in the outage) per port, decided at each message's first chunk: a
+        # receiver's cycle is all fix or all no-fix.  Switched mid-message, the half of a
+        # normal cycle and the whole no-fix one with the same time read as two cycles
+        # (one fix too many: a hole in the soak's numbering) or none (one too few).
+        outage_of: dict[str, tuple[int, bool]] = {}
         for event in self._events:
             due = self.real_ns(event.sim_ns)
             while True:
@@ -328,8 +333,13 @@ class LiveSimulator:
                         self.pps_sent += 1
                     continue
                 data = event.data
-                if event.gps_fix >= 0 and event.sim_ns <= self._outage_until_sim_ns:
-                    data = self._no_fix_piece(event, outage_bytes)
+                if event.gps_fix >= 0:
+                    decided = outage_of.get(event.port)
+                    if decided is None or decided[0] != event.gps_fix:
+                        in_outage = event.sim_ns <= self._outage_until_sim_ns
+                        decided = outage_of[event.port] = (event.gps_fix, in_outage)
+                    if decided[1]:
+                        data = self._no_fix_piece(event, outage_bytes)
                 self._write(event.port, data, event.samples)
 
     def _no_fix_piece(self, event: _Event, cache: dict[int, bytes]) -> bytes:
