@@ -673,6 +673,8 @@ class Recorder:
         last_try = False
         while True:
             stopping = self._stopping.is_set()  # what close() found queued is queued now
+            if stopping and self._file is None and self._queue.empty():
+                break  # nothing to write (close() may have counted it already)
             if self._file is None:
                 now = time.monotonic()
                 if self._retry_now.is_set() or now >= self._retry_at or stopping:

@@ -10,6 +10,8 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from drivers.records import RawChunk
 from recorder.config import RecorderConfig
 from recorder.mcapscan import is_finished
@@ -268,3 +270,23 @@ def test_a_recording_deleted_under_the_recorder_is_reported_and_recording_goes_o
     from recorder.reader import read_messages
 
     assert [m.record.data for m in read_messages(file, ["/imu/raw"])] == [b"after"] * 50
+
+
+def test_items_queued_while_the_recorder_never_started_are_counted(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # before: a recorder held up before its first file (start-up recovery of a zstd
+    # bomb) ended with "items_written 0, dropped 0": the queued items vanished uncounted
+    import threading
+
+    gate = threading.Event()
+    monkeypatch.setattr(Recorder, "_recover_leftovers", lambda self: gate.wait(10))
+    rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
+    for i in range(100):
+        rec.write_raw(RawChunk("imu", i, b"x"))
+    summary = rec.close(timeout_s=0.3)
+    gate.set()
+    assert summary["items_written"] == 0 and summary["dropped_not_recording"] == 100
+    assert summary["dropped_by_topic"] == {"/imu/raw": 100} and summary["dropped"] == 100
+    time.sleep(0.2)  # the thread, let go, writes nothing more
+    assert not list(tmp_path.glob("*.mcap"))
