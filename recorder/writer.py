@@ -823,8 +823,10 @@ class Recorder:
             return True  # the write itself will tell
         if free >= self.config.min_free_mb * _MB:
             return True
-        message = f"free space {free / _MB:.1f} MB below min_free_mb={self.config.min_free_mb:g}"
-        self._fault(f"{directory}: {message}", event="low_disk_space", directory=str(directory))
+        # the same words however the free space moves while retrying (repeats not retold)
+        message = f"{directory}: free space below min_free_mb={self.config.min_free_mb:g}"
+        free_mb = round(free / _MB, 1)
+        self._fault(message, event="low_disk_space", directory=str(directory), free_mb=free_mb)
         return False
 
     def _directories(self) -> list[Path]:
