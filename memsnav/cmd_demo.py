@@ -42,9 +42,10 @@ from replay.sim.sensors import simulate_drive
 from replay.sim.trajectory import paper_drive
 
 STATIC_START_S = 12.0  # the filter initialises on a static start (PPS locks meanwhile)
-# The simulated GPS starts its clock this far ahead of the host's UTC, so the recording's
-# times step forward by a few seconds when PPS locks (host UTC before, GPS UTC after),
-# never backwards; the simulation and the devices' start take about that long.
+# The simulated GPS starts its clock this far ahead of the host's UTC, so the measurement
+# times (publish_time) step forward by a few seconds when PPS locks (host UTC before, GPS
+# UTC after), never backwards; the simulation and the devices' start take about that long.
+# (log_time is the host clock at arrival: it does not step.)
 GPS_CLOCK_AHEAD_S = 5
 STATIC_END_S = 3.0
 
