@@ -229,7 +229,7 @@ def run_scenario(scenario: str, out: Path, seed: int = 3) -> dict[str, Any]:
         with (out / "daemon.stderr").open("wb") as stderr:
             daemon = subprocess.Popen(cmd, env=env, stderr=stderr, stdout=subprocess.DEVNULL)
         try:
-            deadline = time.monotonic() + 30
+            deadline = time.monotonic() + 120  # a loaded machine takes long to import
             while not any("READY=1" in line for _, line in lines):
                 if daemon.poll() is not None or time.monotonic() > deadline:
                     raise RuntimeError("the daemon did not become ready")

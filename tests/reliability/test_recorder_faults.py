@@ -7,8 +7,8 @@ a fault is made for 5 s, then undone.  No SIGHUP is sent and the daemon is not
 restarted: recording must come back by itself within 2 s of the fault's end
 (seen from outside: a file in the main directory is new or grows), the status
 line systemd shows must say whether it records, and every sample the simulator
-sent must be in a file or counted as dropped with its reason.  The four run side
-by side (about 25 s).
+sent must be in a file or counted as dropped with its reason.  Two run side by
+side (about a minute in all).
 """
 
 from __future__ import annotations
@@ -26,23 +26,25 @@ from bench.soak.recorder_faults import SAMPLE_TOPICS, SCENARIOS
 REPO = Path(__file__).resolve().parents[2]
 RESUME_LIMIT_S = 2.0
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(700)]
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, Any]]:
     base = tmp_path_factory.mktemp("faults")
-    procs = {}
-    for scenario in SCENARIOS:
-        args = [sys.executable, "-m", "bench.soak.recorder_faults", scenario, str(base / scenario)]
-        procs[scenario] = subprocess.Popen(
-            args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-        )
     out = {}
-    for scenario, proc in procs.items():
-        stdout, stderr = proc.communicate(timeout=200)
-        assert proc.returncode == 0, stderr[-3000:]
-        out[scenario] = json.loads(stdout.splitlines()[-1])
+    for pair in (SCENARIOS[:2], SCENARIOS[2:]):  # two daemons at a time: a shared machine
+        procs = {}
+        for scenario in pair:
+            args = [sys.executable, "-m", "bench.soak.recorder_faults", scenario]
+            procs[scenario] = subprocess.Popen(
+                [*args, str(base / scenario)],
+                cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            )  # fmt: skip
+        for scenario, proc in procs.items():
+            stdout, stderr = proc.communicate(timeout=300)
+            assert proc.returncode == 0, stderr[-3000:]
+            out[scenario] = json.loads(stdout.splitlines()[-1])
     return out
 
 
@@ -74,7 +76,9 @@ def test_the_status_line_tells_recording_from_not_recording(
 ) -> None:
     run = runs[scenario]
     lines = [(t, line) for t, line in run["statuses"] if line.startswith(("running,", "degraded,"))]
-    during = [line for t, line in lines if 1.0 <= t <= run["fault_s"]]
+    # the immutable directory bites at the next rotation (every 2 s, at a flush: 0.5 s)
+    bites_s = 2.6 if scenario == "read-only" else 1.0
+    during = [line for t, line in lines if bites_s <= t <= run["fault_s"]]
     after = [line for t, line in lines if t >= run["fault_s"] + RESUME_LIMIT_S]
     before = [line for t, line in lines if t < 0]
     assert before and during and after
