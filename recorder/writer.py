@@ -546,6 +546,7 @@ class Recorder:
         self._finished_bytes = 0
         self._sequence = 0
         self._closed = False
+        self._drop_lock = threading.Lock()
         self._stopping = threading.Event()
         self._retry_now = threading.Event()
         self._retry_at = 0.0
@@ -578,11 +579,12 @@ class Recorder:
         topic = _item_topic(item)
         if not topic:
             return  # metadata, a rotation: no message
-        if not_recording:
-            self.stats.dropped_not_recording += 1
-        else:
-            self.stats.dropped_queue_full += 1
-        self.stats.dropped_by_topic[topic] += 1
+        with self._drop_lock:  # the event loop and the recorder's own log lines both drop
+            if not_recording:
+                self.stats.dropped_not_recording += 1
+            else:
+                self.stats.dropped_queue_full += 1
+            self.stats.dropped_by_topic[topic] += 1
 
     def write_raw(self, chunk: RawChunk) -> None:
         self._put(("write_raw", chunk, self._utc(chunk.arrival_ns)))
@@ -1018,7 +1020,8 @@ class Recorder:
         """Messages counted as written that are not on disk: lost, not written."""
         own = Counter({t: n for t, n in counts.items() if n > 0 and _own_channel(t)})
         lost = sum(own.values())
-        self.stats.dropped_by_topic.update(own)
+        with self._drop_lock:
+            self.stats.dropped_by_topic.update(own)
         self.stats.lost_at_write_error += lost
         self.stats.items_written -= lost
         return lost
