@@ -552,6 +552,7 @@ class Recorder:
         self._retry_at = 0.0
         self._retry_delay = RETRY_FIRST_S
         self._reopen_reason = "start"
+        self._in_hand: tuple[Any, ...] | None = None  # the item being written (a bug's)
         self._recovery_done = False
         self._next_primary_probe = 0.0
         self._reported_drops = 0
@@ -657,7 +658,13 @@ class Recorder:
                 return
             except Exception as exc:
                 log.exception("recorder thread failed")
+                file = self._file
+                if file is not None:  # its open chunk is not on disk
+                    self._lose(file.counts - file.written_counts)
                 self._abandon_file()
+                if self._in_hand is not None:  # the item it was writing: skipped, counted
+                    self.stats.rejected += 1
+                    self._in_hand = None
                 self.stats.internal_errors += 1
                 self._fault(f"internal: {exc!r}")
                 self._not_recording()
@@ -719,7 +726,9 @@ class Recorder:
                 item = get()
             except queue.Empty:
                 return
+            self._in_hand = item
             self._handle(item)
+        self._in_hand = None
 
     def _drop_queued(self) -> None:
         while True:

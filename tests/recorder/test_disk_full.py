@@ -290,3 +290,31 @@ def test_items_queued_while_the_recorder_never_started_are_counted(
     assert summary["dropped_by_topic"] == {"/imu/raw": 100} and summary["dropped"] == 100
     time.sleep(0.2)  # the thread, let go, writes nothing more
     assert not list(tmp_path.glob("*.mcap"))
+
+
+def test_a_bug_in_the_recorder_thread_restarts_it_and_every_item_is_counted(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from recorder.writer import FileWriter
+
+    real = FileWriter.write_raw
+    calls = [0]
+
+    def write_raw_with_a_bug(self: FileWriter, chunk: RawChunk, *args: Any) -> None:
+        calls[0] += 1
+        if calls[0] == 5:
+            raise RuntimeError("a bug")
+        real(self, chunk, *args)
+
+    monkeypatch.setattr(FileWriter, "write_raw", write_raw_with_a_bug)
+    config = RecorderConfig(directory=str(tmp_path), min_free_mb=0, flush_interval_s=0.05)
+    rec = Recorder(config)
+    for i in range(40):
+        rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"%d" % i))
+        time.sleep(0.01)
+    summary = rec.close()
+    assert summary["internal_errors"] == 1 and summary["resumed"] == 1
+    assert summary["state"] == "closed" and len(summary["files"]) == 2
+    recorded = _recorded_by_topic(summary["files"], tmp_path)["/imu/raw"]
+    lost = summary["dropped_by_topic"].get("/imu/raw", 0)
+    assert recorded + lost + summary["rejected"] == 40 and summary["rejected"] == 1
