@@ -29,7 +29,7 @@ from statsmodels.regression.linear_model import burg
 from bench.filter_consistency import horizontal_rms
 from bench.report import write_section
 from drivers.records import GpsFix, ImuSample, TruthState
-from fusion import models, offline
+from fusion import models, stage
 from fusion.config import FilterConfig
 from fusion.geodesy import to_ne
 from fusion.mounting import rotation_rpy_deg
@@ -162,7 +162,7 @@ def simulated_fit_effect(lines: list[str]) -> None:
                                seed=seed, imu_rate_hz=100.0)  # fmt: skip
             cfg = FilterConfig(model_set="paper-gm", init_static_s=30,
                                declination_deg=math.degrees(d.declination_rad))  # fmt: skip
-            poses = offline.run(offline.merge(d.imu, d.gps, d.compass), cfg, model, 30.0)
+            poses = stage.run(stage.merge(d.imu, d.gps, d.compass), cfg, model, 30.0)
             rms.append(horizontal_rms(poses, d.truth))
         lines.append(f"| {name} | {sigma:.4f} | {1 / beta:.3g} | "
                      + " / ".join(f"{r:.2f}" for r in rms) + " |")  # fmt: skip
@@ -184,7 +184,7 @@ def moving_start(
     the move (init_in_motion) against waiting for that stop, scored on the same epochs as
     the whole drive's run (``whole``: its merged records)."""
     start = (imu[0].stamp.time_ns or 0) + round(cut_s * 1e9)
-    cut = offline.merge(
+    cut = stage.merge(
         [s for s in imu if (s.stamp.time_ns or 0) >= start],
         [f for f in fixes if (f.stamp.time_ns or 0) >= start],
     )
@@ -205,7 +205,7 @@ def moving_start(
             cells = []
             for records, in_motion in ((whole, True), (cut, True), (cut, False)):
                 cfg = replace(config, model_set=model_set, init_in_motion=in_motion)  # type: ignore[arg-type]
-                poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
+                poses = stage.run(records, cfg, sm, gps_interval_s=float(interval))
                 row = rms_row(model_set, interval, [position_errors(pose_track(poses), truth)])
                 rms = "no pose" if math.isnan(row.rms_h_m) else f"{row.rms_h_m:.2f} m"
                 cells.append(f"{rms} ({row.coverage:.0%})")
@@ -226,7 +226,7 @@ def table(
     for model_set in model_sets:
         cfg = replace(config, model_set=model_set)  # type: ignore[arg-type]
         for interval in intervals:
-            poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
+            poses = stage.run(records, cfg, sm, gps_interval_s=float(interval))
             rows.append(rms_row(model_set, interval, [position_errors(pose_track(poses), truth)]))
     return rows
 
@@ -247,7 +247,7 @@ def main(argv: list[str]) -> int:
         gps_velocity_latency_s=latency,
         heading_init="gps-course",
     )
-    records = offline.merge(imu, fixes)
+    records = stage.merge(imu, fixes)
     rows = table(records, truth, config=config, sm=sm,
                  model_sets=("paper-gm", "paper-ar", "full"), intervals=intervals)  # fmt: skip
     by = {(r.model, r.interval_s): r for r in rows}

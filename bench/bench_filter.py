@@ -24,7 +24,7 @@ from bench import filterpy_reference as reference
 from bench.filter_consistency import STATES, horizontal_rms, run_seeds, start_navigator
 from bench.report import write_section
 from drivers.records import GpsFix, ImuSample
-from fusion import models, offline
+from fusion import models, stage
 from fusion.config import FilterConfig
 from fusion.navigator import Navigator
 from replay.sim.sensors import simulate_drive
@@ -48,7 +48,7 @@ def _track(nav: Navigator, records: list[object]) -> list[tuple[int, float, floa
 def side_by_side(lines: list[str]) -> None:
     drive = simulate_drive(paper_drive(1, duration_s=300, static_start_s=30), SM, seed=1,
                            imu_rate_hz=100.0)  # fmt: skip
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
     lines += [
         "### Ours vs FilterPy (paper model, simulated 100 Hz RGA300CA drive, 300 s)",
         "",
@@ -149,8 +149,8 @@ def decimation(lines: list[str], seeds: range) -> None:
                         covariance_every_n=n,
                         declination_deg=math.degrees(drive.declination_rad),
                     )
-                    records = offline.merge(drive.imu, drive.gps, drive.compass)
-                    poses = offline.run(records, cfg, SM, gps_interval_s=10)
+                    records = stage.merge(drive.imu, drive.gps, drive.compass)
+                    poses = stage.run(records, cfg, SM, gps_interval_s=10)
                     xy = np.array([(p.north_m, p.east_m) for p in poses])
                     if n == 1:
                         base.append(xy)

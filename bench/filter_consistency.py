@@ -23,9 +23,9 @@ from fusion import models
 from fusion.config import FilterConfig
 from fusion.geodesy import to_ne, wrap
 from fusion.navigator import Navigator, Phase
-from fusion.offline import merge
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
+from fusion.stage import merge
 from replay.metrics import pose_track, position_errors, rms_row, truth_track
 from replay.sim.sensors import CompassModel, GpsModel, simulate_drive
 from replay.sim.trajectory import paper_drive

@@ -47,6 +47,7 @@ from fusion import models as fusion_models
 from fusion import sensor_model as fusion_sensor_model
 from fusion.navigator import MagneticModel, Navigator
 from fusion.pose import Pose
+from fusion.stage import FilterStage, NavigatorFactory, StageCounters, navigators
 
 MAX_GPS_TIME_DISAGREEMENT_NS = 2_000_000_000  # a fix whose own time is further off: arrival used
 
@@ -103,17 +104,6 @@ class PortState:
     periodic: bool = False  # device.timing == "periodic"
 
 
-@dataclass(slots=True)
-class FilterCounters:
-    predicts: int = 0
-    updates: Counter[str] = field(default_factory=Counter)
-    rejected_updates: Counter[str] = field(default_factory=Counter)
-    skipped_untimed: int = 0  # before the clock gave any time
-    skipped_backwards: int = 0  # measurement time not after the filter's last
-    poses: int = 0
-    errors: int = 0
-
-
 def load_sensor_model(name_or_path: str) -> fusion_sensor_model.SensorModel:
     """A shipped model by name, or a model TOML file by path."""
     if name_or_path.endswith(".toml") or "/" in name_or_path:
@@ -130,12 +120,14 @@ class Pipeline:
         outputs: Sequence[PipelineOutput] = (),
         *,
         free_running_offset_ns: int | None = None,
-        navigator: Navigator | None = None,
+        navigator_factory: NavigatorFactory | None = None,
         sensor_model: fusion_sensor_model.SensorModel | None = None,
         magnetic_model: MagneticModel | None = None,
     ) -> None:
         """``magnetic_model``: declination at the first GPS fix when the config leaves
-        ``filter.declination_deg`` unset (the face passes the calibration toolkit's WMM)."""
+        ``filter.declination_deg`` unset (the face passes the calibration toolkit's WMM).
+        ``navigator_factory``: where the filter stage gets its navigators (default: of
+        ``config.filter`` and the sensor model); tests hand in faulty ones here."""
         self.config = config
         self.outputs = list(outputs)
         self.timebase = Timebase(config.timebase, free_running_offset_ns)
@@ -150,18 +142,19 @@ class Pipeline:
                 latency_ns=device.latency_ns,
                 periodic=device.timing == "periodic",
             )
-        self.navigator: Navigator | None = navigator
-        if self.navigator is None and config.daemon.run_filter:
-            model = sensor_model or load_sensor_model(config.daemon.sensor_model)
-            self.navigator = Navigator(config.filter, model, magnetic_model=magnetic_model)
-        self.filter = FilterCounters()
+        self.stage: FilterStage | None = None
+        if config.daemon.run_filter:
+            if navigator_factory is None:
+                model = sensor_model or load_sensor_model(config.daemon.sensor_model)
+                navigator_factory = navigators(config.filter, model, magnetic_model=magnetic_model)
+            rate = config.daemon.pose_rate_hz
+            self.stage = FilterStage(
+                navigator_factory, pose_period_ns=round(1e9 / rate) if rate > 0 else 0
+            )
+        self.filter = StageCounters() if self.stage is None else self.stage.counters
         self.pps_edges = 0
         self.last_pose: Pose | None = None
         self.last_imu_host_ns: int | None = None
-        self._filter_time_ns: int | None = None
-        self._next_pose_ns: int | None = None
-        rate = config.daemon.pose_rate_hz
-        self._pose_period_ns = round(1e9 / rate) if rate > 0 else 0
         self._last_clock_quality = TimeQuality.NONE
         self.closed = False
 
@@ -198,6 +191,24 @@ class Pipeline:
             for out in self.outputs:
                 out.on_clock(clock)
 
+    def feed_record(self, port: str, record: Record) -> None:
+        """A record decoded and stamped already (decoded replay): to the outputs and the
+        filter, as the pipeline's own records after decoding and stamping."""
+        for out in self.outputs:
+            out.on_record(port, record)
+        stage = self.stage
+        if stage is None:
+            return
+        if isinstance(record, ImuSample):
+            self._pose(stage.imu(record))
+        elif isinstance(record, GpsFix | CompassReading):
+            stage.measurement(record)
+
+    @property
+    def navigator(self) -> Navigator | None:
+        """The filter stage's navigator of the moment (a fault replaces it)."""
+        return None if self.stage is None else self.stage.navigator
+
     def status(self, host_ns: int) -> dict[str, object]:
         """The pipeline's health at host time ``host_ns``; also sent to the outputs."""
         status = self.status_dict(host_ns)
@@ -222,36 +233,18 @@ class Pipeline:
                 else round((host_ns - st.last_record_ns) / 1e9, 3),
             }
         pose = self.last_pose
+        stage = self.stage
+        filter_status = (
+            {"running": False, **self.filter.as_dict()} if stage is None else stage.status()
+        )
+        filter_status["gps_age_s"] = None if pose is None else pose.gps_age_s
         return {
             "ports": ports,
             "clock": self.timebase.as_dict(host_ns),
-            "filter": {
-                "running": self.navigator is not None,
-                "predicts": self.filter.predicts,
-                "updates": dict(self.filter.updates),
-                "rejected_updates": dict(self.filter.rejected_updates),
-                "skipped_untimed": self.filter.skipped_untimed,
-                "skipped_backwards": self.filter.skipped_backwards,
-                "errors": self.filter.errors,
-                "poses": self.filter.poses,
-                "gps_age_s": None if pose is None else pose.gps_age_s,
-                "imu_gaps": 0 if self.navigator is None else self.navigator.imu_gaps,
-                "ahead_of_imu": 0 if self.navigator is None else self.navigator.ahead_of_imu,
-                **self._declination(),
-            },
+            "filter": filter_status,
             "imu_age_s": None
             if self.last_imu_host_ns is None
             else round((host_ns - self.last_imu_host_ns) / 1e9, 3),
-        }
-
-    def _declination(self) -> dict[str, object]:
-        navigator = self.navigator
-        if navigator is None:
-            return {"declination_deg": None, "declination_error": None}
-        degrees = navigator.declination_deg
-        return {
-            "declination_deg": None if degrees is None else round(degrees, 3),
-            "declination_error": navigator.declination_error,
         }
 
     def close(self) -> dict[str, object]:
@@ -279,11 +272,13 @@ class Pipeline:
         state.last_record_ns = arrival_ns
         for out in self.outputs:
             out.on_record(state.name, stamped)
+        stage = self.stage
         if isinstance(stamped, ImuSample):
             self.last_imu_host_ns = arrival_ns
-            self._predict(stamped)
-        elif kind.measurement:
-            self._update(cast("GpsFix | CompassReading", stamped))
+            if stage is not None:
+                self._pose(stage.imu(stamped))
+        elif kind.measurement and stage is not None:
+            stage.measurement(cast("GpsFix | CompassReading", stamped))
 
     def _stamp(self, state: PortState, record: Record, first_byte_ns: int, kind: _Kind) -> Record:
         """The record with its measurement time, quality and sigma."""
@@ -312,61 +307,10 @@ class Pipeline:
             sigma = round((sigma**2 + smoothing_sigma**2) ** 0.5)
         return kind.restamp(record, _new_stamp(record.stamp.arrival_ns, time_ns, quality, sigma))
 
-    def _usable(self, record: ImuSample | GpsFix | CompassReading) -> int | None:
-        time_ns = record.stamp.time_ns
-        if time_ns is None or self.navigator is None:
-            self.filter.skipped_untimed += 1
-            return None
-        if record.stamp.quality < TimeQuality.NMEA_ONLY:
-            self.filter.skipped_untimed += 1
-            return None
-        return time_ns
-
-    def _predict(self, imu: ImuSample) -> None:
-        time_ns = self._usable(imu)
-        if time_ns is None or self.navigator is None:
-            return
-        if self._filter_time_ns is not None and time_ns <= self._filter_time_ns:
-            self.filter.skipped_backwards += 1
-            return
-        try:
-            self.navigator.predict(imu)
-        except Exception:  # a filter bug must not stop recording: count it, go on
-            self.filter.errors += 1
-            return
-        self._filter_time_ns = time_ns
-        self.filter.predicts += 1
-        next_pose_ns = self._next_pose_ns
-        if next_pose_ns is None or time_ns >= next_pose_ns or not self._pose_period_ns:
-            self._pose(time_ns)
-
-    def _update(self, record: GpsFix | CompassReading) -> None:
-        time_ns = self._usable(record)
-        if time_ns is None or self.navigator is None:
-            return
-        kind = type(record).__name__
-        try:
-            used = self.navigator.update(record)
-        except Exception:
-            self.filter.errors += 1
-            return
-        if used:
-            self.filter.updates[kind] += 1
-        else:
-            self.filter.rejected_updates[kind] += 1
-
-    def _pose(self, time_ns: int) -> None:
-        """The filter's pose (the caller knows one is due at ``time_ns``) to the outputs."""
-        if self.navigator is None:
-            return
-        pose = self.navigator.pose()
+    def _pose(self, pose: Pose | None) -> None:
         if pose is None:
             return
-        period = self._pose_period_ns
-        if period:
-            self._next_pose_ns = (time_ns // period + 1) * period
         self.last_pose = pose
-        self.filter.poses += 1
         for out in self.outputs:
             out.on_pose(pose)
 

@@ -44,6 +44,7 @@ from drivers.records import ClockState, DeviceReply, GpsFix, PpsEdge, RawChunk, 
 from fusion import sensor_model as fusion_sensor_model
 from fusion.navigator import MagneticModel
 from fusion.pose import Pose
+from fusion.stage import NavigatorFactory
 from recorder.writer import LogHandler, Recorder, software_version
 
 log = logging.getLogger("memsnav.daemon")
@@ -112,7 +113,10 @@ class Daemon:
         extra_outputs: Sequence[PipelineOutput] = (),
         monotonic_ns: Callable[[], int] = time.monotonic_ns,
         magnetic_model: MagneticModel | None = None,
+        navigator_factory: NavigatorFactory | None = None,
     ) -> None:
+        """``navigator_factory``: the filter stage's navigators (default: of the config;
+        the fault-injection tests hand in failing ones)."""
         self.config = config
         self.notifier = notifier or Notifier()
         self.logs = logs
@@ -130,6 +134,7 @@ class Daemon:
             free_running_offset_ns=offset,
             sensor_model=model,
             magnetic_model=magnetic_model,
+            navigator_factory=navigator_factory,
         )
         timebase = self.pipeline.timebase
 

@@ -7,7 +7,8 @@ blocks      sensor-error state blocks: random constant, Gauss-Markov, AR(p), whi
 kalman      pure Kalman functions (propagate, innovation, NIS, update, RTS gain)
 standstill  standstill detector from IMU (+ GPS) for ZUPT/ZARU
 smoother    offline RTS smoother over a recorded drive
-offline     batch run of a record stream (optional GPS withholding, Table 4)
+stage       FilterStage: the one driver of the Navigator (time rules, pose cadence,
+            GPS withholding for Table 4, the error guard); run/merge for batch use
 timing      IMU time offset and GPS velocity latency from the drive itself
 geodesy     local north/east tangent plane; mounting: sensor -> body rotation
 models      shipped sensor models (load_default); sensor_model: the model file; pose: output

@@ -22,12 +22,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drivers.records import TimeQuality
-from fusion import kalman, offline
+from fusion import kalman
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, wrap
 from fusion.navigator import Epoch, Navigator
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
+from fusion.stage import FilterStage, NavigatorFactory, navigators
 
 Matrix = NDArray[np.float64]
 PSI = 4
@@ -63,10 +64,27 @@ def run(
     config: FilterConfig,
     sensor_model: SensorModel,
     gps_interval_s: float | None = None,
+    *,
+    factory: NavigatorFactory | None = None,
 ) -> list[Pose]:
-    """Filter the drive forwards (as fusion.offline.run), then smooth it: poses per epoch."""
-    nav = Navigator(config, sensor_model, record=True)
-    offline.run(records, config, sensor_model, gps_interval_s=gps_interval_s, navigator=nav)
+    """Filter the drive forwards through a filter stage, then smooth it: poses per epoch.
+
+    Where a fault re-initialised the navigator, each navigator's stretch of the drive is
+    smoothed on its own (a smoothed pass must not cross a restart).  ``factory``: of
+    navigators with ``record=True`` (default: of ``config`` and ``sensor_model``)."""
+    stage = FilterStage(
+        factory or navigators(config, sensor_model, record=True),
+        gps_interval_s=gps_interval_s,
+        keep_retired=True,
+    )
+    stage.run(records)
+    poses: list[Pose] = []
+    for nav in [*stage.retired, stage.navigator]:
+        poses += _smoothed_poses(nav, config)
+    return poses
+
+
+def _smoothed_poses(nav: Navigator, config: FilterConfig) -> list[Pose]:
     if nav.origin is None:
         return []
     lat0, lon0 = nav.origin

@@ -23,7 +23,6 @@ from drivers.records import (
     ImuSample,
     PpsEdge,
     RawChunk,
-    TimeQuality,
     TruthState,
 )
 from fusion.config import FilterConfig
@@ -38,7 +37,7 @@ Measurement = ImuSample | GpsFix | CompassReading
 @dataclass(frozen=True, slots=True)
 class DriveData:
     name: str
-    records: list[Measurement]  # with stamp.time_ns, in the order the filter takes them
+    records: list[Measurement]  # in the order the filter stage takes them
     truth: Track
     gps: Track  # every GPS fix with a position (for the trajectory plots)
     filter_config: FilterConfig
@@ -87,14 +86,13 @@ def load_drive(
             hint = " (an imported drive has only decoded channels: drop --raw)" if from_raw else ""
             raise ValueError(f"{path}: no {what} to evaluate{hint}")
         records, mode = stamp_raw(raw, config), "raw"
-    # as the pipeline's filter: only records with a GPS-locked (or NMEA) time
-    records = [
+    # which records the filter can use (their time) is the filter stage's business
+    truth.sort(key=lambda t: t.time_ns)
+    fixes = [
         r
         for r in records
-        if r.stamp.time_ns is not None and r.stamp.quality >= TimeQuality.NMEA_ONLY
+        if isinstance(r, GpsFix) and r.lat_rad is not None and r.stamp.time_ns is not None
     ]
-    truth.sort(key=lambda t: t.time_ns)
-    fixes = [r for r in records if isinstance(r, GpsFix) and r.lat_rad is not None]
     model = sensor_model or load_sensor_model(config.daemon.sensor_model)
     return DriveData(
         name=path.stem,

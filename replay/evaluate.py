@@ -29,11 +29,8 @@ from typing import TextIO, cast, get_args
 import numpy as np
 
 from daemon.pipeline import load_sensor_model
-from fusion import offline
-from fusion.config import FilterConfig, ModelSet
-from fusion.navigator import Navigator
-from fusion.pose import Pose
-from fusion.sensor_model import SensorModel
+from fusion.config import ModelSet
+from fusion.stage import FilterStage, navigators
 from replay import plots
 from replay.drive import DriveData, load_drive
 from replay.metrics import (
@@ -73,6 +70,7 @@ class JobResult:
     imu_samples: int
     seconds: float
     declination_error: str | None = None  # the navigator's: why it had no declination
+    faults: int = 0  # the filter stage's: each re-initialised the navigator
 
 
 @dataclass(slots=True)
@@ -85,6 +83,7 @@ class Evaluation:
     filter_seconds: float = 0.0
     imu_samples: int = 0
     declination_errors: dict[str, str] = field(default_factory=dict)  # by drive name
+    faults: dict[tuple[str, int], int] = field(default_factory=dict)  # (model, interval)
 
     def as_json(self) -> dict[str, object]:
         return {"results": [row.as_json() for row in self.rows], "notes": self.notes()}
@@ -95,6 +94,9 @@ class Evaluation:
         for name, error in self.declination_errors.items():
             notes.append(f"note: {name}: no magnetic declination ({error}); the compass went "
                          "unused: set [filter] declination_deg")  # fmt: skip
+        for (model, interval), faults in self.faults.items():
+            notes.append(f"note: {model} at {interval} s: {faults} filter fault(s), each "
+                         "re-initialised the navigator (docs/filter.md)")  # fmt: skip
         return notes
 
 
@@ -140,27 +142,16 @@ def _run_job(job: Job) -> JobResult:
     drive = _drive(job.drive_file)
     config = replace(drive.filter_config, model_set=cast(ModelSet, job.model))
     start = time.perf_counter()
-    navigator = Navigator(config, drive.sensor_model)
-    poses = run_filter(drive, config, drive.sensor_model, job.interval_s, navigator)
+    stage = FilterStage(navigators(config, drive.sensor_model), gps_interval_s=job.interval_s)
+    poses = stage.run(drive.records)
     seconds = time.perf_counter() - start
     estimate = pose_track(poses)
     errors = position_errors(estimate, drive.truth)
     track = thin(estimate, PLOT_RATE_HZ) if job.keep_track else None
     return JobResult(
         job.drive_index, job.model, job.interval_s, errors, track, drive.imu_samples, seconds,
-        navigator.declination_error,
+        stage.navigator.declination_error, sum(stage.counters.faults.values()),
     )  # fmt: skip
-
-
-def run_filter(
-    drive: DriveData,
-    config: FilterConfig,
-    sensor_model: SensorModel,
-    interval_s: int,
-    navigator: Navigator | None = None,
-) -> list[Pose]:
-    """The filter over one drive with GPS position updates every ``interval_s``."""
-    return list(offline.run(drive.records, config, sensor_model, float(interval_s), navigator))
 
 
 # --- helpers -------------------------------------------------------------------
@@ -291,7 +282,10 @@ def summarise(
     by_key: dict[tuple[str, int], list[JobResult]] = {}
     filter_seconds, samples = 0.0, 0
     declination_errors: dict[str, str] = {}
+    faults: dict[tuple[str, int], int] = {}
     for r in results:
+        if r.faults:
+            faults[(r.model, r.interval_s)] = faults.get((r.model, r.interval_s), 0) + r.faults
         by_key.setdefault((r.model, r.interval_s), []).append(r)
         filter_seconds += r.seconds
         samples += r.imu_samples
@@ -312,6 +306,7 @@ def summarise(
         filter_seconds=filter_seconds,
         imu_samples=samples,
         declination_errors=declination_errors,
+        faults=faults,
     )
 
 

@@ -30,8 +30,6 @@ from daemon.config import Config, load_config, parse_config
 from daemon.pipeline import NullOutput, Pipeline, PipelineOutput
 from drivers.records import (
     ClockState,
-    CompassReading,
-    GpsFix,
     ImuSample,
     PpsEdge,
     RawChunk,
@@ -125,17 +123,6 @@ def host_time(event: source.Event) -> int:
     if isinstance(item, TruthState):
         return item.time_ns
     return item.stamp.arrival_ns
-
-
-def feed_decoded(pipeline: Pipeline, port: str, record: Record) -> None:
-    """A record decoded and stamped already: to the outputs and the filter, as the
-    pipeline does after its own decoding and stamping."""
-    for out in pipeline.outputs:
-        out.on_record(port, record)
-    if isinstance(record, ImuSample):
-        pipeline._predict(record)
-    elif isinstance(record, GpsFix | CompassReading):
-        pipeline._update(record)
 
 
 @dataclass(slots=True)
@@ -256,7 +243,7 @@ def _run(
         period = 0
     next_status: int | None = None
     wait = None if pacer.speed.factor is None else pacer.wait  # max speed: no call per event
-    feed, pps = pipeline.feed, pipeline.pps
+    feed, pps, feed_record = pipeline.feed, pipeline.pps, pipeline.feed_record
     write_truth = None if recording is None else recording.writer.write_truth
     raw_chunks = pps_edges = records = imu_samples = truth = 0
     try:
@@ -286,7 +273,7 @@ def _run(
                 to_log.offset_ns = log_time_ns - host
                 records += 1
                 imu_samples += isinstance(item, ImuSample)
-                feed_decoded(pipeline, port, item)
+                feed_record(port, item)
             # the daemon's status, on the recording's own clock
             if period:
                 if next_status is None:

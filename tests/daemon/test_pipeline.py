@@ -6,6 +6,7 @@ import heapq
 import math
 import re
 from collections import Counter
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import cache
 
@@ -14,6 +15,7 @@ import pytest
 
 from daemon.config import parse_config
 from daemon.pipeline import NullOutput, Pipeline
+from drivers.base import Decoder, Frame
 from drivers.records import (
     ClockState,
     CompassReading,
@@ -224,3 +226,47 @@ def test_a_declination_the_magnetic_model_refuses_is_reported_and_costs_only_the
     # summed while static (for a compass heading), then refused: no declination to add
     assert status["rejected_updates"]["CompassReading"] > 300  # type: ignore[index]
     assert len(out.poses) > 100
+
+
+class _FailsEveryThird:
+    """A port's decoder failing on every third frame: after some records (a generator)
+    or before any (an exception straight from decode)."""
+
+    def __init__(self, decoder: Decoder) -> None:
+        self.decoder, self.frames, self.records = decoder, 0, 0
+
+    def decode(self, frame: Frame) -> Iterable[Record]:
+        self.frames += 1
+        records = list(self.decoder.decode(frame))
+        if self.frames % 3:
+            self.records += len(records)
+            return records
+        if self.frames % 2:
+            raise ValueError("a decoder bug")
+        return self._fails_after_the_first(records)
+
+    @staticmethod
+    def _fails_after_the_first(records: list[Record]) -> Iterator[Record]:
+        yield from records[:1]
+        raise ValueError("a decoder bug, a record already given")
+
+
+def test_a_failing_decoder_drops_its_frame_counted_and_the_rest_goes_on() -> None:
+    streams = _streams(duration_s=20.0)
+    text = daemon_config_text(streams, pps_path=None)
+    config = parse_config(text + "\n[mqtt]\nenabled = false\n")
+    out = Collect()
+    pipe = Pipeline(config, [out])
+    flaky = {name: _FailsEveryThird(state.decoder) for name, state in pipe.ports.items()}
+    for name, state in pipe.ports.items():
+        state.decoder = flaky[name]
+    for chunk in streams.chunks():
+        pipe.feed(chunk.port, chunk.arrival_ns, chunk.data)
+    summary = pipe.close()
+    got = Counter(port for port, _ in out.records)
+    for name, decoder in flaky.items():
+        assert decoder.frames > 30
+        assert pipe.ports[name].decode_errors == decoder.frames // 3
+        assert summary["ports"][name]["decode_errors"] == decoder.frames // 3  # type: ignore[index]
+        assert got[name] == decoder.records  # a failed frame gives none of its records
+    assert pipe.filter.predicts > 0

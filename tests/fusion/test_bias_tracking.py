@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drivers.records import ImuSample
-from fusion import models, offline
+from fusion import models, stage
 from fusion.config import FilterConfig
 from fusion.navigator import Navigator, Phase
 from fusion.sensor_model import SensorModel
@@ -44,7 +44,7 @@ def test_bias_process_is_tracked(kind: str) -> None:
     nav = Navigator(cfg, sm)
     index: int | None = None
     times, estimates = [], []
-    for record in offline.merge(drive.imu, drive.gps, drive.compass):
+    for record in stage.merge(drive.imu, drive.gps, drive.compass):
         if isinstance(record, ImuSample):
             nav.predict(record)
             if nav.phase is Phase.RUNNING and record.stamp.time_ns is not None:

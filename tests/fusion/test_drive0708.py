@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bench import bench_drive0708 as drive
-from fusion import models, offline
+from fusion import models, stage
 from fusion.config import FilterConfig
 from fusion.navigator import Navigator
 from fusion.timing import estimate_imu_time_offset
@@ -30,11 +30,11 @@ def test_full_meets_targets_on_drive0708() -> None:
         gps_velocity_latency_s=latency,
         heading_init="gps-course",
     )
-    records = offline.merge(imu, fixes)
+    records = stage.merge(imu, fixes)
     limits = {10: 5.0, 60: 25.0}
     for interval, limit in limits.items():
         nav = Navigator(config, sm)
-        poses = offline.run(records, config, sm, gps_interval_s=interval, navigator=nav)
+        poses = stage.run(records, config, sm, gps_interval_s=interval, navigator=nav)
         row = rms_row("full", interval, [position_errors(pose_track(poses), truth)])
         assert row.rms_h_m <= limit, f"{interval} s: {row.rms_h_m:.1f} m"
         kinds = {r.kind for r in nav.nis_log}
@@ -58,7 +58,7 @@ def test_a_10_s_gap_in_the_imu_rows_while_driving_is_survived() -> None:
     )
     sm = models.load_default("icm45686-drive0708")
     nav = Navigator(config, sm)
-    poses = offline.run(offline.merge(imu, fixes), config, sm, navigator=nav)
+    poses = stage.run(stage.merge(imu, fixes), config, sm, navigator=nav)
     assert nav.imu_gaps == 1 and nav.ahead_of_imu >= 8
     row = rms_row("full", 1, [position_errors(pose_track(poses), truth_track(truth_records))])
     assert row.rms_h_m < 1.0, row  # 0.4 m; 0.1 m without the gap

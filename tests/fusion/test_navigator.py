@@ -1,4 +1,4 @@
-"""Navigator on simulated drives: model sets, API, config table, offline.run, smoother."""
+"""Navigator on simulated drives: model sets, API, config table, stage.run, smoother."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 from bench import filter_consistency
 from drivers.records import ImuSample, ImuVariant, Stamp
 from drivers.tables import ConfigError
-from fusion import models, offline, smoother
+from fusion import models, smoother, stage
 from fusion.config import FilterConfig, from_filter_table
 from fusion.magnetic import MagneticModelError
 from fusion.navigator import Navigator, Phase
@@ -47,7 +47,7 @@ def config(drive: SimulatedDrive, model_set: str, **kw: object) -> FilterConfig:
 def test_model_sets_navigate_with_gps(drive: SimulatedDrive, model_set: str, states: int) -> None:
     cfg = config(drive, model_set)
     nav = Navigator(cfg, SM)
-    poses = offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    poses = stage.run(stage.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
     assert nav.phase is Phase.RUNNING and nav.dim == states
     assert nav.state.shape == (states,) and nav.covariance.shape == (states, states)
     assert len(nav.state_names()) == states
@@ -59,28 +59,28 @@ def test_model_sets_navigate_with_gps(drive: SimulatedDrive, model_set: str, sta
 
 
 def test_withheld_gps_coasts_and_aids_help(drive: SimulatedDrive) -> None:
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
     nav = Navigator(config(drive, "paper-ar"), SM)
-    coast = offline.run(records, nav.config, SM, gps_interval_s=60, navigator=nav)
+    coast = stage.run(records, nav.config, SM, gps_interval_s=60, navigator=nav)
     used = [r for r in nav.nis_log if r.kind == "gps-position"]
     running_s = (coast[-1].time_ns - coast[0].time_ns) / 1e9
     assert len(used) <= running_s / 60 + 2
-    full = offline.run(records, config(drive, "full"), SM, gps_interval_s=60)
+    full = stage.run(records, config(drive, "full"), SM, gps_interval_s=60)
     assert horizontal_rms(full, drive) < horizontal_rms(coast, drive)
 
 
 def test_smoother_beats_filter_with_sparse_gps(drive: SimulatedDrive) -> None:
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
     cfg = config(drive, "paper-ar")
-    filtered = offline.run(records, cfg, SM, gps_interval_s=10)
+    filtered = stage.run(records, cfg, SM, gps_interval_s=10)
     smoothed = smoother.run(records, cfg, SM, gps_interval_s=10)
     assert horizontal_rms(smoothed, drive) < horizontal_rms(filtered, drive)
 
 
 def test_covariance_decimation_changes_little(drive: SimulatedDrive) -> None:
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
-    every = offline.run(records, config(drive, "paper-ar"), SM, gps_interval_s=10)
-    fifth = offline.run(records, config(drive, "paper-ar", covariance_every_n=5), SM, 10)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
+    every = stage.run(records, config(drive, "paper-ar"), SM, gps_interval_s=10)
+    fifth = stage.run(records, config(drive, "paper-ar", covariance_every_n=5), SM, 10)
     a = np.array([(p.north_m, p.east_m) for p in every])
     b = np.array([(p.north_m, p.east_m) for p in fifth])
     assert np.max(np.abs(a - b)) < 2.0
@@ -109,8 +109,8 @@ def test_records_need_measurement_time() -> None:
 def test_covariance_at_any_time_matches_a_flush(drive: SimulatedDrive) -> None:
     cfg = config(drive, "paper-ar", covariance_every_n=10)
     nav = Navigator(cfg, SM)
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
-    offline.run(records[:2500], cfg, SM, navigator=nav)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
+    stage.run(records[:2500], cfg, SM, navigator=nav)
     assert nav.phase is Phase.RUNNING and nav._win_count > 0
     on_the_fly = nav.covariance
     nav._flush()  # what the next window boundary would commit
@@ -126,9 +126,9 @@ def test_heading_noise_does_not_depend_on_how_windows_fall(
     of a white state drew it a window late with the previous window's 1/T: 8x the heading
     noise for windows of 1 and 9 samples."""
     cfg = config(drive, model_set, covariance_every_n=10_000)
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
     started = Navigator(cfg, SM)
-    offline.run(records[:2500], cfg, SM, navigator=started)
+    stage.run(records[:2500], cfg, SM, navigator=started)
     assert started.phase is Phase.RUNNING
     after = [r for r in drive.imu if r.stamp.time_ns > (started.time_ns or 0)][:400]
     growth = []
@@ -162,7 +162,7 @@ def test_a_gap_in_the_imu_stream_is_coasted_through(
     imu = [s for s in drive.imu if not cut_from <= (s.stamp.time_ns or 0) < cut_to]
     cfg = config(drive, model_set)
     nav = Navigator(cfg, SM)
-    poses = offline.run(offline.merge(imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    poses = stage.run(stage.merge(imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
     assert nav.imu_gaps == 1
     assert nav.ahead_of_imu >= gap_s - 1.5  # the fixes inside the gap, at 1 Hz
     assert np.all(np.linalg.eigvalsh(nav.covariance) > 0)
@@ -180,7 +180,7 @@ def test_the_standstill_aids_work_at_low_imu_rates(rate_hz: float) -> None:
     slow = simulate_drive(traj, SM, seed=5, imu_rate_hz=rate_hz)
     cfg = config(slow, "full")
     nav = Navigator(cfg, SM)
-    offline.run(offline.merge(slow.imu, slow.gps, slow.compass), cfg, SM, navigator=nav)
+    stage.run(stage.merge(slow.imu, slow.gps, slow.compass), cfg, SM, navigator=nav)
     kinds = {r.kind for r in nav.nis_log}
     assert {"zupt", "zaru"} <= kinds
 
@@ -189,9 +189,9 @@ def test_a_fix_given_twice_is_applied_once(drive: SimulatedDrive) -> None:
     # the same epoch from NMEA and SiRF on one receiver: applied twice, it halved R
     cfg = config(drive, "paper-ar")
     once, twice = Navigator(cfg, SM), Navigator(cfg, SM)
-    a = offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=once)
+    a = stage.run(stage.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=once)
     doubled = [f for fix in drive.gps for f in (fix, fix)]
-    b = offline.run(offline.merge(drive.imu, doubled, drive.compass), cfg, SM, navigator=twice)
+    b = stage.run(stage.merge(drive.imu, doubled, drive.compass), cfg, SM, navigator=twice)
     assert twice.repeated_fixes >= len(drive.gps) - 40  # those after the start
     assert [(p.north_m, p.sigma_north_m) for p in a] == [(p.north_m, p.sigma_north_m) for p in b]
 
@@ -199,13 +199,13 @@ def test_a_fix_given_twice_is_applied_once(drive: SimulatedDrive) -> None:
 def test_the_start_position_is_as_uncertain_as_the_fix_it_came_from(drive: SimulatedDrive) -> None:
     cfg = config(drive, "paper-ar", gps_position_sigma_m=3.0)
     nav = Navigator(cfg, SM)
-    poses = offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    poses = stage.run(stage.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
     assert poses[0].sigma_north_m >= 2.9 and poses[0].sigma_east_m >= 2.9  # was 1 m
 
 
 def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDrive) -> None:
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
-    configured = offline.run(records, config(drive, "paper-gm"), SM)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
+    configured = stage.run(records, config(drive, "paper-gm"), SM)
     asked: list[tuple[float, float]] = []
 
     def model(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
@@ -214,12 +214,12 @@ def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDriv
 
     cfg = config(drive, "paper-gm", declination_deg=None)
     nav = Navigator(cfg, SM, magnetic_model=model)
-    from_model = offline.run(records, cfg, SM, navigator=nav)
+    from_model = stage.run(records, cfg, SM, navigator=nav)
     assert len(asked) == 1 and abs(asked[0][0] - math.degrees(drive.origin_lat_rad)) < 0.01
     assert from_model[-1].north_m == pytest.approx(configured[-1].north_m, abs=1e-6)
     # no model given: the WMM (the simulator drew its compass with the WMM's declination)
     wmm = Navigator(cfg, SM)
-    offline.run(records[:3000], cfg, SM, navigator=wmm)
+    stage.run(records[:3000], cfg, SM, navigator=wmm)
     assert wmm.declination_error is None
     assert wmm.declination_deg == pytest.approx(math.degrees(drive.declination_rad), abs=1e-3)
 
@@ -228,7 +228,7 @@ def test_declination_from_a_magnetic_model_at_the_first_fix(drive: SimulatedDriv
 def test_a_refusing_magnetic_model_costs_the_compass_not_the_gps(
     drive: SimulatedDrive, heading_init: str
 ) -> None:
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
     asked: list[int] = []
 
     def refusing(lat_deg: float, lon_deg: float, alt_m: float, utc_ns: int) -> float:
@@ -237,7 +237,7 @@ def test_a_refusing_magnetic_model_costs_the_compass_not_the_gps(
 
     cfg = config(drive, "paper-gm", declination_deg="wmm", heading_init=heading_init)
     nav = Navigator(cfg, SM, magnetic_model=refusing)
-    poses = offline.run(records, cfg, SM, navigator=nav)
+    poses = stage.run(records, cfg, SM, navigator=nav)
     assert len(asked) == 1  # asked once, not at every fix
     assert nav.declination_deg is None and "life span" in (nav.declination_error or "")
     assert not nav.update(drive.compass[-1])  # the compass goes unused
@@ -259,7 +259,7 @@ def test_static_initialisation_waits_while_gps_shows_motion() -> None:
     cfg = FilterConfig(model_set="paper-ar", init_static_s=10.0, init_in_motion=False,
                        declination_deg=math.degrees(moving.declination_rad))  # fmt: skip
     nav = Navigator(cfg, SM)
-    poses = offline.run(offline.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
+    poses = stage.run(stage.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
                         navigator=nav)  # fmt: skip
     assert nav.phase is Phase.STATIC_INIT and poses == []
 
@@ -269,7 +269,7 @@ def test_a_drive_that_starts_moving_is_initialised_on_the_move(seed: int, model_
     moving = _moving_start(seed)
     cfg = FilterConfig(model_set=model_set, declination_deg=math.degrees(moving.declination_rad))
     nav = Navigator(cfg, SM)
-    poses = offline.run(offline.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
+    poses = stage.run(stage.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
                         navigator=nav)  # fmt: skip
     fast = [g for g in moving.gps if math.hypot(g.vel_n or 0.0, g.vel_e or 0.0) >= 3.0]
     assert fast[0].stamp.time_ns is not None
@@ -288,7 +288,7 @@ def test_the_standstill_aids_work_after_a_start_on_the_move() -> None:
                            seed=9)  # fmt: skip
     cfg = FilterConfig(model_set="full", declination_deg=math.degrees(drive.declination_rad))
     nav = Navigator(cfg, SM)
-    offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
+    stage.run(stage.merge(drive.imu, drive.gps, drive.compass), cfg, SM, navigator=nav)
     assert nav.phase is Phase.RUNNING
     used = [r.kind for r in nav.nis_log if r.accepted]
     assert used.count("zupt") > 5 and used.count("zaru") > 5  # over the final 10 s stop
@@ -359,7 +359,7 @@ def test_a_window_of_driving_is_never_taken_for_a_static_period() -> None:
     cfg = FilterConfig(model_set="full", init_static_s=1.0, init_in_motion_s=5.0,
                        declination_deg=math.degrees(moving.declination_rad))  # fmt: skip
     nav = Navigator(cfg, SM)
-    poses = offline.run(offline.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
+    poses = stage.run(stage.merge(moving.imu, moving.gps, moving.compass), cfg, SM,
                         navigator=nav)  # fmt: skip
     fast = next(g for g in moving.gps if math.hypot(g.vel_n or 0.0, g.vel_e or 0.0) >= 3.0)
     assert fast.stamp.time_ns is not None and poses

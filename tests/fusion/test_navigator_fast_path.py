@@ -20,7 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from drivers.records import ImuSample, TimeQuality
-from fusion import kalman, models, offline
+from fusion import kalman, models, stage
 from fusion import navigator as navigator_module
 from fusion.blocks import AutoRegressive, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
@@ -283,7 +283,7 @@ CASES: dict[str, dict[str, Any]] = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_same_floats_as_the_reference(drive: SimulatedDrive, case: str) -> None:
-    records = offline.merge(drive.imu, drive.gps, drive.compass)
+    records = stage.merge(drive.imu, drive.gps, drive.compass)
     if "3-axis" in case:
         records = list(three_axis(records))
     if "gaps" in case:
@@ -306,7 +306,7 @@ def test_ar_cache_is_bounded_and_refills(
 ) -> None:
     """Many distinct tick counts (gaps): the cache of the AR parts is cleared, not grown."""
     monkeypatch.setattr(navigator_module, "AR_CACHE_SIZE", 2)
-    records = list(with_gaps(offline.merge(drive.imu, drive.gps, drive.compass)))
+    records = list(with_gaps(stage.merge(drive.imu, drive.gps, drive.compass)))
     cfg = FilterConfig(
         model_set="paper-ar", declination_deg=math.degrees(drive.declination_rad),
         init_static_s=10.0, covariance_every_n=3,

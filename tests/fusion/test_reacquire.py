@@ -12,7 +12,7 @@ import pytest
 
 from daemon.pipeline import load_sensor_model
 from drivers.records import GpsFix
-from fusion import kalman, models, offline
+from fusion import kalman, models, stage
 from fusion.config import FilterConfig
 from fusion.navigator import Navigator
 from replay.sim.sensors import SimulatedDrive, simulate_drive
@@ -41,7 +41,7 @@ def config(drive: SimulatedDrive, model_set: str, **kw: object) -> FilterConfig:
 
 def run(drive: SimulatedDrive, cfg: FilterConfig, interval: float) -> Navigator:
     nav = Navigator(cfg, SM)
-    offline.run(offline.merge(drive.imu, drive.gps, drive.compass), cfg, SM, interval, nav)
+    stage.run(stage.merge(drive.imu, drive.gps, drive.compass), cfg, SM, interval, nav)
     return nav
 
 
@@ -70,14 +70,14 @@ def test_an_outlier_between_regular_fixes_is_still_refused(
 ) -> None:
     cfg = config(vehicle_drive, "full")
     nav = Navigator(cfg, SM)
-    records = offline.merge(vehicle_drive.imu, vehicle_drive.gps, vehicle_drive.compass)
+    records = stage.merge(vehicle_drive.imu, vehicle_drive.gps, vehicle_drive.compass)
     jumped = 0
     for i, record in enumerate(records):
         if isinstance(record, GpsFix) and record.lat_rad is not None and i > len(records) // 2:
             if jumped == 0:  # one fix 200 m north: a multipath jump, 1 s after a good fix
                 record = replace(record, lat_rad=record.lat_rad + 200.0 / 6.371e6)
             jumped += 1
-        offline.run([record], cfg, SM, navigator=nav)
+        stage.run([record], cfg, SM, navigator=nav)
     refused = [r for r in nav.nis_log if r.kind == "gps-position" and not r.accepted]
     assert len(refused) == 1 and refused[0].inflation == 1.0
 
