@@ -230,7 +230,7 @@ def test_the_real_filter_starts_again_after_a_fault(drive: SimulatedDrive, fault
     cfg = _config(drive)
     records = stage.merge(drive.imu, drive.gps, drive.compass)
     sound = FilterStage(navigators(cfg, SM)).run(records)
-    factory = FaultyNavigators(cfg, SM, fault, after=100)  # type: ignore[arg-type]
+    factory = FaultyNavigators(cfg, SM, (fault,), after=100)  # type: ignore[arg-type]
     st = FilterStage(factory)
     poses = st.run(records)
     assert factory.made == 2 and st.counters.reinits == 1
@@ -246,7 +246,7 @@ def test_the_smoother_smooths_each_navigators_stretch(drive: SimulatedDrive) -> 
     cfg = _config(drive)
     records = stage.merge(drive.imu, drive.gps, drive.compass)
     whole = smoother.run(records, cfg, SM)
-    factory = FaultyNavigators(cfg, SM, "raise", after=1000, record=True)
+    factory = FaultyNavigators(cfg, SM, ("raise",), after=1000, record=True)
     parts = smoother.run(records, cfg, SM, factory=factory)
     assert factory.made == 2
     times = [p.time_ns for p in parts]

@@ -1,11 +1,11 @@
 """Navigators that fail on purpose, handed to the filter stage through its factory.
 
-``FaultyNavigators(config, model, fault, after)`` is a navigator factory whose first
-``faulty`` navigators fail from their ``after + 1``-th pose on: ``"raise"``
-raises the ``ValueError`` a square root of a negative variance raised, ``"nan"`` returns
-a pose whose position and sigma are NaN.  The navigators after those are sound, so a
-test sees the stage recover.  (Subclasses, not patches: the stage only knows the
-factory.)
+``FaultyNavigators(config, model, faults=("raise", "nan"), after=100)`` is a navigator
+factory: its i-th navigator fails as ``faults[i]`` says from its ``after + 1``-th pose
+on, the navigators after those are sound (so a test sees the stage recover).
+``"raise"`` raises the ``ValueError`` a square root of a negative variance raised,
+``"nan"`` returns a pose whose position and a sigma are NaN.  Subclasses, not patches:
+the stage knows only the factory.
 """
 
 from __future__ import annotations
@@ -50,15 +50,14 @@ class FaultyNavigator(Navigator):
 class FaultyNavigators:
     config: FilterConfig
     sensor_model: SensorModel
-    fault: Fault
-    after: int = 100
-    faulty: int = 1  # how many navigators fail before sound ones
+    faults: tuple[Fault, ...]  # of the first navigators, in order
+    after: int = 100  # sound poses of each faulty navigator before it fails
     record: bool = False  # keep epochs for the smoother
     made: int = 0
 
     def __call__(self) -> Navigator:
-        self.made += 1
         config, model, record = self.config, self.sensor_model, self.record
-        if self.made <= self.faulty:
-            return FaultyNavigator(config, model, self.fault, self.after, record)
+        self.made += 1
+        if self.made <= len(self.faults):
+            return FaultyNavigator(config, model, self.faults[self.made - 1], self.after, record)
         return Navigator(config, model, record=record)
