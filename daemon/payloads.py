@@ -42,6 +42,7 @@ def pose_payload(pose: Pose) -> dict[str, Any]:
         "model_set": pose.model_set,
         "gps_age_s": pose.gps_age_s,
         "time_quality": pose.time_quality.name,
+        "integrity": pose.integrity.value,
         "origin_lat_deg": math.degrees(pose.origin_lat_rad),
         "origin_lon_deg": math.degrees(pose.origin_lon_rad),
     }

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -36,7 +37,7 @@ from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
 from fusion.magnetic import declination_deg_at
 from fusion.mounting import rotation_rpy_deg
-from fusion.pose import Pose, new_pose
+from fusion.pose import Integrity, Pose, new_pose
 from fusion.sensor_model import AxisModel, SensorModel
 from fusion.standstill import RunningSpread, StandstillDetector
 
@@ -160,6 +161,8 @@ class Navigator:
         self._rejections: dict[str, int] = {}
         self._last_gps_used: dict[str, int] = {}  # filter time of the last used fix, by kind
         self.reacquisitions: dict[str, int] = {}  # refused by the gate, used with P inflated
+        self.resets: Counter[str] = Counter()  # state resets by kind (docs/filter.md)
+        self.integrity = Integrity.OK  # of the next pose
         self.nis_log: list[NisRecord] = []
         self.epochs: list[Epoch] = []
         # layout is fixed once the IMU kind (3-axis or yaw-only) is known, at the first sample
@@ -995,4 +998,5 @@ class Navigator:
             time_quality=self._quality,
             origin_lat_rad=self.origin[0],
             origin_lon_rad=self.origin[1],
+            integrity=self.integrity,
         )

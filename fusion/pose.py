@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 from drivers.fastrecord import fast_constructor
 from drivers.records import TimeQuality
+
+
+class Integrity(enum.StrEnum):
+    """How far a pose can be trusted (see docs/filter.md, "Integrity")."""
+
+    OK = "ok"  # aided recently, innovations consistent with the covariance
+    COASTING = "coasting"  # no GPS position used for a while: dead reckoning
+    DEGRADED = "degraded"  # innovations inconsistent or a limit exceeded; sigma inflated
+    RESET = "reset"  # the first poses after a reset of the state (see Navigator.resets)
+    INVALID = "invalid"  # the state is not usable (held back by a full re-initialisation)
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +47,7 @@ class Pose:
     time_quality: TimeQuality
     origin_lat_rad: float
     origin_lon_rad: float
+    integrity: Integrity = Integrity.OK
 
 
 new_pose = fast_constructor(Pose)

@@ -15,7 +15,7 @@ from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
 from foxglove_schemas_protobuf.Log_pb2 import Log
 
 from drivers.records import GpsFix, TruthState
-from fusion.pose import Pose
+from fusion.pose import Integrity, Pose
 
 LOCAL_FRAME = "local_enu"
 VEHICLE_FRAME = "base_link"
@@ -96,6 +96,7 @@ def _location_bytes(
     timestamp: bytes,
     frame_field: bytes,
     heading: float | None,
+    integrity: bytes = b"",
 ) -> bytes:
     return b"".join(
         (
@@ -105,6 +106,7 @@ def _location_bytes(
             covariance,
             _delimited(b"\x32", timestamp),
             frame_field,
+            integrity,
             b"" if heading is None else b"\x51" + _DOUBLE.pack(heading),
         )
     )
@@ -158,6 +160,28 @@ _LOCAL_FRAME_FIELD = _delimited(b"\x12", LOCAL_FRAME.encode())  # field 2 of bot
 _CHILD_FRAME_FIELD = _delimited(b"\x1a", VEHICLE_FRAME.encode())
 
 
+# a pose's integrity on the Map panel: a colour (field 8) unless ok, and the state as the
+# metadata pair "integrity" (field 9) that the panel's tooltip lists
+INTEGRITY_COLORS: dict[Integrity, tuple[float, float, float, float]] = {
+    Integrity.COASTING: (1.0, 0.8, 0.0, 1.0),
+    Integrity.DEGRADED: (1.0, 0.5, 0.0, 1.0),
+    Integrity.RESET: (0.0, 0.5, 1.0, 1.0),
+    Integrity.INVALID: (1.0, 0.0, 0.0, 1.0),
+}
+
+
+def _integrity_fields(integrity: Integrity) -> bytes:
+    rgba = INTEGRITY_COLORS.get(integrity)
+    color = b"" if rgba is None else _delimited(b"\x42", b"".join(
+        _double(tag, v) for tag, v in zip((b"\x09", b"\x11", b"\x19", b"\x21"), rgba, strict=True)
+    ))  # fmt: skip
+    pair = _delimited(b"\x0a", b"integrity") + _delimited(b"\x12", integrity.value.encode())
+    return color + _delimited(b"\x4a", pair)
+
+
+_INTEGRITY_FIELDS = {integrity: _integrity_fields(integrity) for integrity in Integrity}
+
+
 def pose_location_bytes(pose: Pose) -> bytes:
     """A pose as a serialized LocationFix of the vehicle, with its heading."""
     latitude, longitude = math.degrees(pose.lat_rad), math.degrees(pose.lon_rad)
@@ -170,6 +194,7 @@ def pose_location_bytes(pose: Pose) -> bytes:
         timestamp=timestamp,
         frame_field=_VEHICLE_FRAME_FIELD,
         heading=pose.heading_rad,
+        integrity=_INTEGRITY_FIELDS[pose.integrity],
     )
 
 

@@ -26,7 +26,7 @@ from fusion.blocks import AutoRegressive, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, wrap
 from fusion.navigator import Navigator, Phase
-from fusion.pose import Pose, new_pose
+from fusion.pose import Integrity, Pose, new_pose
 from replay.sim.sensors import SimulatedDrive, simulate_drive
 from replay.sim.trajectory import paper_drive
 
@@ -348,14 +348,20 @@ def test_kalman_update_same_floats_as_before(dim: int, rows: int, seed: int, sca
     age=st.none() | st.floats(allow_nan=False),
     quality=st.sampled_from(list(TimeQuality)),
     time_ns=st.integers(-(2**63), 2**63),
+    integrity=st.sampled_from(Integrity),
 )
 def test_new_pose_is_a_pose(
-    values: list[float], age: float | None, quality: TimeQuality, time_ns: int
+    values: list[float],
+    age: float | None,
+    quality: TimeQuality,
+    time_ns: int,
+    integrity: Integrity,
 ) -> None:
-    others = {"time_ns", "model_set", "gps_age_s", "time_quality"}
+    others = {"time_ns", "model_set", "gps_age_s", "time_quality", "integrity"}
     floats = [f.name for f in dataclasses.fields(Pose) if f.name not in others]
     kwargs: dict[str, Any] = dict(zip(floats, values, strict=True))
     kwargs.update(time_ns=time_ns, model_set="paper-ar", gps_age_s=age, time_quality=quality)
+    kwargs.update(integrity=integrity)
     fast, plain = new_pose(**kwargs), Pose(**kwargs)
     assert type(fast) is Pose and repr(fast) == repr(plain) and fast == plain
     with pytest.raises(dataclasses.FrozenInstanceError):

@@ -25,7 +25,7 @@ from drivers.records import (
     TimeQuality,
     TruthState,
 )
-from fusion.pose import Pose
+from fusion.pose import Integrity, Pose
 
 UTC0 = 1_700_000_000_000_000_000  # a fixed UTC origin for synthetic times
 
@@ -111,6 +111,7 @@ def pose(time_ns: int, rng: random.Random) -> Pose:
         time_quality=rng.choice(list(TimeQuality)),
         origin_lat_rad=math.radians(45),
         origin_lon_rad=math.radians(-75),
+        integrity=rng.choice(list(Integrity)),
     )
 
 

@@ -11,7 +11,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from drivers.records import FixMode, GpsFix, Stamp, TimeQuality, TruthState
-from fusion.pose import Pose
+from fusion.pose import Integrity, Pose
 from recorder import views
 from tests.recorder import views_reference
 
@@ -36,7 +36,7 @@ def _outcome(make: Callable[[], Any]) -> Any:
         return type(exc), str(exc)
 
 
-def _pose(time_ns: int, values: list[float]) -> Pose:
+def _pose(time_ns: int, values: list[float], integrity: Integrity = Integrity.OK) -> Pose:
     lat, lon, north, east, heading, sigma_n, sigma_e = values
     return Pose(
         time_ns=time_ns,
@@ -57,6 +57,7 @@ def _pose(time_ns: int, values: list[float]) -> Pose:
         time_quality=TimeQuality.NONE,
         origin_lat_rad=0.0,
         origin_lon_rad=0.0,
+        integrity=integrity,
     )
 
 
@@ -64,10 +65,16 @@ _OUT_OF_RANGE_NS = 2**63 * 10**9  # its Timestamp seconds overflow int64
 
 
 @_SETTINGS
-@given(time_ns=_time_ns, values=st.lists(_small, min_size=7, max_size=7))
-@example(time_ns=_OUT_OF_RANGE_NS, values=[1.0] * 5 + [1e200] * 2)  # which error first
-def test_pose_views(time_ns: int, values: list[float]) -> None:
-    pose = _pose(time_ns, values)
+@given(
+    time_ns=_time_ns,
+    values=st.lists(_small, min_size=7, max_size=7),
+    integrity=st.sampled_from(Integrity),
+)
+@example(
+    time_ns=_OUT_OF_RANGE_NS, values=[1.0] * 5 + [1e200] * 2, integrity=Integrity.OK
+)  # which error first
+def test_pose_views(time_ns: int, values: list[float], integrity: Integrity) -> None:
+    pose = _pose(time_ns, values, integrity)
     expected = _outcome(lambda: views_reference.pose_location(pose).SerializeToString())
     assert _outcome(lambda: views.pose_location_bytes(pose)) == expected
     expected = _outcome(

@@ -12,7 +12,7 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
 from drivers.records import GpsFix, TruthState
 from fusion.pose import Pose
-from recorder.views import LOCAL_FRAME, VEHICLE_FRAME, _enu_yaw_quaternion
+from recorder.views import INTEGRITY_COLORS, LOCAL_FRAME, VEHICLE_FRAME, _enu_yaw_quaternion
 
 
 def _set_time(msg: LocationFix | PoseInFrame | FrameTransform, time_ns: int) -> None:
@@ -71,6 +71,10 @@ def pose_location(pose: Pose) -> LocationFix:
         sigma_n_m=pose.sigma_north_m,
     )
     msg.heading = pose.heading_rad
+    rgba = INTEGRITY_COLORS.get(pose.integrity)
+    if rgba is not None:
+        msg.color.r, msg.color.g, msg.color.b, msg.color.a = rgba
+    msg.metadata.add(key="integrity", value=pose.integrity.value)
     return msg
 
 
