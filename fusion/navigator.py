@@ -31,7 +31,7 @@ import scipy.stats
 from numpy.typing import NDArray
 
 from drivers.records import CompassReading, GpsFix, ImuSample, TimeQuality
-from fusion import kalman, modelsets
+from fusion import kalman, measurements, modelsets
 from fusion.blocks import AutoRegressive, Block, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
@@ -39,7 +39,8 @@ from fusion.magnetic import declination_deg_at
 from fusion.mounting import rotation_rpy_deg
 from fusion.pose import Integrity, Pose, new_pose
 from fusion.sensor_model import AxisModel, SensorModel
-from fusion.standstill import RunningSpread, StandstillDetector
+from fusion.standstill import StandstillDetector
+from fusion.startup import StartupAverage, gravity_while_moving, level
 
 Matrix = NDArray[np.float64]
 N, E, VN, VE, PSI = range(5)
@@ -184,16 +185,7 @@ class Navigator:
         self.standstill = False
         self._detector = StandstillDetector(config.standstill)
         self._imu_aids = self.aids.zupt or self.aids.zaru or self.aids.nhc
-        # static-init sums
-        self._init_start_ns: int | None = None
-        self._init_sum = [0.0] * 6
-        self._init_count = 0
-        self._init_gyro = RunningSpread(1e9)
-        self._init_accel = RunningSpread(1e9)
-        self._gyro_spreads: list[float] = []
-        self._accel_spreads: list[float] = []
-        self._compass_sum = [0.0, 0.0]
-        self._moving_from: tuple[int, float, float] | None = None  # (time, v_n, v_e) at start
+        self._startup = StartupAverage(config.standstill.window_s)  # before the filter runs
         # covariance window
         self._win = [0.0] * 9  # T, an, ae, c, s, dvn/dth, dve/dth, dvn/dph, dve/dph (x dt)
         self._win_count = 0
@@ -653,10 +645,10 @@ class Navigator:
             self._take_position(fix, north, east)
             if self._moving_start(fix):
                 return self._try_gps_heading(fix, north, east)
-            if self._moving_from is None and (
+            if self._startup.moving_from is None and (
                 (fix.speed_mps or 0.0) > 2.0 * self.config.standstill.max_gps_speed_mps
             ):
-                self._restart_static()  # moving: the average would not be a levelling
+                self._startup.restart()  # moving: the average would not be a levelling
             return True
         if self.phase is WAIT_HEADING:
             return self._try_gps_heading(fix, north, east)
@@ -671,13 +663,13 @@ class Navigator:
             return False
         self._last_fix_ns = fix.stamp.time_ns
         if self.aids.gps_position:
-            sn, se = self._fix_sigma_ne(fix)
-            z = np.array([north - (self.n + self.vn * lead), east - (self.e + self.ve * lead)])
-            H = np.zeros((2, self.dim))
-            H[0, N] = H[1, E] = 1.0
+            predicted = (self.n + self.vn * lead, self.e + self.ve * lead)
+            z, H, R = measurements.gps_position(
+                self.dim, predicted, (north, east), self._fix_sigma_ne(fix)
+            )
             # the fix = truth + its correlated error (if modelled) + white noise
             self._measurement_error(z, H, ("gps_north", "gps_east"))
-            if self._apply("gps-position", z, H, np.diag([sn * sn, se * se])):
+            if self._apply("gps-position", z, H, R):
                 used = True
                 self.last_gps_ns = fix.stamp.time_ns
         if (
@@ -690,11 +682,9 @@ class Navigator:
             s = sv if sv is not None else (fix.sigma_vel_mps or 0.2)
             s = max(s if math.isfinite(s) else 0.2, c.gps_velocity_sigma_floor_mps)
             back = lead - c.gps_velocity_latency_s  # the velocity's own time vs the filter
-            z = np.array([fix.vel_n - (self.vn + self._an * back),
-                          fix.vel_e - (self.ve + self._ae * back)])  # fmt: skip
-            H = np.zeros((2, self.dim))
-            H[0, VN] = H[1, VE] = 1.0
-            used |= self._apply("gps-velocity", z, H, np.eye(2) * s * s)
+            predicted = (self.vn + self._an * back, self.ve + self._ae * back)
+            m = measurements.gps_velocity(self.dim, predicted, (fix.vel_n, fix.vel_e), s)
+            used |= self._apply("gps-velocity", *m)
         return used
 
     def _ask_magnetic_model(self, fix: GpsFix) -> None:
@@ -719,8 +709,7 @@ class Navigator:
         if reading.heading_rad is None:
             return False
         if self.phase is STATIC_INIT:  # magnetic: the declination may come later
-            self._compass_sum[0] += math.cos(reading.heading_rad)
-            self._compass_sum[1] += math.sin(reading.heading_rad)
+            self._startup.add_compass(reading.heading_rad)
             return True
         if self._declination is None:
             return False  # waiting for the first GPS fix (magnetic model)
@@ -739,11 +728,10 @@ class Navigator:
         heading = wrap(reading.heading_rad + self._declination)
         assert reading.stamp.time_ns is not None and self.time_ns is not None
         lead = (reading.stamp.time_ns - self.time_ns) * 1e-9  # reading time vs filter time
-        z = np.array([wrap(heading - (self.psi + self._yaw_rate * lead))])
-        H = np.zeros((1, self.dim))
-        H[0, PSI] = 1.0
+        sigma = math.radians(self.config.compass_sigma_deg)
+        predicted = self.psi + self._yaw_rate * lead
+        z, H, R = measurements.compass(self.dim, predicted, heading, sigma)
         self._measurement_error(z, H, ("compass",))
-        R = np.array([[math.radians(self.config.compass_sigma_deg) ** 2]])
         return self._apply("compass", z, H, R)
 
     def _measurement_error(self, z: Matrix, H: Matrix, names: tuple[str, ...]) -> None:
@@ -774,63 +762,34 @@ class Navigator:
         self._yaw_sum, self._yaw_count = 0.0, 0
         if self.aids.nhc and t - self._last_nhc_ns >= c.nhc_interval_s * 1e9:
             self._last_nhc_ns = t
-            cps, sps = math.cos(self.psi), math.sin(self.psi)
-            lateral = -sps * self.vn + cps * self.ve
-            forward = cps * self.vn + sps * self.ve
-            H = np.zeros((1, self.dim))
-            H[0, VN], H[0, VE], H[0, PSI] = -sps, cps, -forward
-            self._apply("nhc", np.array([-lateral]), H, np.array([[c.nhc_sigma_mps**2]]))
+            m = measurements.nhc(self.dim, self.vn, self.ve, self.psi, c.nhc_sigma_mps)
+            self._apply("nhc", *m)
 
     def _zero_updates(self) -> None:
         c = self.config
         if self.aids.zupt:
-            H = np.zeros((2, self.dim))
-            H[0, VN] = H[1, VE] = 1.0
-            z = np.array([-self.vn, -self.ve])
-            if not self._apply("zupt", z, H, np.eye(2) * c.zupt_sigma_mps**2):
+            m = measurements.zupt(self.dim, self.vn, self.ve, c.zupt_sigma_mps)
+            if not self._apply("zupt", *m):
                 self._detector.moving()
                 self.standstill = False
                 return
         if self.aids.zaru and not self._yaw_white and self._yaw_count:
             mean_rate = self._yaw_sum / self._yaw_count
-            H = np.zeros((1, self.dim))
-            H[0, self._block_at[2]] = -1.0
             # the mean of the window still carries the gyro's white noise
-            assert self.time_ns is not None
             span = max(self._yaw_count * self._mean_dt, 1e-3)
             r = c.zaru_sigma_radps**2 + self._arw2 / span
-            self._apply("zaru", np.array([-mean_rate]), H, np.array([[r]]))
+            self._apply("zaru", *measurements.zaru(self.dim, self._block_at[2], mean_rate, r))
             self._yaw_sum, self._yaw_count = 0.0, 0
 
     # ------------------------------------------------------------------ initialisation
     def _static_sample(self, t: int, fb: tuple[float, ...], wb: tuple[float, ...]) -> None:
-        if self._init_start_ns is None:
-            self._init_start_ns = t
-            self._init_gyro = RunningSpread(self.config.standstill.window_s)
-            self._init_accel = RunningSpread(self.config.standstill.window_s)
-        for i, v in enumerate((*fb, *wb)):
-            self._init_sum[i] += v
-        self._init_count += 1
-        self._init_gyro.add(t, wb[2])
-        self._init_accel.add(t, math.sqrt(fb[0] ** 2 + fb[1] ** 2 + fb[2] ** 2))
-        # a spread once the window has filled (it held > 10 samples only above ~20 Hz: at
-        # the paper's 20 Hz a slightly slow IMU clock left ZUPT and ZARU off for good)
-        window_ns = self.config.standstill.window_s * 1e9
-        if t - self._init_start_ns >= window_ns and self._init_gyro.count >= 3:
-            self._gyro_spreads.append(self._init_gyro.std)
-            self._accel_spreads.append(self._init_accel.std)
+        average = self._startup
+        average.add(t, fb, wb)
         self.time_ns = t
+        assert average.start_ns is not None
         # a window of driving (see _moving_start) is not a static period, however long
-        if self._moving_from is None and t - self._init_start_ns >= self.config.init_static_s * 1e9:
+        if average.moving_from is None and t - average.start_ns >= self.config.init_static_s * 1e9:
             self._finish_static(t)
-
-    def _restart_static(self) -> None:
-        self._init_start_ns = None
-        self._init_sum = [0.0] * 6
-        self._init_count = 0
-        self._compass_sum = [0.0, 0.0]
-        self._gyro_spreads, self._accel_spreads = [], []
-        self._moving_from = None
 
     def _moving_start(self, fix: GpsFix) -> bool:
         """A start while driving: True once ``init_in_motion_s`` of driving has been averaged.
@@ -847,18 +806,19 @@ class Navigator:
             and fix.vel_e is not None
             and math.hypot(fix.vel_n, fix.vel_e) >= c.heading_init_speed_mps
         )
+        average = self._startup
         if not moving:
-            if self._moving_from is not None:
-                self._restart_static()
+            if average.moving_from is not None:
+                average.restart()
             return False
         assert fix.vel_n is not None and fix.vel_e is not None
-        if self._moving_from is None:
-            self._restart_static()
-            self._moving_from = (fix.stamp.time_ns, fix.vel_n, fix.vel_e)
+        if average.moving_from is None:
+            average.restart()
+            average.moving_from = (fix.stamp.time_ns, fix.vel_n, fix.vel_e)
             return False
-        t0, vn0, ve0 = self._moving_from
+        t0, vn0, ve0 = average.moving_from
         span_s = (fix.stamp.time_ns - t0) * 1e-9
-        if span_s < c.init_in_motion_s or self._init_count == 0:
+        if span_s < c.init_in_motion_s or average.count == 0:
             return False
         self._finish_moving(span_s, (vn0, ve0), (fix.vel_n, fix.vel_e))
         return True
@@ -871,16 +831,11 @@ class Navigator:
         gravity.  The gyro biases stay at the sensor model's (0 after its nominal
         calibration): the mean rate less the GPS course's rate was tried and is worse, a few
         degrees of course noise over the window outweigh a MEMS gyro's turn-on bias."""
-        k = 1.0 / self._init_count
-        fx, fy, fz = (s * k for s in self._init_sum[:3])
-        a_n, a_e = (v1[0] - v0[0]) / span_s, (v1[1] - v0[1]) / span_s
-        course = math.atan2(v0[1] + v1[1], v0[0] + v1[0])
-        forward = a_n * math.cos(course) + a_e * math.sin(course)
-        right = -a_n * math.sin(course) + a_e * math.cos(course)
-        self._level((fx - forward, fy - right, fz), (0.0, 0.0, 0.0))
+        gravity = gravity_while_moving(self._startup.means(), span_s, v0, v1)
+        self._level(gravity, (0.0, 0.0, 0.0))
         tilt_sigma = math.radians(self.config.init_in_motion_tilt_sigma_deg)
         self.P = self._initial_covariance(tilt_sigma)
-        self._calibrate_detector_from_model(self._init_count / span_s)
+        self._calibrate_detector_from_model(self._startup.count / span_s)
         self._ar_t0_ns = self.time_ns if self.time_ns is not None else 0
         self.phase = WAIT_HEADING
 
@@ -897,10 +852,8 @@ class Navigator:
 
     def _level(self, force: tuple[float, float, float], rates: tuple[float, float, float]) -> None:
         """Roll and pitch from gravity's specific force; the rates' means as the gyro biases."""
-        fx, fy, fz = force
         wx, wy, wz = rates
-        self.pitch = math.atan2(fx, math.hypot(fy, fz))
-        self.roll = math.atan2(-fy, -fz)
+        self.roll, self.pitch = level(force)
         self.b_gz0 = wz  # turn-on yaw-rate bias (includes the earth rate component)
         r, p = self.roll, self.pitch
         self._level_trig = (math.cos(r), math.sin(r), math.cos(p), math.sin(p))
@@ -908,23 +861,23 @@ class Navigator:
             self.b_gx, self.b_gy = wx, wy
 
     def _finish_static(self, t: int) -> None:
-        k = 1.0 / self._init_count
-        fx, fy, fz, wx, wy, wz = (s * k for s in self._init_sum)
+        average = self._startup
+        fx, fy, fz, wx, wy, wz = average.means()
         self._level((fx, fy, fz), (wx, wy, wz))
-        if self._gyro_spreads:
-            self._detector.calibrate(
-                float(np.median(self._gyro_spreads)), float(np.median(self._accel_spreads))
-            )
+        spreads = average.spreads()
+        if spreads is not None:
+            self._detector.calibrate(*spreads)
         else:  # too short or too sparse to measure a spread: the model's white noise
-            span_s = max((t - (self._init_start_ns or t)) * 1e-9, 1e-3)
-            self._calibrate_detector_from_model(self._init_count / span_s)
+            span_s = max((t - (average.start_ns or t)) * 1e-9, 1e-3)
+            self._calibrate_detector_from_model(average.count / span_s)
         self.P = self._initial_covariance()
         self._ar_t0_ns = t
         self.time_ns = t
         self.phase = WAIT_HEADING
         heading = self.config.heading_init
-        if heading != "gps-course" and any(self._compass_sum) and self._declination is not None:
-            magnetic = math.atan2(self._compass_sum[1], self._compass_sum[0])
+        compass = average.compass_sum
+        if heading != "gps-course" and any(compass) and self._declination is not None:
+            magnetic = math.atan2(compass[1], compass[0])
             self.psi = wrap(magnetic + self._declination)
             self._start(t)
 
