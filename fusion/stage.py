@@ -14,14 +14,19 @@ the rules that used to be copied between those loops:
 * **the error guard**: an exception from ``predict``, ``update`` or ``pose``, or a pose
   that is not finite, is a *fault*: counted by step, logged once per burst (a burst ends
   at the next good pose), and the navigator is replaced by a fresh one from the factory.
-  No exception leaves the stage, and no non-finite pose either.
+  No exception leaves the stage, and no non-finite pose either.  The consumers are told:
+  the next IMU sample brings the last good pose again, at that sample's time, with
+  integrity ``invalid``; the fresh navigator's poses of its first ``RESET_MARK_S`` are
+  marked ``reset``.
 
-Counters that the navigator keeps (IMU gaps, measurements ahead of the IMU, ...) are
-summed over the navigators a re-initialisation retired, so they never go back.
+Counters that the navigator keeps (IMU gaps, measurements ahead of the IMU, resets by
+kind, ...) are summed over the navigators a re-initialisation retired, so they never go
+back.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import math
@@ -32,7 +37,7 @@ from dataclasses import dataclass, field
 from drivers.records import CompassReading, GpsFix, ImuSample, TimeQuality
 from fusion.config import FilterConfig
 from fusion.navigator import MagneticModel, Navigator, Phase
-from fusion.pose import Pose
+from fusion.pose import Integrity, Pose
 from fusion.sensor_model import SensorModel
 
 log = logging.getLogger(__name__)
@@ -42,6 +47,7 @@ NavigatorFactory = Callable[[], Navigator]
 
 GPS_INTERVAL_SLACK_NS = 50_000_000  # a fix this early on the withholding grid still counts
 NAVIGATOR_COUNTS = ("imu_gaps", "ahead_of_imu", "repeated_fixes")  # ints kept by a navigator
+RESET_MARK_S = 1.0  # a fresh navigator's poses this long after its first: integrity "reset"
 
 
 def navigators(
@@ -112,10 +118,15 @@ class FilterStage:
         self.retired: list[Navigator] = []
         self.last_fault: str | None = None
         self._retired_counts: Counter[str] = Counter()
+        self._retired_resets: Counter[str] = Counter()
         self._time_ns: int | None = None  # of the last IMU sample predicted
         self._next_pose_ns: int | None = None
         self._next_gps_ns: int | None = None
         self._in_burst = False  # faults since the last good pose: logged already
+        self._last_pose: Pose | None = None
+        self._invalid_due = False  # a fault since the last pose: say so with the next sample
+        self._reset_until_ns: int | None = None  # "reset" on poses before (None: unset yet)
+        self._fresh = False  # the navigator is a re-initialised one that gave no pose yet
 
     # -- records in ------------------------------------------------------------
 
@@ -152,13 +163,16 @@ class FilterStage:
             self.navigator.predict(sample)
         except Exception as exc:  # a filter bug must not stop recording: count it, go on
             self._fault("predict", exc)
-            return None
+            return self._invalid(time_ns)
         self._time_ns = time_ns
         self.counters.predicts += 1
         next_pose_ns = self._next_pose_ns
+        pose = None
         if next_pose_ns is None or time_ns >= next_pose_ns or not self.pose_period_ns:
-            return self._pose(time_ns)
-        return None
+            pose = self._pose(time_ns)
+        if pose is None and self._invalid_due:
+            return self._invalid(time_ns)
+        return pose
 
     def measurement(self, record: GpsFix | CompassReading) -> None:
         """Update with a GPS fix or a compass reading."""
@@ -191,6 +205,10 @@ class FilterStage:
         """A navigator counter (``NAVIGATOR_COUNTS``) summed over this and the retired ones."""
         return self._retired_counts[name] + int(getattr(self.navigator, name, 0))
 
+    def resets(self) -> dict[str, int]:
+        """The navigators' state resets by kind, over this and the retired ones."""
+        return dict(sorted((self._retired_resets + self.navigator.resets).items()))
+
     def status(self) -> dict[str, object]:
         """The stage's counters, as the pipeline's status ``filter`` table shows them."""
         navigator = self.navigator
@@ -200,6 +218,7 @@ class FilterStage:
             "phase": navigator.phase.value,
             **self.counters.as_dict(),
             "last_fault": self.last_fault,
+            "resets": self.resets(),
             **{name: self.navigator_count(name) for name in NAVIGATOR_COUNTS},
             "declination_deg": None if degrees is None else round(degrees, 3),
             "declination_error": navigator.declination_error,
@@ -232,10 +251,37 @@ class FilterStage:
         period = self.pose_period_ns
         if period:
             self._next_pose_ns = (time_ns // period + 1) * period
-        self._in_burst = False
+        self._in_burst = self._invalid_due = False
+        if self._fresh:  # the first pose of a re-initialised navigator
+            self._fresh = False
+            self._reset_until_ns = pose.time_ns + round(RESET_MARK_S * 1e9)
+        until = self._reset_until_ns
+        if until is not None and pose.time_ns < until and pose.integrity is not Integrity.INVALID:
+            pose = dataclasses.replace(pose, integrity=Integrity.RESET)
+        return self._deliver(pose)
+
+    def _invalid(self, time_ns: int) -> Pose | None:
+        """The last good pose again at ``time_ns``, marked invalid (once per fault burst)."""
+        self._invalid_due = False
+        last = self._last_pose
+        if last is None:
+            return None
+        age = last.gps_age_s
+        ahead_s = max(0, time_ns - last.time_ns) * 1e-9
+        return self._deliver(
+            dataclasses.replace(
+                last,
+                time_ns=max(time_ns, last.time_ns),
+                gps_age_s=None if age is None else age + ahead_s,
+                integrity=Integrity.INVALID,
+            )
+        )
+
+    def _deliver(self, pose: Pose) -> Pose:
         c = self.counters
         c.poses += 1
-        c.integrity[_integrity(pose)] += 1
+        c.integrity[pose.integrity.value] += 1
+        self._last_pose = pose
         return pose
 
     def _fault(self, step: str, exc: Exception | None) -> None:
@@ -259,11 +305,16 @@ class FilterStage:
             return
         for name in NAVIGATOR_COUNTS:
             self._retired_counts[name] += int(getattr(old, name, 0))
+        self._retired_resets += old.resets
         if self.keep_retired:
             self.retired.append(old)
         self.navigator = fresh
         c.reinits += 1
         self._next_gps_ns = None
+        self._fresh = True
+        self._reset_until_ns = None
+        if self._last_pose is not None and self._last_pose.integrity is not Integrity.INVALID:
+            self._invalid_due = True
 
 
 def _finite(pose: Pose) -> bool:
@@ -273,10 +324,6 @@ def _finite(pose: Pose) -> bool:
         + pose.heading_rad + pose.sigma_north_m + pose.sigma_east_m + pose.sigma_vel_n
         + pose.sigma_vel_e + pose.sigma_heading_rad
     )  # fmt: skip
-
-
-def _integrity(pose: Pose) -> str:
-    return str(getattr(pose, "integrity", "ok"))
 
 
 def run(

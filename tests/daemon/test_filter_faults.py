@@ -4,7 +4,9 @@ The simulator drives ``memsnav run``'s daemon (tests/daemon/faulty_daemon.py: th
 daemon, its filter stage given navigators from a factory) over pseudo-terminals with
 PPS, a real mosquitto takes its MQTT.  The first navigator raises from its 31st pose on
 (the ``ValueError`` a square root of a negative variance raised), the second returns a
-NaN pose from its 31st on, the ones after are sound.  Before the filter stage, a
+NaN pose from its 31st on, the ones after are sound.  The subscriber sees the last good
+pose again marked ``invalid`` at each fault, then the fresh navigator's poses marked
+``reset`` for a second.  Before the filter stage, a
 navigator whose ``pose()`` raised from its 101st call on left 152 of 1,208 IMU samples
 of a 25 s drive recorded, with 10 tracebacks: the exception escaped through the IMU's
 device session, which the supervisor restarted with a growing delay.
@@ -125,6 +127,7 @@ def test_status_counts_the_faults_and_the_log_tells_each_once(run: Run) -> None:
     assert last["faults"] == 2 and last["reinits"] == 2, last
     assert last["faults_by_step"] == {"non_finite": 1, "pose": 1}
     assert str(last["last_fault"]).startswith("non_finite")
+    assert last["integrity"]["invalid"] == 2 and last["integrity"]["reset"] > 10
     assert run.summary["pipeline"]["filter"]["faults"] == 2
     recorded = [m.record for p in run.mcaps for m in read_messages(p, topics=["/status"])]
     assert recorded and any(
@@ -140,7 +143,13 @@ def test_poses_go_on_after_each_reinitialisation(run: Run) -> None:
     restarts = [i for i in range(1, len(times)) if times[i] - times[i - 1] > 500_000_000]
     assert len(restarts) == 2, restarts  # a gap while each fresh navigator starts
     first, second = restarts
-    assert first == AFTER and second - first == AFTER
+    # each faulty navigator's good poses, then its last one again marked "invalid"
+    assert first == AFTER + 1 and second - first == AFTER + 1
+    integrity = [p["integrity"] for p in poses]
+    assert integrity[first - 1] == integrity[second - 1] == "invalid"
+    assert integrity.count("invalid") == 2
+    assert integrity[first] == integrity[second] == "reset"  # a fresh navigator's first second
+    assert integrity[-1] == "ok"
     assert len(poses) - second > 20  # the third navigator: 2 s and more of poses
     recorded = [m.record for p in run.mcaps for m in read_messages(p, topics=["/pose"])]
     assert len(recorded) == len(poses)

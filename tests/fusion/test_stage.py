@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import logging
 import math
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -22,7 +23,7 @@ from drivers.records import (
 from fusion import models, smoother, stage
 from fusion.config import FilterConfig
 from fusion.navigator import Navigator, Phase
-from fusion.pose import Pose
+from fusion.pose import Integrity, Pose
 from fusion.stage import FilterStage, navigators
 from replay.sim.sensors import SimulatedDrive, simulate_drive
 from replay.sim.trajectory import paper_drive
@@ -55,6 +56,7 @@ class Scripted:
     imu_gaps: int = 2
     ahead_of_imu: int = 0
     repeated_fixes: int = 0
+    resets: Counter[str] = field(default_factory=lambda: Counter(position=1))
     declination_deg: float | None = 13.4
     declination_error: str | None = None
 
@@ -177,8 +179,15 @@ def test_a_fault_in_any_step_is_counted_and_the_navigator_replaced(
     assert str(status["last_fault"]).startswith(step)
     assert status["imu_gaps"] == 4  # 2 of the retired navigator, 2 of the new one
     assert all(math.isfinite(p.north_m) for p in poses)
-    assert len(poses) == (10 if step == "update" else 9)
-    assert poses[-1].time_ns == T0 + 10 * 10**8  # the stage goes on with the new one
+    assert status["resets"] == {"position": 2}  # 1 of the retired navigator, 1 of the new one
+    # the stage goes on with the new navigator, its poses marked "reset"; where a pose went
+    # missing (the fault was at an IMU sample) the last good one stands in, "invalid"
+    assert [p.time_ns for p in poses] == [T0 + i * 10**8 for i in range(1, 11)]
+    assert [p.integrity.value for p in poses] == (
+        ["ok"] + ["reset"] * 9 if step == "update" else ["ok"] * 2 + ["invalid"] + ["reset"] * 7
+    )
+    if step != "update":
+        assert poses[2].north_m == poses[1].north_m  # the last good pose, at the next time
 
 
 def test_a_burst_of_faults_is_logged_once(caplog: pytest.LogCaptureFixture) -> None:
@@ -190,7 +199,9 @@ def test_a_burst_of_faults_is_logged_once(caplog: pytest.LogCaptureFixture) -> N
         failing.fail_pose = {61}
         for i in range(60, 70):
             st.imu(_imu(T0 + i))
-    assert st.counters.faults["pose"] == 51 and st.counters.poses == 19
+    assert st.counters.faults["pose"] == 51 and st.counters.poses == 20
+    # no good pose before the first burst: nothing to repeat as "invalid"; one after
+    assert st.counters.integrity == {"reset": 19, "invalid": 1}
     warnings = [r for r in caplog.records if r.levelno == logging.WARNING]
     assert len(warnings) == 2, [r.getMessage() for r in warnings]  # two bursts
     assert "math" not in warnings[0].getMessage() and "a bug in pose" in warnings[0].getMessage()
@@ -238,7 +249,12 @@ def test_the_real_filter_starts_again_after_a_fault(drive: SimulatedDrive, fault
     assert all(math.isfinite(p.north_m + p.lat_rad + p.sigma_vel_n) for p in poses)
     # the first navigator's poses as the sound run's, then the second one's, started again
     assert poses[:100] == sound[:100]
-    assert len(poses) > 100 and poses[100].time_ns - poses[99].time_ns > 10**9
+    invalid, fresh = poses[100], poses[101]
+    assert invalid.integrity is Integrity.INVALID and invalid.north_m == poses[99].north_m
+    assert invalid.time_ns > poses[99].time_ns and fresh.time_ns - invalid.time_ns > 10**9
+    marked = [p for p in poses[101:] if p.time_ns < fresh.time_ns + 10**9]
+    assert {p.integrity for p in marked} == {Integrity.RESET} and len(marked) > 10
+    assert poses[101 + len(marked)].integrity is not Integrity.RESET
     assert st.navigator.phase is Phase.RUNNING and poses[-1].time_ns == sound[-1].time_ns
 
 
