@@ -12,7 +12,11 @@ to show where the time goes:
 * end to end: + the recorder's ``FileWriter`` (raw, decoded, clock, poses with
   their Foxglove views, truth, status).
 
-Target (issue 7): >= 50,000 IMU samples/s end to end (>= 500x real time at 100 Hz).
+Target (issue 15): single-stream ``memsnav replay`` >= 100x real time at 100 Hz
+(10,000 IMU samples/s end to end).  The earlier target of 50,000 IMU samples/s (500x,
+issue 7) is withdrawn: the per-message pipeline stays the one exact path, and Python's
+per-message floor (the bare MCAP record walk, no payload decoding) is itself only about
+as fast as that target.
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ from recorder.writer import FileWriter
 from replay import source
 from replay.runner import recording_config, replay
 
-TARGET = 50_000.0
+TARGET_X_REAL_TIME = 100.0  # at 100 Hz
+TARGET = TARGET_X_REAL_TIME * 100.0  # IMU samples/s end to end at 100 Hz
 
 
 def stages(path: Path, repeat: int) -> dict[str, float]:
@@ -162,6 +167,7 @@ def main(argv: list[str]) -> int:
     rows = []
     end_to_end: dict[float, float] = {}
     cost: dict[float, tuple[int, float]] = {}  # rate -> (IMU samples, end-to-end CPU s)
+    cost_walk: dict[float, float] = {}  # rate -> IMU samples/s of the bare record walk
     budgets: list[str] = []
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="memsnav-bench-replay-") as tmp:
@@ -194,9 +200,11 @@ def main(argv: list[str]) -> int:
                     f"| {span_s / seconds:,.0f}x |"
                 )
             end_to_end[rate] = imu / measured["end to end (memsnav replay)"]
+            cost_walk[rate] = imu / measured["MCAP record walk alone"]
             cost[rate] = (imu, measured["end to end (memsnav replay)"])
             budgets.append(_budget(rate, imu, measured))
-    ok = end_to_end[100.0] >= TARGET  # the issue's rate: ">= 500x real time at 100 Hz"
+    ok = end_to_end[100.0] >= TARGET  # the issue's rate: ">= 100x real time at 100 Hz"
+    walk = cost_walk[100.0]
     markdown = "\n".join(
         [
             "## Replay throughput (`bench/bench_replay.py`)",
@@ -211,10 +219,15 @@ def main(argv: list[str]) -> int:
             "|---|---|---|---|---|---|",
             *rows,
             "",
-            f"Target >= {TARGET:,.0f} IMU samples/s end to end at 100 Hz: "
-            f"{'PASS' if ok else 'FAIL'} (measured {end_to_end[100.0]:,.0f}/s; at 20 Hz, where "
+            f"Target: single-stream `memsnav replay` >= {TARGET_X_REAL_TIME:.0f}x real time "
+            f"at 100 Hz (>= {TARGET:,.0f} IMU samples/s end to end): "
+            f"{'PASS' if ok else 'FAIL'} (measured {end_to_end[100.0]:,.0f}/s, "
+            f"{end_to_end[100.0] / 100.0:,.0f}x; at 20 Hz, where "
             f"the GPS, compass and PPS weigh five times more per IMU sample, "
-            f"{end_to_end[20.0]:,.0f}/s). "
+            f"{end_to_end[20.0]:,.0f}/s). The earlier target of 50,000 IMU samples/s (500x) "
+            "is withdrawn: the per-message pipeline stays the one exact path (no second, "
+            "columnar one), and the bare MCAP record walk, Python's per-message floor, "
+            f"manages {walk:,.0f} IMU samples/s here on its own. "
             f"Load average {load:.1f} at the start (shared machine; CPU time is measured, "
             "not wall time, so the numbers hold under load).",
             "",

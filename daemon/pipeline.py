@@ -30,7 +30,6 @@ from daemon.config import Config, DeviceConfig
 from daemon.timebase import Timebase
 from drivers import registry
 from drivers.base import Decoder, Frame, Framer
-from drivers.fastrecord import fast_constructor
 from drivers.records import (
     ClockState,
     CompassReading,
@@ -166,7 +165,7 @@ class Pipeline:
         state.chunks += 1
         state.bytes_in += len(data)
         state.last_arrival_ns = arrival_ns
-        chunk = _new_raw_chunk(port, arrival_ns, data)
+        chunk = RawChunk(port, arrival_ns, data)
         for out in self.outputs:
             out.on_raw(chunk)
         frames = state.framer.feed(data, arrival_ns)
@@ -305,7 +304,7 @@ class Pipeline:
             time_ns = record.time_utc_ns
         if smoothing_sigma is not None and sigma is not None:
             sigma = round((sigma**2 + smoothing_sigma**2) ** 0.5)
-        return kind.restamp(record, _new_stamp(record.stamp.arrival_ns, time_ns, quality, sigma))
+        return kind.restamp(record, Stamp(record.stamp.arrival_ns, time_ns, quality, sigma))
 
     def _pose(self, pose: Pose | None) -> None:
         if pose is None:
@@ -313,10 +312,6 @@ class Pipeline:
         self.last_pose = pose
         for out in self.outputs:
             out.on_pose(pose)
-
-
-_new_stamp = fast_constructor(Stamp)
-_new_raw_chunk = fast_constructor(RawChunk)
 
 
 def _decode(state: PortState, frame: Frame) -> Sequence[Record]:
@@ -357,13 +352,15 @@ def _kind_of(cls: type) -> _Kind:
 
 
 def _restamper(cls: type) -> Callable[[Record, Stamp], Record]:
-    """``dataclasses.replace(record, stamp=stamp)`` for records of ``cls``, without its overhead."""
+    """``dataclasses.replace(record, stamp=stamp)`` for records of ``cls``: the record's
+    values by one attrgetter into the class call (``replace`` looks the fields up on every
+    call, about ten times the cost, once per IMU sample)."""
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     if len(names) < 2 or "stamp" not in names:
         return lambda record, stamp: dataclasses.replace(record, stamp=stamp)
     where = names.index("stamp")
     values_of = attrgetter(*names)
-    build: Callable[..., Record] = fast_constructor(cls)
+    build: Callable[..., Record] = cls
 
     def restamp(record: Record, stamp: Stamp) -> Record:
         values = list(values_of(record))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
-from drivers.fastrecord import fast_constructor
 from drivers.records import TimeQuality
 
 
@@ -50,6 +49,5 @@ class Pose:
     integrity: Integrity = Integrity.OK
 
 
-new_pose = fast_constructor(Pose)
-"""``Pose(...)`` for the hot path: same arguments and result, without the frozen dataclass's
-``object.__setattr__`` per field (see drivers.fastrecord)."""
+new_pose = Pose
+"""The older name of ``Pose`` (fusion/navigator.py still builds poses by it)."""

@@ -43,7 +43,6 @@ from typing import Any
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.message import Message
 
-from drivers.fastrecord import fast_constructor
 from drivers.records import (
     ClockState,
     ClockStatus,
@@ -322,7 +321,7 @@ class _DecodePlan:
     # field name -> None (protobuf's value is the record's) or the conversion to apply
     convert: dict[str, Callable[[Any], Any] | None]
     unset: dict[str, Any]  # what an absent field means: None if optional, () if repeated
-    construct: Callable[..., Any]  # the record class, or its faster twin (drivers.fastrecord)
+    construct: Callable[..., Any]  # the record class
 
 
 def _decode_plan(cls: type[Any]) -> _DecodePlan:
@@ -334,7 +333,7 @@ def _decode_plan(cls: type[Any]) -> _DecodePlan:
         found = _plans[cls] = _DecodePlan(
             {s.name: _from_wire(s, _value_from_wire(s)) for s in specs},
             unset,
-            fast_constructor(cls),
+            cls,
         )
     return found
 

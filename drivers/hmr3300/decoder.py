@@ -11,13 +11,9 @@ import math
 from collections.abc import Iterable
 
 from drivers.base import Frame
-from drivers.fastrecord import fast_constructor
 from drivers.hmr3300 import spec
 from drivers.hmr3300.options import Hmr3300Options
 from drivers.records import CompassReading, DeviceReply, MagneticField, Record, Stamp
-
-_new_stamp = fast_constructor(Stamp)
-_new_reading = fast_constructor(CompassReading)
 
 
 class Hmr3300Decoder:
@@ -26,7 +22,7 @@ class Hmr3300Decoder:
         self._index = tuple(order.index(name) for name in spec.FIELDS)
 
     def decode(self, frame: Frame) -> Iterable[Record]:
-        stamp = _new_stamp(frame.arrival_ns)
+        stamp = Stamp(frame.arrival_ns)
         if frame.kind == "heading":
             m = spec.HEADING_LINE.search(frame.data)
             if m is None:
@@ -34,7 +30,7 @@ class Hmr3300Decoder:
             values = [float(g) for g in m.groups()]
             ih, ip, ir = self._index
             return (
-                _new_reading(stamp, _heading(values[ih]), _tilt(values[ip]), _tilt(values[ir])),
+                CompassReading(stamp, _heading(values[ih]), _tilt(values[ip]), _tilt(values[ir])),
             )
         if frame.kind == "magnetic":
             m = spec.MAGNETIC_LINE.search(frame.data)

@@ -37,7 +37,6 @@ from collections.abc import Callable
 import pynmea2
 
 from drivers.base import Frame
-from drivers.fastrecord import fast_constructor
 from drivers.gpstime import NS_PER_S
 from drivers.nmea.options import DEFAULT_REFERENCE_DATE
 from drivers.nmea.spec import (
@@ -66,12 +65,6 @@ _ENDER_CONFIRMATIONS = 2
 _ROLLOVER_DAYS = 1024 * 7
 _RAD = math.pi / 180
 _isfinite, _cos, _sin = math.isfinite, math.cos, math.sin
-# the records built on the hot path, through the faster constructor (drivers.fastrecord)
-_new_fix = fast_constructor(GpsFix)
-_new_time_mark = fast_constructor(GpsTimeMark)
-_new_satellite = fast_constructor(SatelliteInfo)
-_new_view = fast_constructor(SatelliteView)
-_new_stamp = fast_constructor(Stamp)
 _TIME_SOURCES = {kind: f"nmea:{kind}" for kind in ("GGA", "RMC", "GLL", "ZDA")}
 _FIX_SENTENCES = frozenset(
     {"GGA", "RMC", "GLL", "GSA"}
@@ -207,7 +200,7 @@ class _Epoch:
             mode = FixMode.NO_FIX
         source = _fix_source(tuple(self.kinds))
         if mode == FixMode.NO_FIX:
-            return _new_fix(
+            return GpsFix(
                 stamp, source, self.time_ns, mode,
                 num_sats=self.num_sats, hdop=self.hdop, pdop=self.pdop,
             )  # fmt: skip
@@ -217,7 +210,7 @@ class _Epoch:
             track *= _RAD
             if speed is not None:
                 vel_n, vel_e = speed * _cos(track), speed * _sin(track)
-        return _new_fix(
+        return GpsFix(
             stamp,
             source,
             self.time_ns,
@@ -347,7 +340,7 @@ class NmeaDecoder:
                 self._midnight_of, self._midnight_ns = date, _date_ns(date)
             epoch.time_ns = self._midnight_ns + tod_ns
             stamp = self._stamp(frame.arrival_ns)
-            out.append(_new_time_mark(stamp, _TIME_SOURCES[frame.kind], epoch.time_ns))
+            out.append(GpsTimeMark(stamp, _TIME_SOURCES[frame.kind], epoch.time_ns))
         if own_date is not None:
             self._date = own_date
 
@@ -372,7 +365,7 @@ class NmeaDecoder:
         """Records of the same chunk share one Stamp (immutable, so the same value)."""
         stamp = self._last_stamp
         if stamp.arrival_ns != arrival_ns:
-            stamp = self._last_stamp = _new_stamp(arrival_ns=arrival_ns)
+            stamp = self._last_stamp = Stamp(arrival_ns=arrival_ns)
         return stamp
 
     def _bad(self, kind: str, what: str) -> None:
@@ -544,12 +537,12 @@ class NmeaDecoder:
             if az is not None:
                 az = az * _RAD if 0.0 <= az <= 360.0 else None
             used = None if used_prns is None else prn in used_prns
-            parts.append(_new_satellite(prn, elev, az, snr, used))
+            parts.append(SatelliteInfo(prn, elev, az, snr, used))
         self._gsv_next[talker] = number + 1
         if number == total:
             del self._gsv_parts[talker]
             stamp = self._stamp(frame.arrival_ns)
-            out.append(_new_view(stamp, f"nmea:{talker}GSV", tuple(parts)))
+            out.append(SatelliteView(stamp, f"nmea:{talker}GSV", tuple(parts)))
 
     def _gsa_used(self, f: list[str], frame: Frame, epoch: _Epoch | None) -> None:
         """Keep a GSA's PRNs: the GSAs of one cycle add up (a multi-GNSS receiver sends one

@@ -14,7 +14,6 @@ import math
 from collections.abc import Iterable
 
 from drivers.base import Frame
-from drivers.fastrecord import fast_constructor
 from drivers.records import DeviceReply, ImuSample, ImuVariant, Record, Stamp
 from drivers.rga300ca import spec
 from drivers.rga300ca.options import Rga300caOptions
@@ -36,13 +35,6 @@ _DMU_BODY = spec.DMU_SCALED.body
 _AA55 = ImuVariant.AA55
 _DMU = ImuVariant.DMU_SCALED
 _TIMER_MASK = spec.TIMER_MODULUS - 1
-
-
-# ImuSample's generated __init__ (frozen: one object.__setattr__ per field) would take
-# about half of the per-packet budget at 200k packets/s: the fast twin fills the slots
-# directly (see drivers.fastrecord), the same object field for field.
-new_sample = fast_constructor(ImuSample)
-_new_stamp = fast_constructor(Stamp)
 
 
 def linear_scales(options: Rga300caOptions) -> dict[str, tuple[float, float]]:
@@ -85,7 +77,7 @@ class Rga300caDecoder:
     def _stamp_of(self, frame: Frame) -> Stamp:
         stamp = self._stamp
         if stamp.arrival_ns != frame.arrival_ns:
-            stamp = self._stamp = _new_stamp(frame.arrival_ns)
+            stamp = self._stamp = Stamp(frame.arrival_ns)
         return stamp
 
     def _aa55(self, frame: Frame) -> ImuSample:
@@ -93,7 +85,7 @@ class Rga300caDecoder:
             frame.data, 2
         )
         angle, accel = self._angle, self._accel
-        return new_sample(
+        return ImuSample(
             self._stamp_of(frame),
             _AA55,
             None,
@@ -114,7 +106,7 @@ class Rga300caDecoder:
     def _dmu(self, frame: Frame) -> ImuSample:
         gx, gy, gz, ax, ay, az, temp, timer = _DMU_BODY.unpack_from(frame.data, 1)
         rate, accel = self._rate, self._accel
-        return new_sample(
+        return ImuSample(
             self._stamp_of(frame),
             _DMU,
             gx * rate,

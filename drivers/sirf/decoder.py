@@ -23,7 +23,6 @@ from typing import Any
 
 from drivers import gpstime
 from drivers.base import Frame
-from drivers.fastrecord import fast_constructor
 from drivers.records import (
     ClockStatus,
     FixMode,
@@ -65,13 +64,6 @@ _ONE_AND_HALF_DEG = math.radians(1.5)
 Mid41: Any = collections.namedtuple("Mid41", MID41.names)  # type: ignore[misc]
 Mid98: Any = collections.namedtuple("Mid98", MID98.names)  # type: ignore[misc]
 _MID52_TIME_VALID, _MID52_UTC, _MID52_OFFSET_VALID = 0x01, 0x02, 0x04
-# the records, through the faster constructor (drivers.fastrecord)
-_new_fix = fast_constructor(GpsFix)
-_new_time_mark = fast_constructor(GpsTimeMark)
-_new_satellite = fast_constructor(SatelliteInfo)
-_new_view = fast_constructor(SatelliteView)
-_new_stamp = fast_constructor(Stamp)
-_new_clock_status = fast_constructor(ClockStatus)
 
 
 def fix_mode(mode_bits: int) -> FixMode:
@@ -107,7 +99,7 @@ class SirfDecoder:
             self.stats[f"ignored:{frame.kind}"] += 1
             return []
         payload = frame.data[HEADER_LEN:-TRAILER_LEN]
-        return handler(payload, _new_stamp(arrival_ns=frame.arrival_ns))
+        return handler(payload, Stamp(arrival_ns=frame.arrival_ns))
 
     # -- time (cached: these run for every message, and change once a day / week)
 
@@ -155,14 +147,14 @@ class SirfDecoder:
         time = self.utc_ns(week, tow_s)
         hdop = hdop_raw / 5 or None  # 0: not computed
         if mode == FixMode.NO_FIX:
-            fix = _new_fix(
+            fix = GpsFix(
                 stamp, "sirf:2", time, mode, num_sats=svs, hdop=hdop, gps_week=week, gps_tow_s=tow_s
             )
             return [fix]
         lat, lon, h = ecef.to_geodetic(x, y, z)
         vn, ve, vd = ecef.ecef_to_ned(lat, lon, vx / 8, vy / 8, vz / 8)
         return [
-            _new_fix(
+            GpsFix(
                 stamp, "sirf:2", time, mode,
                 lat_rad=lat, lon_rad=lon, alt_m=h if mode == FixMode.FIX_3D else None,
                 speed_mps=math.hypot(vn, ve), track_rad=math.atan2(ve, vn) % _TWO_PI,
@@ -180,7 +172,7 @@ class SirfDecoder:
         out: list[Record] = []
         utc = self._utc_fields(f)
         if utc is not None:
-            out.append(_new_time_mark(stamp, "sirf:41", utc, week, tow_s))
+            out.append(GpsTimeMark(stamp, "sirf:41", utc, week, tow_s))
         if self.options.fix_from != "mid41":
             return out
         mode = fix_mode(f.nav_type) if f.nav_valid == 0 else FixMode.NO_FIX
@@ -192,12 +184,12 @@ class SirfDecoder:
             "hdop": f.hdop / 5 or None,
         }
         if mode == FixMode.NO_FIX:
-            out.append(_new_fix(stamp, "sirf:41", time, mode, **common))
+            out.append(GpsFix(stamp, "sirf:41", time, mode, **common))
             return out
         speed, track = f.speed_mps / 100, math.radians(f.course_deg / 100)
         ehpe, ehve = f.ehpe_m / 100, f.ehve_mps / 100
         out.append(
-            _new_fix(
+            GpsFix(
                 stamp, "sirf:41", time, mode,
                 lat_rad=math.radians(f.lat_deg * 1e-7),
                 lon_rad=math.radians(f.lon_deg * 1e-7),
@@ -220,10 +212,10 @@ class SirfDecoder:
         time = self._utc_fields(f) if f.nav_type & MID98_UTC_VALID else None
         hdop, pdop = f.hdop / 5 or None, f.pdop / 5 or None
         if mode == FixMode.NO_FIX:
-            return [_new_fix(stamp, "sirf:98", time, mode, hdop=hdop, pdop=pdop)]
+            return [GpsFix(stamp, "sirf:98", time, mode, hdop=hdop, pdop=pdop)]
         speed, track = f.speed_mps * 1e-3, (f.track_rad * 1e-8) % _TWO_PI
         return [
-            _new_fix(
+            GpsFix(
                 stamp, "sirf:98", time, mode,
                 lat_rad=f.lat_rad * 1e-8, lon_rad=f.lon_rad * 1e-8,
                 alt_m=f.alt_m * 1e-3 if mode == FixMode.FIX_3D else None,
@@ -258,20 +250,18 @@ class SirfDecoder:
             if prn == 0 or az == 0 or el == 0:  # gpsd's "good" channel test
                 continue
             sats.append(
-                _new_satellite(
+                SatelliteInfo(
                     prn, el * _HALF_DEG, az * _ONE_AND_HALF_DEG, sum(cn0) / 10, bool(state & 1)
                 )
             )
-        return [_new_view(stamp, "sirf:4", tuple(sats))]
+        return [SatelliteView(stamp, "sirf:4", tuple(sats))]
 
     def _mid7(self, payload: bytes, stamp: Stamp) -> list[Record]:
         if not self._size_ok(payload, MID7, _MID7.size):
             return []
         _, week, tow, svs, drift, bias, est = _MID7.unpack_from(payload)
         return [
-            _new_clock_status(
-                stamp, self.full_week(week), tow / 100, svs, float(drift), float(bias), est
-            )
+            ClockStatus(stamp, self.full_week(week), tow / 100, svs, float(drift), float(bias), est)
         ]
 
     def _mid52(self, payload: bytes, stamp: Stamp) -> list[Record]:
@@ -298,7 +288,7 @@ class SirfDecoder:
             leap if leap is not None else self.leap_seconds(t_ns)
         )
         week, tow = divmod(gps_s, gpstime.SECONDS_PER_WEEK)
-        return [_new_time_mark(stamp, "sirf:52", t_ns, week, float(tow), leap, pps_aligned=True)]
+        return [GpsTimeMark(stamp, "sirf:52", t_ns, week, float(tow), leap, pps_aligned=True)]
 
 
 __all__ = ["MID52_ALL_VALID", "SirfDecoder", "fix_mode"]

@@ -277,23 +277,6 @@ def test_commands() -> None:
     assert commands.REPLY_TO[commands.PING] == "ping"
 
 
-def test_fast_sample_constructor_builds_the_same_record() -> None:
-    import dataclasses
-
-    from drivers.rga300ca.decoder import new_sample
-
-    assert new_sample is not ImuSample  # the fast path is active for the current records.py
-    args = (Stamp(5), ImuVariant.AA55, None, None, 1.0, 2.0, 3.0, 4.0, 0.1, 0.2, 25.0, 7, 8, 9, 10)
-    fast, plain = new_sample(*args), ImuSample(*args)
-    assert fast == plain
-    assert hash(fast) == hash(plain)
-    assert repr(fast) == repr(plain)
-    assert dataclasses.asdict(fast) == dataclasses.asdict(plain)
-    assert dataclasses.replace(fast, stamp=Stamp(6)).stamp == Stamp(6)
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        fast.gyro_z = 0.0  # type: ignore[misc]
-
-
 def test_timer_wraps_from_arrival_times_when_configured() -> None:
     # 1000 ticks of 1 us per packet, but the middle packet comes 2 wraps + 1000 ticks later
     # (e.g. packets lost): the host clock supplies the wraps the 16-bit word cannot show
