@@ -169,6 +169,18 @@ def simulated_fit_effect(lines: list[str]) -> None:
     lines.append("")
 
 
+def cut_at(
+    imu: list[ImuSample], fixes: list[GpsFix], truth_records: list[TruthState], cut_s: float
+) -> tuple[list[object], Track]:
+    """The drive from ``cut_s`` on: its merged records and its truth."""
+    start = (imu[0].stamp.time_ns or 0) + round(cut_s * 1e9)
+    cut = offline.merge(
+        [s for s in imu if (s.stamp.time_ns or 0) >= start],
+        [f for f in fixes if (f.stamp.time_ns or 0) >= start],
+    )
+    return cut, truth_track([t for t in truth_records if t.time_ns >= start])
+
+
 def moving_start(
     imu: list[ImuSample],
     fixes: list[GpsFix],
@@ -183,12 +195,7 @@ def moving_start(
     """The drive cut at ``cut_s`` (moving; the first stop comes 140 s later): started on
     the move (init_in_motion) against waiting for that stop, scored on the same epochs as
     the whole drive's run (``whole``: its merged records)."""
-    start = (imu[0].stamp.time_ns or 0) + round(cut_s * 1e9)
-    cut = offline.merge(
-        [s for s in imu if (s.stamp.time_ns or 0) >= start],
-        [f for f in fixes if (f.stamp.time_ns or 0) >= start],
-    )
-    truth = truth_track([t for t in truth_records if t.time_ns >= start])
+    cut, truth = cut_at(imu, fixes, truth_records, cut_s)
     lines += [
         f"### Started while driving (the drive from {cut_s:g} s on)",
         "",
@@ -210,6 +217,49 @@ def moving_start(
                 rms = "no pose" if math.isnan(row.rms_h_m) else f"{row.rms_h_m:.2f} m"
                 cells.append(f"{rms} ({row.coverage:.0%})")
             lines.append(f"| {model_set} | {interval} s | " + " | ".join(cells) + " |")
+    lines.append("")
+
+
+TUNE_S = 150.0  # the tune part: seconds 0-150; the report part: 150 s to the end
+TARGETS = {1: 0.5, 5: 1.5, 10: 3.0, 60: 15.0}  # issue 15's for `full` on held-out drives
+
+
+def report_part(
+    imu: list[ImuSample],
+    fixes: list[GpsFix],
+    truth_records: list[TruthState],
+    *,
+    whole: list[object],
+    config: FilterConfig,
+    sm: SensorModel,
+    lines: list[str],
+) -> None:
+    """`full` scored on the report part only: the whole drive's run (static start, the
+    tune part driven through first) and the drive cut at the report part's start."""
+    cut, truth = cut_at(imu, fixes, truth_records, TUNE_S)
+    lines += [
+        f"### Tune part and report part (split at {TUNE_S:g} s)",
+        "",
+        f"Tune part: seconds 0-{TUNE_S:g} of drive0708-part1 (the divergence checks' and reset "
+        f"thresholds were checked there, docs/filter.md); report part: {TUNE_S:g} s to the end, "
+        "never tuned on.  `full` scored on the report part's truth epochs only; targets "
+        "from issue 15 for held-out drives.",
+        "",
+        "| update | whole run, report part (m) | cut at the report part, moving start (m) "
+        "| target (m) |",
+        "|---|---|---|---|",
+    ]
+    cfg = replace(config, model_set="full")
+    for interval in (1, 2, 3, 5, 10, 20, 30, 60):
+        cells = []
+        for records in (whole, cut):
+            poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
+            row = rms_row("full", interval, [position_errors(pose_track(poses), truth)])
+            cells.append("no pose" if math.isnan(row.rms_h_m) else f"{row.rms_h_m:.2f}")
+        target = TARGETS.get(interval)
+        lines.append(
+            f"| {interval} s | " + " | ".join(cells) + f" | {'' if target is None else target} |"
+        )
     lines.append("")
 
 
@@ -321,6 +371,7 @@ def main(argv: list[str]) -> int:
         "",
     ]
     moving_start(imu, fixes, truth_records, whole=records, config=config, sm=sm, lines=lines)
+    report_part(imu, fixes, truth_records, whole=records, config=config, sm=sm, lines=lines)
     simulated_fit_effect(lines)
     lines += [
         "Only the first 300 s of the drive are in the repository; the rest is kept apart "

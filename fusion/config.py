@@ -91,6 +91,25 @@ class FilterConfig:
     # kinds whose refusal means the filter is wrong (a car does not slide sideways):
     # re-acquired at once instead of refused
     trusted_constraints: tuple[str, ...] = ("nhc",)
+    # divergence: innovation consistency of the GPS aids over their last nis_window
+    # measurements (refused ones included) against the chi-square quantile of
+    # nis_window_probability; a GPS fix refused with the filter to blame (see above) is
+    # taken by inflating P, up to reset_inflation_limit; beyond, the state it measures is
+    # reset to it (the reset ladder, docs/filter.md)
+    nis_window: int = 10
+    nis_window_probability: float = 0.99999
+    reset_inflation_limit: float = 100.0
+    # physical limits of a land vehicle's state: beyond them the estimate has diverged
+    max_speed_mps: float = 90.0
+    max_accel_bias_mps2: float = 2.0
+    max_gyro_bias_radps: float = 0.1
+    # this many resets within full_reset_window_s: re-initialise from the next GPS fix
+    full_reset_after: int = 4
+    full_reset_window_s: float = 30.0
+    # integrity of the poses: "coasting" without a GPS position used for coasting_after_s,
+    # "reset" for reset_hold_s after a reset
+    coasting_after_s: float = 3.0
+    reset_hold_s: float = 2.0
     # process noise extras
     velocity_noise_floor: float = 0.0  # m/s/sqrt(s), added to the accelerometer VRW
     tilt_gyro_bias_walk: float = 1e-4  # rad/s/sqrt(s), random walk of the x/y gyro biases
@@ -132,6 +151,14 @@ class FilterConfig:
             self.compass_error_sigma_deg > 0 and self.compass_error_tau_s > 0
         ):
             raise ValueError("compass_error_sigma_deg and compass_error_tau_s must be > 0")
+        if self.nis_window < 1 or not 0.5 < self.nis_window_probability < 1.0:
+            raise ValueError("nis_window must be >= 1, nis_window_probability in (0.5, 1)")
+        if self.reset_inflation_limit < 1.0 or self.full_reset_after < 1:
+            raise ValueError("reset_inflation_limit must be >= 1, full_reset_after >= 1")
+        if not (self.max_speed_mps > 0 and self.max_accel_bias_mps2 > 0):
+            raise ValueError("max_speed_mps and max_accel_bias_mps2 must be > 0")
+        if not self.max_gyro_bias_radps > 0:
+            raise ValueError("max_gyro_bias_radps must be > 0")
         if not (0.5 < self.gate_probability < 1.0 and 0.5 < self.gps_gate_probability < 1.0):
             raise ValueError("gate probabilities must be in (0.5, 1)")
 

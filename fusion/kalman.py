@@ -43,6 +43,28 @@ def update(P: Matrix, z: Matrix, H: Matrix, R: Matrix, S: Matrix) -> tuple[Matri
     return dx, 0.5 * (P_new + P_new.T)
 
 
+def is_positive_definite(P: Matrix) -> bool:
+    """Symmetric positive definite: a Cholesky factor exists (and every entry is finite)."""
+    if not np.isfinite(P).all():
+        return False
+    try:
+        np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def nearest_positive_definite(P: Matrix, floor: float = 1e-12) -> Matrix:
+    """``P`` symmetrised with its eigenvalues raised to at least ``floor`` times the
+    largest (and ``floor`` absolute): a round-off casualty made usable again."""
+    sym = 0.5 * (P + P.T)
+    values, vectors = np.linalg.eigh(sym)
+    least = max(floor * float(np.max(np.abs(values))), floor)
+    values = np.maximum(values, least)
+    out = (vectors * values) @ vectors.T
+    return np.asarray(0.5 * (out + out.T), dtype=np.float64)
+
+
 def rts_gain(P_post: Matrix, phi: Matrix, P_prior_next: Matrix) -> Matrix:
     """Rauch-Tung-Striebel gain ``C = P_k Phi^T (P_{k+1|k})^-1``."""
     return np.asarray(np.linalg.solve(P_prior_next, phi @ P_post).T, dtype=np.float64)

@@ -20,8 +20,9 @@ d omega_r`` are the negatives (corrections to the measurement): same filter, fli
 from __future__ import annotations
 
 import enum
+import logging
 import math
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -35,6 +36,7 @@ from fusion import kalman, measurements, modelsets
 from fusion.blocks import AutoRegressive, Block, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
+from fusion.integrity import Limits, NisWindow, limits_exceeded
 from fusion.magnetic import declination_deg_at
 from fusion.mounting import rotation_rpy_deg
 from fusion.pose import Integrity, Pose, new_pose
@@ -47,6 +49,9 @@ N, E, VN, VE, PSI = range(5)
 G = 9.80665
 TWO_PI = 2.0 * math.pi
 AR_CACHE_SIZE = 64  # windows' distinct AR tick counts kept (see Navigator._ar_window)
+
+log = logging.getLogger(__name__)
+GPS_KINDS = ("gps-position", "gps-velocity")
 
 MagneticModel = Callable[[float, float, float, int], float]
 """(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg, east positive."""
@@ -162,8 +167,21 @@ class Navigator:
         self._rejections: dict[str, int] = {}
         self._last_gps_used: dict[str, int] = {}  # filter time of the last used fix, by kind
         self.reacquisitions: dict[str, int] = {}  # refused by the gate, used with P inflated
-        self.resets: Counter[str] = Counter()  # state resets by kind (docs/filter.md)
-        self.integrity = Integrity.OK  # of the next pose
+        # divergence checks and the reset ladder (fusion.integrity, docs/filter.md)
+        self.resets: Counter[str] = Counter()  # state resets by kind
+        self.last_reset: str | None = None  # "kind: why" of the latest reset
+        self.covariance_repairs = 0  # P found not positive definite and repaired
+        self._windows = {
+            kind: NisWindow(config.nis_window, config.nis_window_probability) for kind in GPS_KINDS
+        }
+        self._limits = Limits(
+            config.max_speed_mps, config.max_accel_bias_mps2, config.max_gyro_bias_radps
+        )
+        self._max_speed2 = config.max_speed_mps**2
+        self._reset_times: deque[int] = deque()
+        self._last_reset_ns: int | None = None
+        self._reinitialising = False  # after a full reset, until the next start
+        self._fix_velocity: measurements.Measurement | None = None  # of the fix being applied
         self.nis_log: list[NisRecord] = []
         self.epochs: list[Epoch] = []
         # layout is fixed once the IMU kind (3-axis or yaw-only) is known, at the first sample
@@ -244,7 +262,7 @@ class Navigator:
                 at = self._block_at[i]
                 P[axis, axis] += P[at, at]
                 P[axis, at] = P[at, axis] = -P[at, at]
-        return P
+        return 0.5 * (P + P.T)  # an AR block's stationary covariance is symmetric to round-off
 
     # ------------------------------------------------------------------ state access
     @property
@@ -436,6 +454,9 @@ class Navigator:
             psi += TWO_PI
         self.psi = psi
         self._yaw_rate, self._an, self._ae = yaw_rate, an, ae
+        if not self.vn * self.vn + self.ve * self.ve <= self._max_speed2:  # NaN too
+            self._reinitialise("speed", t)
+            return
         win[0] += dt
         win[1] += an * dt
         win[2] += ae * dt
@@ -543,12 +564,12 @@ class Navigator:
         if self._win_count == 0:
             return
         phi, q_index, q_values, ticks = self._window()
-        P = phi @ self.P @ phi.T  # symmetrised at every update (kalman.update)
+        P = phi @ self.P @ phi.T
         P.reshape(-1)[q_index] += q_values  # a new C-ordered array: reshape is a view
         if self._unseen is not None:  # an IMU gap's unmeasured motion (_coast)
             P += self._unseen
             self._unseen = None
-        self.P = P
+        self.P = self._checked(0.5 * (P + P.T))
         xb = self._xb
         for (i, _, rows, part), steps in zip(self._ar_blocks, ticks, strict=True):
             if steps:
@@ -581,10 +602,21 @@ class Navigator:
         limit = self._gate(len(z), gps)
         ok = not (gate and self.config.gating and value > limit)
         inflation = 1.0
+        window = self._windows.get(kind)
+        if window is not None:
+            window.add(value, len(z))
         if not ok and self._reacquire(kind, gps):
             # the prediction is wrong, not the measurement: scale P until the innovation
-            # passes the gate (a fading-memory step), then use the measurement
+            # passes the gate (a fading-memory step), then use the measurement; a GPS aid
+            # needing more than reset_inflation_limit resets what it measures instead
             inflation = kalman.inflation(self.P, z, H, R, limit)
+            if gps and inflation > self.config.reset_inflation_limit:
+                assert self.time_ns is not None
+                self.nis_log.append(NisRecord(self.time_ns, kind, value, len(z), True, inflation))
+                self._rejections[kind] = 0
+                self._last_gps_used[kind] = self.time_ns
+                self._reset_to(kind, z, R, f"inflation {inflation:.3g}")
+                return True
             self.P = self.P * inflation
             S = kalman.innovation(self.P, H, R)
             ok = True
@@ -597,8 +629,14 @@ class Navigator:
             return False
         if gps:
             self._last_gps_used[kind] = self.time_ns
-        dx, self.P = kalman.update(self.P, z, H, R, S)
+        dx, P = kalman.update(self.P, z, H, R, S)
+        self.P = self._checked(P)
+        if self.phase is not RUNNING:  # re-initialised: P was beyond repair
+            return False
         self._set_state(self.state + dx)
+        beyond = limits_exceeded(self._limits, self.vn, self.ve, (self._bax, self._bay), self._bgz)
+        if beyond is not None:
+            self._limit_reset(beyond)
         if self.record and self.epochs:
             last = self.epochs[-1]
             if last.time_ns == self.time_ns:
@@ -662,6 +700,8 @@ class Navigator:
             self.repeated_fixes += 1
             return False
         self._last_fix_ns = fix.stamp.time_ns
+        velocity = self._velocity_measurement(fix, lead)
+        self._fix_velocity = velocity  # a position reset takes the velocity too (_reset_to)
         if self.aids.gps_position:
             predicted = (self.n + self.vn * lead, self.e + self.ve * lead)
             z, H, R = measurements.gps_position(
@@ -672,20 +712,27 @@ class Navigator:
             if self._apply("gps-position", z, H, R):
                 used = True
                 self.last_gps_ns = fix.stamp.time_ns
-        if (
-            self.aids.gps_velocity
-            and fix.vel_n is not None
-            and fix.vel_e is not None
-            and math.hypot(fix.vel_n, fix.vel_e) >= c.gps_velocity_min_speed_mps
-        ):
-            sv = c.gps_velocity_sigma_mps
-            s = sv if sv is not None else (fix.sigma_vel_mps or 0.2)
-            s = max(s if math.isfinite(s) else 0.2, c.gps_velocity_sigma_floor_mps)
-            back = lead - c.gps_velocity_latency_s  # the velocity's own time vs the filter
-            predicted = (self.vn + self._an * back, self.ve + self._ae * back)
-            m = measurements.gps_velocity(self.dim, predicted, (fix.vel_n, fix.vel_e), s)
-            used |= self._apply("gps-velocity", *m)
+        self._fix_velocity = None
+        if self.aids.gps_velocity and velocity is not None and self.phase is RUNNING:
+            speed = math.hypot(fix.vel_n or 0.0, fix.vel_e or 0.0)
+            velocity = self._velocity_measurement(fix, lead)  # after the position's update
+            if velocity is not None and speed >= c.gps_velocity_min_speed_mps:
+                used |= self._apply("gps-velocity", *velocity)
         return used
+
+    def _velocity_measurement(self, fix: GpsFix, lead: float) -> measurements.Measurement | None:
+        """The fix's velocity as a measurement at the filter's time; None without one."""
+        if fix.vel_n is None or fix.vel_e is None:
+            return None
+        if not (math.isfinite(fix.vel_n) and math.isfinite(fix.vel_e)):
+            return None
+        c = self.config
+        sv = c.gps_velocity_sigma_mps
+        s = sv if sv is not None else (fix.sigma_vel_mps or 0.2)
+        s = max(s if math.isfinite(s) else 0.2, c.gps_velocity_sigma_floor_mps)
+        back = lead - c.gps_velocity_latency_s  # the velocity's own time vs the filter
+        predicted = (self.vn + self._an * back, self.ve + self._ae * back)
+        return measurements.gps_velocity(self.dim, predicted, (fix.vel_n, fix.vel_e), s)
 
     def _ask_magnetic_model(self, fix: GpsFix) -> None:
         """The declination at the first fix, asked once: a refusal (a ValueError, such as
@@ -922,15 +969,189 @@ class Navigator:
 
     def _start(self, t: int) -> None:
         self.phase = RUNNING
+        self._reinitialising = False
         if self.time_ns is None or t > self.time_ns:
             self.time_ns = t
 
+    # ------------------------------------------------------------------ resets
+    def _checked(self, P: Matrix) -> Matrix:
+        """``P`` if positive definite, else its nearest positive definite (counted); a
+        non-finite one cannot be repaired: the filter re-initialises."""
+        if kalman.is_positive_definite(P):
+            return P
+        if not np.isfinite(P).all():
+            self.P = P
+            self._reinitialise("covariance not finite")
+            return self.P
+        self.covariance_repairs += 1
+        return kalman.nearest_positive_definite(P)
+
+    def _counted_reset(self, kind: str, why: str) -> None:
+        assert self.time_ns is not None
+        self.resets[kind] += 1
+        self.last_reset = f"{kind}: {why}"
+        self._last_reset_ns = self.time_ns
+        log.warning("filter reset (%s): %s", kind, why)
+
+    def _isolate(self, rows: tuple[int, ...], variances: tuple[float, ...]) -> None:
+        """P with ``rows`` made independent of the rest, with these variances."""
+        P = self.P.copy()
+        for i, var in zip(rows, variances, strict=True):
+            P[i, :] = 0.0
+            P[:, i] = 0.0
+            P[i, i] = var
+        self.P = P
+
+    def _reset_to(self, kind: str, z: Matrix, R: Matrix, why: str) -> None:
+        """Rung 1 and 2 of the ladder: the position or the velocity (and then the heading,
+        from the GPS course) set to the measurement's, their covariance to its."""
+        self._flush()
+        x = self.state
+        if kind == "gps-position":
+            x[N] += z[0]
+            x[E] += z[1]
+            self._set_state(x)
+            self._isolate((N, E), (R[0, 0], R[1, 1]))
+            for axis, name in ((N, "gps_north"), (E, "gps_east")):
+                i = self._error_blocks.get(name)
+                if i is not None:  # the fix carries its correlated error (_initial_covariance)
+                    at = self._block_at[i]
+                    self.P[axis, axis] += self.P[at, at]
+                    self.P[axis, at] = self.P[at, axis] = -self.P[at, at]
+            self._counted_reset("position", why)
+            velocity = self._fix_velocity  # PX4's order: the velocity with the position
+            if velocity is not None:
+                self._reset_velocity(velocity.z, velocity.R, "with the position")
+        else:
+            self._reset_velocity(z, R, why)
+        self._windows[kind].clear()
+        self._rejections[kind] = 0
+        self._storm_check()
+
+    def _reset_velocity(self, z: Matrix, R: Matrix, why: str) -> None:
+        x = self.state
+        x[VN] += z[0]
+        x[VE] += z[1]
+        self._set_state(x)
+        self._isolate((VN, VE), (R[0, 0], R[1, 1]))
+        self._counted_reset("velocity", why)
+        self._windows["gps-velocity"].clear()
+        self._heading_from_course(math.sqrt(R[0, 0]))
+
+    def _heading_from_course(self, sigma_v: float) -> None:
+        """Rung 2: the heading to the GPS course (the reset velocity's direction) when fast
+        enough to have one and far from it; not when the filter has the car reversing."""
+        speed = math.hypot(self.vn, self.ve)
+        if speed < self.config.heading_init_speed_mps:
+            return
+        course = math.atan2(self.ve, self.vn)
+        off = abs(wrap(course - self.psi))
+        sigma = max(sigma_v / speed, math.radians(2.0))
+        if off < max(3.0 * math.sqrt(max(self.P[PSI, PSI], 0.0)), math.radians(10.0)):
+            return
+        if off > math.radians(150.0):  # backwards: reversing, not a wrong heading
+            return
+        self.psi = course
+        self._isolate((PSI,), (sigma * sigma,))
+        self._counted_reset("heading", f"{math.degrees(off):.0f} deg off the GPS course")
+
+    def _limit_reset(self, beyond: str) -> None:
+        """A bias estimate beyond any MEMS part's: the bias blocks back to their start; a
+        speed beyond a land vehicle's: the full re-initialisation."""
+        if beyond == "speed":
+            assert self.time_ns is not None
+            self._reinitialise("speed", self.time_ns)
+            return
+        self._xb[:] = 0.0
+        self._refresh_biases()
+        nav = self._block_at[0]
+        P = self.P.copy()
+        P[nav:, :] = 0.0
+        P[:, nav:] = 0.0
+        for at, (_, block) in zip(self._block_at, self.blocks, strict=True):
+            P[at : at + block.size, at : at + block.size] = block.initial_covariance()
+        self.P = P
+        self._counted_reset("bias", f"{beyond} beyond its limit")
+        self._storm_check()
+
+    def _storm_check(self) -> None:
+        """Rung 3: resets crowding into full_reset_window_s mean the state is lost."""
+        assert self.time_ns is not None
+        c = self.config
+        times = self._reset_times
+        if self.last_reset is not None and not self.last_reset.startswith("position"):
+            times.append(self.time_ns)  # (a position reset alone is following the GPS)
+        while times and times[0] < self.time_ns - c.full_reset_window_s * 1e9:
+            times.popleft()
+        if len(times) >= c.full_reset_after:
+            self._reinitialise(f"{len(times)} resets in {c.full_reset_window_s:g} s", self.time_ns)
+
+    def _reinitialise(self, why: str, t: int | None = None) -> None:
+        """Rung 3: back to waiting for a heading, as after the static start: the biases and
+        P at their start values, the position and velocity from the next GPS fix, the
+        heading from its course (or the compass).  Poses meanwhile are ``invalid``."""
+        if t is not None:
+            self.time_ns = t
+        finite = all(math.isfinite(v) for v in (self.n, self.e, self.psi))
+        if not finite:
+            self.n = self.e = self.psi = 0.0
+        self.vn = self.ve = 0.0
+        if not all(math.isfinite(v) for v in (self.roll, self.pitch, self.b_gx, self.b_gy)):
+            self.roll = self.pitch = self.b_gx = self.b_gy = 0.0
+        self._xb[:] = 0.0
+        self._refresh_biases()
+        self._win = [0.0] * 9
+        self._win_count = 0
+        self._unseen = None
+        self.P = self._initial_covariance()
+        self.P[PSI, PSI] = math.pi**2
+        self._ar_t0_ns = self.time_ns or 0
+        self._ar_ticks = [0] * len(self.blocks)
+        for window in self._windows.values():
+            window.clear()
+        self._rejections.clear()
+        self._last_gps_used.clear()
+        self._reset_times.clear()
+        self.phase = WAIT_HEADING
+        self._reinitialising = True
+        self._counted_reset("full", why)
+
+    @property
+    def integrity(self) -> Integrity:
+        """Of the current state (see fusion.pose.Integrity)."""
+        if self.phase is not RUNNING or self.time_ns is None:
+            return Integrity.INVALID
+        c = self.config
+        t = self.time_ns
+        if self._last_reset_ns is not None and t - self._last_reset_ns < c.reset_hold_s * 1e9:
+            return Integrity.RESET
+        if any(w.inconsistent for w in self._windows.values()):
+            return Integrity.DEGRADED
+        if self.last_gps_ns is None or t - self.last_gps_ns > c.coasting_after_s * 1e9:
+            return Integrity.COASTING
+        return Integrity.OK
+
     # ------------------------------------------------------------------ output
     def pose(self) -> Pose | None:
-        if self.phase is not RUNNING or self.origin is None or self.time_ns is None:
+        """The latest state; None before the start.  After a full reset, until the filter
+        runs again, the last fix's position with integrity ``invalid``.  The position and
+        velocity sigmas are the covariance's times the square root of their GPS aid's
+        recent NIS per degree of freedom where that is above 1 (the errors the fixes show)."""
+        running = self.phase is RUNNING or self._reinitialising
+        if not running or self.origin is None or self.time_ns is None:
             return None
-        lat, lon = from_ne(self.n, self.e, *self.origin)
         P = self.P
+        variances = (P[N, N], P[E, E], P[VN, VN], P[VE, VE], P[PSI, PSI])
+        values = (self.n, self.e, self.vn, self.ve, self.psi)
+        # written so that NaN fails: a variance must be positive and finite
+        if not (all(0.0 < v < math.inf for v in variances) and math.isfinite(sum(values))):
+            self._reinitialise("the pose is not finite")
+            P = self.P
+            variances = (P[N, N], P[E, E], P[VN, VN], P[VE, VE], P[PSI, PSI])
+        lat, lon = from_ne(self.n, self.e, *self.origin)
+        k_pos = math.sqrt(self._windows["gps-position"].ratio)
+        k_vel = math.sqrt(self._windows["gps-velocity"].ratio)
+        var_n, var_e, var_vn, var_ve, var_psi = variances
         age = None if self.last_gps_ns is None else (self.time_ns - self.last_gps_ns) * 1e-9
         return new_pose(
             time_ns=self.time_ns,
@@ -941,11 +1162,11 @@ class Navigator:
             vel_n=self.vn,
             vel_e=self.ve,
             heading_rad=self.psi % TWO_PI,
-            sigma_north_m=math.sqrt(P[N, N]),
-            sigma_east_m=math.sqrt(P[E, E]),
-            sigma_vel_n=math.sqrt(P[VN, VN]),
-            sigma_vel_e=math.sqrt(P[VE, VE]),
-            sigma_heading_rad=math.sqrt(P[PSI, PSI]),
+            sigma_north_m=math.sqrt(var_n) * k_pos,
+            sigma_east_m=math.sqrt(var_e) * k_pos,
+            sigma_vel_n=math.sqrt(var_vn) * k_vel,
+            sigma_vel_e=math.sqrt(var_ve) * k_vel,
+            sigma_heading_rad=math.sqrt(var_psi),
             model_set=self.config.model_set,
             gps_age_s=age,
             time_quality=self._quality,

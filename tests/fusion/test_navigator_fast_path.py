@@ -1,10 +1,10 @@
 """The navigator's hot path against its previous, plainer implementation: same floats.
 
 ``ReferenceNavigator`` keeps the per-sample code as it was before the speed work (dense
-per-window Phi and AR blocks written by slices, attribute-by-attribute mechanisation, the
-frozen ``Pose`` constructor); both filters see the same records and must produce the very
-same poses, covariances, NIS records and smoother epochs (compared by ``repr``/bytes, so
-even the sign of a zero counts).
+per-window Phi and AR blocks written by slices, attribute-by-attribute mechanisation; the
+pose, with its integrity and sigma inflation, is the navigator's own); both filters see the
+same records and must produce the very same poses, covariances, NIS records and smoother
+epochs (compared by ``repr``/bytes, so even the sign of a zero counts).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from fusion import kalman, models, offline
 from fusion import navigator as navigator_module
 from fusion.blocks import AutoRegressive, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
-from fusion.geodesy import from_ne, wrap
+from fusion.geodesy import wrap
 from fusion.navigator import Navigator, Phase
 from fusion.pose import Integrity, Pose, new_pose
 from replay.sim.sensors import SimulatedDrive, simulate_drive
@@ -168,7 +168,7 @@ class ReferenceNavigator(Navigator):
         P.flat[self._q_index] += q_values
         for s, qb in ar_noise:
             P[s, s] += qb
-        self.P = P
+        self.P = self._checked(0.5 * (P + P.T))  # symmetric, positive definite
         base = self._block_at[0]
         xb = self._xb
         for (i, at, ar), steps in zip(self._ar_blocks, ticks, strict=True):  # type: ignore[misc]
@@ -203,22 +203,6 @@ class ReferenceNavigator(Navigator):
         self._bax = float(self._xb[self._block_at[0] - base])
         self._bay = float(self._xb[self._block_at[1] - base])
         self._bgz = float(self._xb[self._block_at[2] - base])
-
-    def pose(self) -> Pose | None:
-        if self.phase is not Phase.RUNNING or self.origin is None or self.time_ns is None:
-            return None
-        lat, lon = from_ne(self.n, self.e, *self.origin)
-        P = self.P
-        age = None if self.last_gps_ns is None else (self.time_ns - self.last_gps_ns) * 1e-9
-        return Pose(
-            time_ns=self.time_ns, lat_rad=lat, lon_rad=lon, north_m=self.n, east_m=self.e,
-            vel_n=self.vn, vel_e=self.ve, heading_rad=self.psi % (2 * math.pi),
-            sigma_north_m=math.sqrt(P[0, 0]), sigma_east_m=math.sqrt(P[1, 1]),
-            sigma_vel_n=math.sqrt(P[2, 2]), sigma_vel_e=math.sqrt(P[3, 3]),
-            sigma_heading_rad=math.sqrt(P[4, 4]), model_set=self.config.model_set,
-            gps_age_s=age, time_quality=self._quality,
-            origin_lat_rad=self.origin[0], origin_lon_rad=self.origin[1],
-        )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
