@@ -6,6 +6,7 @@ Examples::
     memsnav simulate -o paper.mcap --runs 10            # paper-run01.mcap ... paper-run10.mcap
     memsnav simulate -o static.mcap --scenario static --duration 3600
     memsnav simulate -o loop.mcap --scenario my-route.toml --gps sirf --gps-outage 120:180
+    memsnav simulate -o city.mcap --scenario city --runs 20   # hard: consumer IMU, faults
 
 With ``--runs N`` run k (1..N) uses seed ``SEED + k - 1`` and goes to
 ``<stem>-runKK<suffix>`` (two digits, more for N >= 100); with one run the
@@ -33,11 +34,19 @@ from replay.sim.devices import (
     DEFAULT_PORTS,
     SIRF_GPS_PORT,
     LinkOverloadedError,
+    PortSpec,
     device_streams,
 )
-from replay.sim.sensors import BodyMotion, simulate_drive
+from replay.sim.scenarios import (
+    HARD_DURATION_S,
+    HARD_SCENARIOS,
+    SCENARIOS,
+    SimSetup,
+    setup,
+    simulate,
+)
+from replay.sim.sensors import BodyMotion
 from replay.sim.to_mcap import write_drive_mcap
-from replay.sim.trajectory import SCENARIOS, scenario
 from replay.workers import ignore_interrupts, pool_context
 
 
@@ -47,7 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--scenario",
         default="paper",
         metavar="NAME",
-        help=f"{', '.join(SCENARIOS)}, or a route .toml file (default %(default)s)",
+        help=f"{', '.join(SCENARIOS)}, or a route .toml file (default %(default)s; "
+        f"hard ones: {', '.join(HARD_SCENARIOS)}: see docs/simulator.md)",
     )
     parser.add_argument("--seed", type=int, default=0, metavar="N")
     parser.add_argument("--runs", type=int, default=1, metavar="N", help="N drives, seeds SEED..")
@@ -55,9 +65,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--duration",
         type=float,
         metavar="S",
-        help="driving time of the paper scenario / length of the static one (default 600)",
+        help="driving time of the paper scenario / length of the static one (default 600) / "
+        f"driving time of a hard scenario (default {HARD_DURATION_S:g})",
     )
-    parser.add_argument("--imu-rate", type=float, default=20.0, metavar="HZ")
+    parser.add_argument(
+        "--imu-rate", type=float, metavar="HZ", help="default: the scenario's (20, hard: 100)"
+    )
+    parser.add_argument(
+        "--gps-rate", type=float, metavar="HZ", help="default: the scenario's (1, hard: 4)"
+    )
     parser.add_argument(
         "--imu-baud",
         type=int,
@@ -68,9 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gps", choices=("nmea", "sirf"), default="nmea", help="GPS output")
     parser.add_argument(
         "--sensor-model",
-        default="rga300ca-paper",
         metavar="NAME|FILE",
-        help="shipped model name or sensor-model TOML (default %(default)s)",
+        help="shipped model name or sensor-model TOML (default: the scenario's, "
+        "rga300ca-paper; hard scenarios icm45686-drive0708)",
     )
     parser.add_argument(
         "--gps-outage",
@@ -95,13 +111,14 @@ class RunSpec:
     scenario: str
     seed: int
     duration_s: float | None
-    imu_rate_hz: float
+    imu_rate_hz: float | None  # None: the scenario's
     imu_baud: int
     gps: str
-    sensor_model: str
+    sensor_model: str | None  # None: the scenario's
     outages: tuple[tuple[float, float], ...]
     drift_ppm: float
     body_motion: bool = False
+    gps_rate_hz: float | None = None  # None: the scenario's
 
 
 def run_paths(output: str, runs: int) -> list[str]:
@@ -116,26 +133,35 @@ def run_paths(output: str, runs: int) -> list[str]:
     ]
 
 
+# the consumer IMU of the hard scenarios goes out as DMU-scaled packets (all six axes)
+CONSUMER_IMU_OPTIONS = {"variant": "dmu-scaled", "rate_range_dps": 250.0, "g_range": 4.0}
+
+
 def simulate_one(spec: RunSpec) -> dict[str, Any]:
-    traj = scenario(spec.scenario, spec.seed, duration_s=spec.duration_s)
-    model = load_sensor_model(spec.sensor_model)
+    sim = setup(spec.scenario, spec.seed, duration_s=spec.duration_s)
+    traj = sim.trajectory
+    model_name = sim.sensor_model if spec.sensor_model is None else spec.sensor_model
+    model = load_sensor_model(model_name)
     clock = HostClock(utc0_ns=traj.start_utc_ns, drift_ppm=spec.drift_ppm)
-    drive = simulate_drive(
-        traj,
+    drive = simulate(
+        sim,
         model,
         spec.seed,
-        imu_rate_hz=spec.imu_rate_hz,
-        gps_outages=spec.outages,
         clock=clock,
+        imu_rate_hz=spec.imu_rate_hz,
+        gps_rate_hz=spec.gps_rate_hz,
+        extra_outages=spec.outages,
         body_motion=BodyMotion() if spec.body_motion else None,
     )
-    ports = dict(DEFAULT_PORTS)
-    ports["imu"] = dataclasses.replace(ports["imu"], baud=spec.imu_baud)
-    if spec.gps == "sirf":
-        ports["gps"] = SIRF_GPS_PORT
-    streams = device_streams(drive, ports)
+    streams = device_streams(drive, ports_for(sim, spec))
     Path(spec.path).parent.mkdir(parents=True, exist_ok=True)
-    summary = write_drive_mcap(spec.path, streams, scenario=spec.scenario)
+    summary = write_drive_mcap(
+        spec.path,
+        streams,
+        scenario=spec.scenario,
+        filter_sensor_model=sim.sensor_model,  # the filter's; --sensor-model is the truth's
+        extra_metadata={"scenario": scenario_metadata(sim)},
+    )
     return {
         "path": summary["path"],
         "scenario": spec.scenario,
@@ -144,6 +170,42 @@ def simulate_one(spec: RunSpec) -> dict[str, Any]:
         "samples": summary["samples"],
         "pps_edges": summary["pps_edges"],
         "truth": summary["truth"],
+    }
+
+
+def ports_for(sim: SimSetup, spec: RunSpec) -> dict[str, PortSpec]:
+    """The device ports of a scenario (the hard ones: DMU packets, SiRF binary, no compass)."""
+    ports = dict(DEFAULT_PORTS)
+    imu = ports["imu"]
+    if sim.imu == "consumer":
+        imu = dataclasses.replace(imu, options=CONSUMER_IMU_OPTIONS)
+    ports["imu"] = dataclasses.replace(imu, baud=spec.imu_baud)
+    if spec.gps == "sirf" or sim.imu == "consumer":  # SiRF binary carries the stated sigma
+        ports["gps"] = SIRF_GPS_PORT
+    if not sim.compass:
+        del ports["compass"]
+    return ports
+
+
+def scenario_metadata(sim: SimSetup) -> dict[str, str]:
+    """What was drawn for this seed, for the ``scenario`` metadata record."""
+    return {
+        "name": sim.name,
+        "features": ",".join(sim.features),
+        "imu": sim.imu,
+        "gps_rate_hz": f"{sim.gps_rate_hz:g}",
+        "gps_reported_sigma_m": repr(sim.gps_model.reported_sigma_m),
+        "compass": str(sim.compass).lower(),
+        "gps_outages": ";".join(f"{a:.1f}:{b:.1f}" for a, b in sim.gps_outages),
+        "gps_jumps": ";".join(
+            f"{j.start_s:.1f}+{j.fixes}:{j.north_m:.1f},{j.east_m:.1f}" for j in sim.gps_jumps
+        ),
+        "imu_gaps": ";".join(f"{a:.2f}:{b:.2f}" for a, b in sim.imu_gaps),
+        "imu_time_offset_s": f"{sim.imu_time_offset_s:.4f}",
+        "mounting_error_rpy_deg": ",".join(f"{a:.3f}" for a in sim.mounting_error_rpy_deg),
+        "vibration": repr(sim.vibration) if sim.vibration else "",
+        "body_motion": repr(sim.body_motion) if sim.body_motion else "",
+        "imu_repeat_share": f"{sim.imu_repeat_share:g}",
     }
 
 
@@ -162,7 +224,8 @@ def run(args: argparse.Namespace) -> int:
     problems = [
         ("--runs must be >= 1", args.runs < 1),
         ("--duration must be > 0", duration is not None and not duration > 0),  # 0: "unset"
-        ("--imu-rate must be > 0", not args.imu_rate > 0),
+        ("--imu-rate must be > 0", args.imu_rate is not None and not args.imu_rate > 0),
+        ("--gps-rate must be > 0", args.gps_rate is not None and not args.gps_rate > 0),
         ("--duration must be finite", duration is not None and not math.isfinite(duration)),
         ("--imu-baud must be > 0", args.imu_baud <= 0),
         ("--drift-ppm must be finite", not math.isfinite(args.drift_ppm)),
@@ -186,12 +249,14 @@ def run(args: argparse.Namespace) -> int:
             outages=outages,
             drift_ppm=args.drift_ppm,
             body_motion=args.body_motion,
+            gps_rate_hz=args.gps_rate,
         )
         for k, path in enumerate(run_paths(args.output, args.runs))
     ]
     try:
-        scenario(args.scenario, args.seed, duration_s=5.0)  # a bad name fails before any work
-        load_sensor_model(args.sensor_model)
+        setup(args.scenario, args.seed, duration_s=5.0)  # a bad name fails before any work
+        if args.sensor_model is not None:
+            load_sensor_model(args.sensor_model)
     except (ValueError, OSError) as exc:
         print(f"memsnav simulate: {exc}", file=sys.stderr)
         return 2

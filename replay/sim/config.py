@@ -38,6 +38,21 @@ def compass_error_sigma_deg(drive: SimulatedDrive) -> float:
     return math.sqrt(deviation2 + cm.gm_sigma_deg**2)
 
 
+def filter_table(drive: SimulatedDrive) -> dict[str, float]:
+    """The ``[filter]`` table of the simulated vehicle: the declination the compass was
+    simulated with, and the GPS's and compass's time-correlated errors as simulated (model
+    set full gives them states; the paper's sets take both as white)."""
+    gps, compass = drive.gps_model, compass_error_sigma_deg(drive)
+    table = {"declination_deg": round(math.degrees(drive.declination_rad), 6)}
+    if gps.horizontal_sigma_m > 0 and gps.correlation_time_s > 0:
+        table["gps_error_sigma_m"] = gps.horizontal_sigma_m
+        table["gps_error_tau_s"] = gps.correlation_time_s
+    if compass > 0 and drive.compass_model.gm_correlation_time_s > 0:
+        table["compass_error_sigma_deg"] = round(compass, 3)
+        table["compass_error_tau_s"] = drive.compass_model.gm_correlation_time_s
+    return table
+
+
 def _toml(value: object) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -96,25 +111,8 @@ def daemon_config_text(
     ]
     if pps_path:
         lines.append(f"path = {_toml(pps_path)}")
-    drive = streams.drive
-    gps, compass = drive.gps_model, compass_error_sigma_deg(drive)
-    lines += [
-        "",
-        "[filter]",
-        f"declination_deg = {_toml(round(math.degrees(drive.declination_rad), 6))}",
-    ]
-    # the GPS's and compass's time-correlated errors, as simulated (model set full gives
-    # them states; the paper's sets take both as white)
-    if gps.horizontal_sigma_m > 0 and gps.correlation_time_s > 0:
-        lines += [
-            f"gps_error_sigma_m = {_toml(gps.horizontal_sigma_m)}",
-            f"gps_error_tau_s = {_toml(gps.correlation_time_s)}",
-        ]
-    if compass > 0 and drive.compass_model.gm_correlation_time_s > 0:
-        lines += [
-            f"compass_error_sigma_deg = {_toml(round(compass, 3))}",
-            f"compass_error_tau_s = {_toml(drive.compass_model.gm_correlation_time_s)}",
-        ]
+    lines += ["", "[filter]"]
+    lines += [f"{key} = {_toml(value)}" for key, value in filter_table(streams.drive).items()]
     lines.append("")
     text = "\n".join(lines)
     return text + ("\n" + extra.strip() + "\n" if extra.strip() else "")

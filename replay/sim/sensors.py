@@ -68,8 +68,10 @@ from drivers.records import (
 )
 from fusion.magnetic import declination_deg_at
 from fusion.models import load_default
+from fusion.mounting import Rotation, rotation_rpy_deg
 from fusion.sensor_model import KINDS, AxisModel, SensorModel, SensorModelError
 from replay.sim.clock import NS, HostClock, PpsModel, pps_edges
+from replay.sim.imu_errors import ImuErrorTerm
 from replay.sim.trajectory import Trajectory, TrajectorySample
 
 FloatArray = npt.NDArray[np.float64]
@@ -98,6 +100,36 @@ class GpsModel:
     num_sats: int = 8
     hdop: float = 1.1
     output_latency_s: float = 0.35  # epoch -> last byte of the cycle on the wire (approx.)
+    # the 1-sigma a receiver states with each fix (SiRF EHPE, RTKLIB sd); None: states none
+    reported_sigma_m: float | None = None
+    reported_velocity_sigma_mps: float | None = None
+
+
+# an RTK receiver (u-blox X20 class, RTKLIB fixed solution, as drive0708's truth): cm-level,
+# and it says so (drive0708-part1: median sd 0.014 m)
+RTK_GPS = GpsModel(
+    horizontal_sigma_m=0.01,
+    correlation_time_s=30.0,
+    white_sigma_m=0.01,
+    vertical_sigma_m=0.02,
+    velocity_sigma_mps=0.02,
+    num_sats=20,
+    hdop=0.6,
+    output_latency_s=0.137,
+    reported_sigma_m=0.014,
+    reported_velocity_sigma_mps=0.02,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class GpsJump:
+    """A multipath jump: ``fixes`` fixes from ``start_s`` on are off by (north, east) m,
+    with the receiver's usual stated sigma (it does not know)."""
+
+    start_s: float
+    fixes: int
+    north_m: float
+    east_m: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -186,6 +218,13 @@ def simulate_drive(
     kind_override: str | None = None,
     body_motion: BodyMotion | None = None,
     pps_during_outages: bool = False,
+    gyro_xy: bool = False,
+    mounting_error_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    imu_time_offset_s: float = 0.0,
+    imu_gaps: Sequence[tuple[float, float]] = (),
+    imu_error_terms: Sequence[ImuErrorTerm] = (),
+    gps_jumps: Sequence[GpsJump] = (),
+    imu_repeat_share: float = 0.0,
 ) -> SimulatedDrive:
     """Simulate the three devices on ``trajectory`` (see the module docstring).
 
@@ -199,6 +238,17 @@ def simulate_drive(
     ``body_motion``: body pitch/roll and ground slope (None: a level, rigid vehicle).
     ``pps_during_outages``: a receiver without a fix keeps pulsing (False: the
     pulse stops with the fix, as receivers that gate 1PPS on a valid fix do).
+    ``gyro_xy``: a 3-axis gyro (roll and pitch rates too: a consumer 6-axis IMU).
+    ``mounting_error_rpy_deg``: the sensor's axes turned against the body's (Z-Y-X, as
+    ``[filter] mounting_rpy_deg``), a mounting the filter is not told.
+    ``imu_time_offset_s``: every IMU stamp this much later than the measurement (a
+    negative value: earlier); the filter is not told.
+    ``imu_gaps``: (start_s, end_s) with no IMU samples (a USB hiccup, a full buffer).
+    ``imu_error_terms``: extra error processes per axis (:mod:`replay.sim.imu_errors`).
+    ``gps_jumps``: multipath jumps of the reported position.
+    ``imu_repeat_share``: this share of IMU samples repeats the previous sample's values
+    under its own stamp (a logger that re-sends a stale register: drive0708-part1 has
+    about 2 %).
     """
     if sensor_model is None:
         sensor_model = load_default("rga300ca-paper")
@@ -216,30 +266,36 @@ def simulate_drive(
     # --- IMU ------------------------------------------------------------------------------
     imu_dt = 1.0 / (imu_rate_hz * (1.0 + imu_clock_ppm * 1e-6))
     imu_t = np.arange(0.013, trajectory.duration_s, imu_dt)  # first sample 13 ms in
+    for gap_start, gap_end in imu_gaps:
+        imu_t = imu_t[(imu_t < gap_start) | (imu_t >= gap_end)]
     k = trajectory.sample(imu_t)
     attitude = _BodyAttitude(trajectory, body_motion, seed)
-    pitch, roll, pitch_rate = attitude.at(imu_t)
-    true = _specific_force_and_yaw_rate(k, pitch, roll, pitch_rate, gravity_mps2)
-    if earth_rate:
+    true = _specific_force_and_rates(k, attitude.at(imu_t), gravity_mps2)
+    if earth_rate:  # the Earth's rotation seen by a level body
+        true["gyro_x"] = true["gyro_x"] + OMEGA_IE * math.cos(lat0) * np.cos(k.heading_rad)
+        true["gyro_y"] = true["gyro_y"] - OMEGA_IE * math.cos(lat0) * np.sin(k.heading_rad)
         true["gyro_z"] = true["gyro_z"] - OMEGA_IE * math.sin(lat0)
+    if any(mounting_error_rpy_deg):
+        true = _into_sensor_axes(true, rotation_rpy_deg(mounting_error_rpy_deg))
+    axes = _IMU_AXES if gyro_xy else _IMU_AXES_YAW_ONLY
     measured: dict[str, FloatArray] = {}
     errors: dict[str, FloatArray] = {}
     turn_on: dict[str, float] = {}
-    for name in ("accel_x", "accel_y", "accel_z", "gyro_z"):
+    for name in axes:
         axis = sensor_model.axes.get(name)
-        if axis is None:
-            measured[name] = true[name].copy()
-            errors[name] = np.zeros_like(imu_t)
-            continue
-        if kind_override is not None:
-            axis = _with_kind(axis, kind_override)
-        turn_on[name] = float(rng.normal(0.0, axis.bias_sigma)) if axis.bias_sigma > 0 else 0.0
-        err = (
-            axis.scale_factor * true[name]
-            + axis.bias
-            + turn_on[name]
-            + axis_noise(axis, len(imu_t), imu_rate_hz, rng)
-        )
+        err = np.zeros_like(imu_t)
+        if axis is not None:
+            if kind_override is not None:
+                axis = _with_kind(axis, kind_override)
+            turn_on[name] = float(rng.normal(0.0, axis.bias_sigma)) if axis.bias_sigma > 0 else 0.0
+            err = (
+                axis.scale_factor * true[name]
+                + axis.bias
+                + turn_on[name]
+                + axis_noise(axis, len(imu_t), imu_rate_hz, rng)
+            )
+        for term in imu_error_terms:
+            err = err + term.sample(name, imu_t, k.speed_mps, rng)
         errors[name] = err
         value = true[name] + err
         if quantisation is not None:
@@ -250,14 +306,22 @@ def simulate_drive(
             )
             value = np.round(value / lsb) * lsb
         measured[name] = value
-    imu_time_ns = start + np.round(imu_t * NS).astype(np.int64)
-    imu_arrival = clock.host_ns_array(imu_time_ns + round(imu_latency_s * NS))
+    if imu_repeat_share > 0 and len(imu_t) > 1:
+        stale = np.nonzero(rng.random(len(imu_t) - 1) < imu_repeat_share)[0] + 1
+        for name in axes:
+            measured[name][stale] = measured[name][stale - 1]
+    imu_t_stamped = imu_t + imu_time_offset_s
+    imu_time_ns = start + np.round(imu_t_stamped * NS).astype(np.int64)
+    measured_ns = start + np.round(imu_t * NS).astype(np.int64)
+    imu_arrival = clock.host_ns_array(measured_ns + round(imu_latency_s * NS))
     imu: list[ImuSample] = []
     for i in range(len(imu_t)):
         imu.append(
             ImuSample(
                 stamp=_stamp(int(imu_arrival[i]), int(imu_time_ns[i])),
                 variant=ImuVariant.SIMULATED,
+                gyro_x=float(measured["gyro_x"][i]) if gyro_xy else None,
+                gyro_y=float(measured["gyro_y"][i]) if gyro_xy else None,
                 gyro_z=float(measured["gyro_z"][i]),
                 accel_x=float(measured["accel_x"][i]),
                 accel_y=float(measured["accel_y"][i]),
@@ -276,6 +340,9 @@ def simulate_drive(
     err_ne = np.column_stack(
         [gauss_markov(len(fix_t), gm.horizontal_sigma_m, phi, rng) for _ in range(2)]
     ) + rng.normal(0.0, gm.white_sigma_m, (len(fix_t), 2))
+    for jump in gps_jumps:
+        first_jumped = int(np.searchsorted(fix_t, jump.start_s))
+        err_ne[first_jumped : first_jumped + jump.fixes] += (jump.north_m, jump.east_m)
     err_d = gauss_markov(len(fix_t), gm.vertical_sigma_m, phi, rng)
     err_v = rng.normal(0.0, gm.velocity_sigma_mps, (len(fix_t), 2))
     gps_arrival = clock.host_ns_array(fix_ns + round(gm.output_latency_s * NS))
@@ -322,6 +389,9 @@ def simulate_drive(
                 hdop=gm.hdop,
                 gps_week=week,
                 gps_tow_s=tow,
+                sigma_n_m=gm.reported_sigma_m,
+                sigma_e_m=gm.reported_sigma_m,
+                sigma_vel_mps=gm.reported_velocity_sigma_mps,
             )
         )
 
@@ -337,7 +407,7 @@ def simulate_drive(
     slow = gauss_markov(len(c_t), math.radians(cm.gm_sigma_deg), c_phi, rng)
     white = rng.normal(0.0, math.radians(cm.white_sigma_deg), len(c_t))
     tilt = rng.normal(0.0, math.radians(cm.tilt_sigma_deg), (len(c_t), 2))
-    c_pitch, c_roll, _ = attitude.at(c_t)
+    c_pitch, c_roll, _, _ = attitude.at(c_t)
     tilt += np.column_stack((c_pitch, c_roll))  # the HMR3300 reports its own tilt
     magnetic = h - math.radians(declination_deg) + deviation + slow + white
     heading_deg = _quantise(np.degrees(magnetic) % 360.0, cm.resolution_deg) % 360.0
@@ -442,35 +512,55 @@ class _BodyAttitude:
                 -np.arctan(right) - math.radians(motion.roll_per_accel_deg) * g.accel_lat_mps2
             )
         self.pitch_rate = np.gradient(self.pitch, self.t)
+        self.roll_rate = np.gradient(self.roll, self.t)
 
-    def at(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def at(self, t_s: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Pitch, roll, pitch rate and roll rate at ``t_s``."""
         return (
             np.interp(t_s, self.t, self.pitch),
             np.interp(t_s, self.t, self.roll),
             np.interp(t_s, self.t, self.pitch_rate),
+            np.interp(t_s, self.t, self.roll_rate),
         )
 
 
-def _specific_force_and_yaw_rate(
+def _specific_force_and_rates(
     k: TrajectorySample,
-    pitch: FloatArray,
-    roll: FloatArray,
-    pitch_rate: FloatArray,
+    attitude: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
     gravity: float,
 ) -> dict[str, FloatArray]:
     """What the body-fixed sensors feel (forward-right-down) for a body pitched and rolled
-    on a vehicle moving on the level: f_b = C_bh (a_h - g_h), C_bh = R1(roll) R2(pitch)."""
+    on a vehicle moving on the level: f_b = C_bh (a_h - g_h), C_bh = R1(roll) R2(pitch);
+    the body rates from the Euler rates (Z-Y-X).  ``attitude``: pitch, roll and their rates."""
+    pitch, roll, pitch_rate, roll_rate = attitude
     ax, ay = k.accel_fwd_mps2, k.accel_lat_mps2
     cp, sp, cr, sr = np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
     f1 = ax * cp + gravity * sp
     f3 = ax * sp - gravity * cp
+    yaw_rate = k.yaw_rate_rps
     return {
         "accel_x": f1,
         "accel_y": cr * ay + sr * f3,
         "accel_z": -sr * ay + cr * f3,
-        # body z rate from the Euler rates (roll rate does not project on z)
-        "gyro_z": k.yaw_rate_rps * cr * cp - pitch_rate * sr,
+        "gyro_x": roll_rate - yaw_rate * sp,
+        "gyro_y": pitch_rate * cr + yaw_rate * cp * sr,
+        "gyro_z": yaw_rate * cr * cp - pitch_rate * sr,
     }
+
+
+_IMU_AXES = ("accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")
+_IMU_AXES_YAW_ONLY = ("accel_x", "accel_y", "accel_z", "gyro_z")  # the RGA300CA's
+
+
+def _into_sensor_axes(body: dict[str, FloatArray], c_bs: Rotation) -> dict[str, FloatArray]:
+    """Body-frame force and rates seen by a sensor whose axes are turned by ``c_bs``
+    (``v_body = C v_sensor``, so ``v_sensor = C^T v_body``)."""
+    out: dict[str, FloatArray] = {}
+    for kind in ("accel", "gyro"):
+        v = [body[f"{kind}_{a}"] for a in "xyz"]
+        for i, a in enumerate("xyz"):
+            out[f"{kind}_{a}"] = c_bs[0][i] * v[0] + c_bs[1][i] * v[1] + c_bs[2][i] * v[2]
+    return out
 
 
 # ---------------------------------------------------------------------------------------------

@@ -56,11 +56,14 @@ def write_drive_mcap(
     *,
     scenario: str = "paper",
     config_text: str | None = None,
+    filter_sensor_model: str = "rga300ca-paper",
     extra_metadata: Mapping[str, Mapping[str, str]] | None = None,
 ) -> dict[str, Any]:
-    """Write ``streams`` (one simulated drive) to ``path``; returns a summary."""
+    """Write ``streams`` (one simulated drive) to ``path``; returns a summary.
+
+    ``filter_sensor_model``: the model the recorded config names for the filter."""
     drive = streams.drive
-    text = config_text or daemon_config_text(streams)
+    text = config_text or daemon_config_text(streams, sensor_model=filter_sensor_model)
     config = parse_config(text, "simulated vehicle")
     config = replace(config, daemon=replace(config.daemon, run_filter=False))
     counts = streams.counts()

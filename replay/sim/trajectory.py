@@ -88,13 +88,15 @@ _DS_M = 0.05  # path resolution of the speed plan and the integration
 class Straight:
     length_m: float
     speed_kmh: float | None = None
+    reverse: bool = False  # driven backwards (the car stops before and after a reversal)
 
 
 @dataclass(frozen=True, slots=True)
 class Turn:
-    angle_deg: float  # positive: to the right (clockwise seen from above)
+    angle_deg: float  # heading change; positive: clockwise seen from above
     radius_m: float = 10.0  # tightest radius of the turn
     speed_kmh: float | None = None
+    reverse: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +189,21 @@ class Trajectory:
     def duration_s(self) -> float:
         return float(self.grid.t_s[-1])
 
+    def cut(self, start_s: float) -> Trajectory:
+        """The drive from ``start_s`` on, times from there (a start while moving)."""
+        g = self.grid
+        keep = g.t_s >= start_s - 1e-9
+        t0 = float(g.t_s[keep][0])
+        values = {name: getattr(g, name)[keep] for name in _FIELDS}
+        moving = tuple((max(a - t0, 0.0), b - t0) for a, b in self.moving_intervals_s if b > t0)
+        return Trajectory(
+            name=self.name,
+            start_utc_ns=self.start_utc_ns + round(t0 * 1e9),
+            rate_hz=self.rate_hz,
+            grid=TrajectorySample(t_s=g.t_s[keep] - t0, **values),
+            moving_intervals_s=moving,
+        )
+
     def sample(self, t_s: Sequence[float] | FloatArray) -> TrajectorySample:
         """Linear interpolation of every quantity at times ``t_s`` (clamped to the ends)."""
         t = np.asarray(t_s, dtype=np.float64)
@@ -218,6 +235,9 @@ def build_trajectory(
             pieces.append([])
             waits.append(seg.duration_s)
         else:
+            if pieces[-1] and pieces[-1][-1].reverse != seg.reverse:
+                pieces.append([])  # changing direction: stop, then drive the other way
+                waits.append(0.0)
             pieces[-1].append(seg)
     waits.append(opts.static_end_s)
 
@@ -227,7 +247,9 @@ def build_trajectory(
     kappa_nominal: list[FloatArray] = []
     accel_chunks: list[FloatArray] = []
     speed_chunks: list[FloatArray] = []
+    direction_chunks: list[FloatArray] = []  # +1 forwards, -1 reversing
     moving: list[tuple[float, float]] = []
+    moving_direction: list[float] = []
     t_now = 0.0
     s_now = 0.0
     # layout: wait, piece, wait, piece, ..., wait (pieces may be empty: two stops in a row)
@@ -247,7 +269,10 @@ def build_trajectory(
         kappa_nominal.append(kappa)
         accel_chunks.append(accel)
         speed_chunks.append(v)
+        sign = -1.0 if piece[0].reverse else 1.0
+        direction_chunks.append(np.full(n, sign))
         moving.append((t_now, t_now + float(t_local[-1])))
+        moving_direction.append(sign)
         t_now += float(t_local[-1])
         s_now += float(s_local[-1]) + _DS_M
     t_end = t_now + waits[-1]
@@ -260,8 +285,9 @@ def build_trajectory(
     heading_s = math.radians(opts.initial_heading_deg) + _cumtrapz(k_all, s_all)
     heading_s = heading_s + _wander(s_all, opts.wander_m, rng)
     kappa_s = np.gradient(heading_s, s_all)
-    north_s = opts.start_north_m + _cumtrapz(np.cos(heading_s), s_all)
-    east_s = opts.start_east_m + _cumtrapz(np.sin(heading_s), s_all)
+    direction_s = np.concatenate(direction_chunks)
+    north_s = opts.start_north_m + _cumtrapz(direction_s * np.cos(heading_s), s_all)
+    east_s = opts.start_east_m + _cumtrapz(direction_s * np.sin(heading_s), s_all)
     speed_s = np.concatenate(speed_chunks)
     accel_s = np.concatenate(accel_chunks)
     t_path = np.concatenate(t_chunks)
@@ -270,23 +296,27 @@ def build_trajectory(
     # piecewise: inside a moving interval interpolate on path time; outside stand still
     s_of_t = np.interp(t_grid, t_path, s_all)
     inside = np.zeros(t_grid.shape, dtype=bool)
-    for t0, t1 in moving:
-        inside |= (t_grid >= t0) & (t_grid <= t1)
+    direction = np.ones(t_grid.shape)
+    for (t0, t1), sign in zip(moving, moving_direction, strict=True):
+        here = (t_grid >= t0) & (t_grid <= t1)
+        inside |= here
+        direction[here] = sign
     speed = np.where(inside, np.interp(t_grid, t_path, speed_s), 0.0)
     accel = np.where(inside, np.interp(t_grid, t_path, accel_s), 0.0)
     heading = np.interp(s_of_t, s_all, heading_s)
     kappa = np.where(inside, np.interp(s_of_t, s_all, kappa_s), 0.0)
+    forward = direction * speed  # body-x velocity: negative when reversing
     grid = TrajectorySample(
         t_s=t_grid,
         north_m=np.interp(s_of_t, s_all, north_s),
         east_m=np.interp(s_of_t, s_all, east_s),
-        vel_n=speed * np.cos(heading),
-        vel_e=speed * np.sin(heading),
+        vel_n=forward * np.cos(heading),
+        vel_e=forward * np.sin(heading),
         speed_mps=speed,
         heading_rad=heading,
         yaw_rate_rps=kappa * speed,
-        accel_fwd_mps2=accel,
-        accel_lat_mps2=kappa * speed * speed,
+        accel_fwd_mps2=direction * accel,
+        accel_lat_mps2=kappa * speed * forward,
     )
     return Trajectory(
         name=opts.name,
