@@ -16,8 +16,8 @@ the rules that used to be copied between those loops:
   at the next good pose), and the navigator is replaced by a fresh one from the factory.
   No exception leaves the stage, and no non-finite pose either.  The consumers are told:
   the next IMU sample brings the last good pose again, at that sample's time, with
-  integrity ``invalid``; the fresh navigator's poses of its first ``RESET_MARK_S`` are
-  marked ``reset``.
+  integrity ``invalid``; the fresh navigator's poses of its first ``reset_hold_s`` (the
+  ``[filter]`` key of the navigator's own resets) are marked ``reset``.
 
 Counters that the navigator keeps (IMU gaps, measurements ahead of the IMU, resets by
 kind, ...) are summed over the navigators a re-initialisation retired, so they never go
@@ -46,8 +46,8 @@ NavigatorFactory = Callable[[], Navigator]
 """A fresh navigator per call: the stage's first one and one per re-initialisation."""
 
 GPS_INTERVAL_SLACK_NS = 50_000_000  # a fix this early on the withholding grid still counts
-NAVIGATOR_COUNTS = ("imu_gaps", "ahead_of_imu", "repeated_fixes")  # ints kept by a navigator
-RESET_MARK_S = 1.0  # a fresh navigator's poses this long after its first: integrity "reset"
+# ints kept by a navigator, summed over re-initialisations
+NAVIGATOR_COUNTS = ("imu_gaps", "ahead_of_imu", "repeated_fixes", "covariance_repairs")
 
 
 def navigators(
@@ -219,6 +219,7 @@ class FilterStage:
             **self.counters.as_dict(),
             "last_fault": self.last_fault,
             "resets": self.resets(),
+            "last_reset": navigator.last_reset,
             **{name: self.navigator_count(name) for name in NAVIGATOR_COUNTS},
             "declination_deg": None if degrees is None else round(degrees, 3),
             "declination_error": navigator.declination_error,
@@ -254,7 +255,8 @@ class FilterStage:
         self._in_burst = self._invalid_due = False
         if self._fresh:  # the first pose of a re-initialised navigator
             self._fresh = False
-            self._reset_until_ns = pose.time_ns + round(RESET_MARK_S * 1e9)
+            hold_s = self.navigator.config.reset_hold_s
+            self._reset_until_ns = pose.time_ns + round(hold_s * 1e9)
         until = self._reset_until_ns
         if until is not None and pose.time_ns < until and pose.integrity is not Integrity.INVALID:
             pose = dataclasses.replace(pose, integrity=Integrity.RESET)

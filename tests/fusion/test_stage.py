@@ -57,6 +57,9 @@ class Scripted:
     ahead_of_imu: int = 0
     repeated_fixes: int = 0
     resets: Counter[str] = field(default_factory=lambda: Counter(position=1))
+    last_reset: str | None = "position: a test"
+    covariance_repairs: int = 0
+    config: FilterConfig = field(default_factory=FilterConfig)
     declination_deg: float | None = 13.4
     declination_error: str | None = None
 
@@ -252,7 +255,7 @@ def test_the_real_filter_starts_again_after_a_fault(drive: SimulatedDrive, fault
     invalid, fresh = poses[100], poses[101]
     assert invalid.integrity is Integrity.INVALID and invalid.north_m == poses[99].north_m
     assert invalid.time_ns > poses[99].time_ns and fresh.time_ns - invalid.time_ns > 10**9
-    marked = [p for p in poses[101:] if p.time_ns < fresh.time_ns + 10**9]
+    marked = [p for p in poses[101:] if p.time_ns < fresh.time_ns + round(cfg.reset_hold_s * 1e9)]
     assert {p.integrity for p in marked} == {Integrity.RESET} and len(marked) > 10
     assert poses[101 + len(marked)].integrity is not Integrity.RESET
     assert st.navigator.phase is Phase.RUNNING and poses[-1].time_ns == sound[-1].time_ns
