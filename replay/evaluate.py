@@ -29,7 +29,9 @@ from typing import TextIO, cast, get_args
 import numpy as np
 
 from daemon.pipeline import load_sensor_model
-from fusion.config import ModelSet
+from fusion.config import FilterConfig, ModelSet
+from fusion.pose import Pose
+from fusion.sensor_model import SensorModel
 from fusion.stage import FilterStage, navigators
 from replay import plots
 from replay.drive import DriveData, load_drive
@@ -142,7 +144,7 @@ def _run_job(job: Job) -> JobResult:
     drive = _drive(job.drive_file)
     config = replace(drive.filter_config, model_set=cast(ModelSet, job.model))
     start = time.perf_counter()
-    stage = FilterStage(navigators(config, drive.sensor_model), gps_interval_s=job.interval_s)
+    stage = filter_stage(config, drive.sensor_model, job.interval_s)
     poses = stage.run(drive.records)
     seconds = time.perf_counter() - start
     estimate = pose_track(poses)
@@ -152,6 +154,19 @@ def _run_job(job: Job) -> JobResult:
         job.drive_index, job.model, job.interval_s, errors, track, drive.imu_samples, seconds,
         stage.navigator.declination_error, sum(stage.counters.faults.values()),
     )  # fmt: skip
+
+
+def filter_stage(config: FilterConfig, sensor_model: SensorModel, interval_s: float) -> FilterStage:
+    """The filter stage of one job: GPS fixes withheld to one every ``interval_s`` once the
+    filter runs, a pose after every IMU sample."""
+    return FilterStage(navigators(config, sensor_model), gps_interval_s=interval_s)
+
+
+def run_filter(
+    drive: DriveData, config: FilterConfig, sensor_model: SensorModel, interval_s: float
+) -> list[Pose]:
+    """The filter over one drive, as a job runs it (its poses)."""
+    return filter_stage(config, sensor_model, interval_s).run(drive.records)
 
 
 # --- helpers -------------------------------------------------------------------
