@@ -29,7 +29,7 @@ from statsmodels.regression.linear_model import burg
 from bench.filter_consistency import horizontal_rms
 from bench.report import write_section
 from drivers.records import GpsFix, ImuSample, TruthState
-from fusion import models, offline
+from fusion import models, stage
 from fusion.config import FilterConfig
 from fusion.geodesy import to_ne
 from fusion.mounting import rotation_rpy_deg
@@ -162,11 +162,23 @@ def simulated_fit_effect(lines: list[str]) -> None:
                                seed=seed, imu_rate_hz=100.0)  # fmt: skip
             cfg = FilterConfig(model_set="paper-gm", init_static_s=30,
                                declination_deg=math.degrees(d.declination_rad))  # fmt: skip
-            poses = offline.run(offline.merge(d.imu, d.gps, d.compass), cfg, model, 30.0)
+            poses = stage.run(stage.merge(d.imu, d.gps, d.compass), cfg, model, 30.0)
             rms.append(horizontal_rms(poses, d.truth))
         lines.append(f"| {name} | {sigma:.4f} | {1 / beta:.3g} | "
                      + " / ".join(f"{r:.2f}" for r in rms) + " |")  # fmt: skip
     lines.append("")
+
+
+def cut_at(
+    imu: list[ImuSample], fixes: list[GpsFix], truth_records: list[TruthState], cut_s: float
+) -> tuple[list[object], Track]:
+    """The drive from ``cut_s`` on: its merged records and its truth."""
+    start = (imu[0].stamp.time_ns or 0) + round(cut_s * 1e9)
+    cut = stage.merge(
+        [s for s in imu if (s.stamp.time_ns or 0) >= start],
+        [f for f in fixes if (f.stamp.time_ns or 0) >= start],
+    )
+    return cut, truth_track([t for t in truth_records if t.time_ns >= start])
 
 
 def moving_start(
@@ -183,12 +195,7 @@ def moving_start(
     """The drive cut at ``cut_s`` (moving; the first stop comes 140 s later): started on
     the move (init_in_motion) against waiting for that stop, scored on the same epochs as
     the whole drive's run (``whole``: its merged records)."""
-    start = (imu[0].stamp.time_ns or 0) + round(cut_s * 1e9)
-    cut = offline.merge(
-        [s for s in imu if (s.stamp.time_ns or 0) >= start],
-        [f for f in fixes if (f.stamp.time_ns or 0) >= start],
-    )
-    truth = truth_track([t for t in truth_records if t.time_ns >= start])
+    cut, truth = cut_at(imu, fixes, truth_records, cut_s)
     lines += [
         f"### Started while driving (the drive from {cut_s:g} s on)",
         "",
@@ -205,11 +212,54 @@ def moving_start(
             cells = []
             for records, in_motion in ((whole, True), (cut, True), (cut, False)):
                 cfg = replace(config, model_set=model_set, init_in_motion=in_motion)  # type: ignore[arg-type]
-                poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
+                poses = stage.run(records, cfg, sm, gps_interval_s=float(interval))
                 row = rms_row(model_set, interval, [position_errors(pose_track(poses), truth)])
                 rms = "no pose" if math.isnan(row.rms_h_m) else f"{row.rms_h_m:.2f} m"
                 cells.append(f"{rms} ({row.coverage:.0%})")
             lines.append(f"| {model_set} | {interval} s | " + " | ".join(cells) + " |")
+    lines.append("")
+
+
+TUNE_S = 150.0  # the tune part: seconds 0-150; the report part: 150 s to the end
+TARGETS = {1: 0.5, 5: 1.5, 10: 3.0, 60: 15.0}  # issue 15's for `full` on held-out drives
+
+
+def report_part(
+    imu: list[ImuSample],
+    fixes: list[GpsFix],
+    truth_records: list[TruthState],
+    *,
+    whole: list[object],
+    config: FilterConfig,
+    sm: SensorModel,
+    lines: list[str],
+) -> None:
+    """`full` scored on the report part only: the whole drive's run (static start, the
+    tune part driven through first) and the drive cut at the report part's start."""
+    cut, truth = cut_at(imu, fixes, truth_records, TUNE_S)
+    lines += [
+        f"### Tune part and report part (split at {TUNE_S:g} s)",
+        "",
+        f"Tune part: seconds 0-{TUNE_S:g} of drive0708-part1 (the divergence checks' and reset "
+        f"thresholds were checked there, docs/filter.md); report part: {TUNE_S:g} s to the end, "
+        "never tuned on.  `full` scored on the report part's truth epochs only; targets "
+        "from issue 15 for held-out drives.",
+        "",
+        "| update | whole run, report part (m) | cut at the report part, moving start (m) "
+        "| target (m) |",
+        "|---|---|---|---|",
+    ]
+    cfg = replace(config, model_set="full")
+    for interval in (1, 2, 3, 5, 10, 20, 30, 60):
+        cells = []
+        for records in (whole, cut):
+            poses = stage.run(records, cfg, sm, gps_interval_s=float(interval))
+            row = rms_row("full", interval, [position_errors(pose_track(poses), truth)])
+            cells.append("no pose" if math.isnan(row.rms_h_m) else f"{row.rms_h_m:.2f}")
+        target = TARGETS.get(interval)
+        lines.append(
+            f"| {interval} s | " + " | ".join(cells) + f" | {'' if target is None else target} |"
+        )
     lines.append("")
 
 
@@ -226,7 +276,7 @@ def table(
     for model_set in model_sets:
         cfg = replace(config, model_set=model_set)  # type: ignore[arg-type]
         for interval in intervals:
-            poses = offline.run(records, cfg, sm, gps_interval_s=float(interval))
+            poses = stage.run(records, cfg, sm, gps_interval_s=float(interval))
             rows.append(rms_row(model_set, interval, [position_errors(pose_track(poses), truth)]))
     return rows
 
@@ -247,7 +297,7 @@ def main(argv: list[str]) -> int:
         gps_velocity_latency_s=latency,
         heading_init="gps-course",
     )
-    records = offline.merge(imu, fixes)
+    records = stage.merge(imu, fixes)
     rows = table(records, truth, config=config, sm=sm,
                  model_sets=("paper-gm", "paper-ar", "full"), intervals=intervals)  # fmt: skip
     by = {(r.model, r.interval_s): r for r in rows}
@@ -321,6 +371,7 @@ def main(argv: list[str]) -> int:
         "",
     ]
     moving_start(imu, fixes, truth_records, whole=records, config=config, sm=sm, lines=lines)
+    report_part(imu, fixes, truth_records, whole=records, config=config, sm=sm, lines=lines)
     simulated_fit_effect(lines)
     lines += [
         "Only the first 300 s of the drive are in the repository; the rest is kept apart "

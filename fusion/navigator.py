@@ -20,7 +20,9 @@ d omega_r`` are the negatives (corrections to the measurement): same filter, fli
 from __future__ import annotations
 
 import enum
+import logging
 import math
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -30,21 +32,26 @@ import scipy.stats
 from numpy.typing import NDArray
 
 from drivers.records import CompassReading, GpsFix, ImuSample, TimeQuality
-from fusion import kalman, modelsets
+from fusion import kalman, measurements, modelsets
 from fusion.blocks import AutoRegressive, Block, GaussMarkov, RandomConstant, White
 from fusion.config import FilterConfig
 from fusion.geodesy import from_ne, to_ne, wrap
+from fusion.integrity import Limits, NisWindow, limits_exceeded
 from fusion.magnetic import declination_deg_at
 from fusion.mounting import rotation_rpy_deg
-from fusion.pose import Pose, new_pose
+from fusion.pose import Integrity, Pose, new_pose
 from fusion.sensor_model import AxisModel, SensorModel
-from fusion.standstill import RunningSpread, StandstillDetector
+from fusion.standstill import StandstillDetector
+from fusion.startup import StartupAverage, gravity_while_moving, level
 
 Matrix = NDArray[np.float64]
 N, E, VN, VE, PSI = range(5)
 G = 9.80665
 TWO_PI = 2.0 * math.pi
 AR_CACHE_SIZE = 64  # windows' distinct AR tick counts kept (see Navigator._ar_window)
+
+log = logging.getLogger(__name__)
+GPS_KINDS = ("gps-position", "gps-velocity")
 
 MagneticModel = Callable[[float, float, float, int], float]
 """(lat_deg, lon_deg, alt_m, utc_ns) -> declination_deg, east positive."""
@@ -160,6 +167,21 @@ class Navigator:
         self._rejections: dict[str, int] = {}
         self._last_gps_used: dict[str, int] = {}  # filter time of the last used fix, by kind
         self.reacquisitions: dict[str, int] = {}  # refused by the gate, used with P inflated
+        # divergence checks and the reset ladder (fusion.integrity, docs/filter.md)
+        self.resets: Counter[str] = Counter()  # state resets by kind
+        self.last_reset: str | None = None  # "kind: why" of the latest reset
+        self.covariance_repairs = 0  # P found not positive definite and repaired
+        self._windows = {
+            kind: NisWindow(config.nis_window, config.nis_window_probability) for kind in GPS_KINDS
+        }
+        self._limits = Limits(
+            config.max_speed_mps, config.max_accel_bias_mps2, config.max_gyro_bias_radps
+        )
+        self._max_speed2 = config.max_speed_mps**2
+        self._reset_times: deque[int] = deque()
+        self._last_reset_ns: int | None = None
+        self._reinitialising = False  # after a full reset, until the next start
+        self._fix_velocity: measurements.Measurement | None = None  # of the fix being applied
         self.nis_log: list[NisRecord] = []
         self.epochs: list[Epoch] = []
         # layout is fixed once the IMU kind (3-axis or yaw-only) is known, at the first sample
@@ -181,16 +203,7 @@ class Navigator:
         self.standstill = False
         self._detector = StandstillDetector(config.standstill)
         self._imu_aids = self.aids.zupt or self.aids.zaru or self.aids.nhc
-        # static-init sums
-        self._init_start_ns: int | None = None
-        self._init_sum = [0.0] * 6
-        self._init_count = 0
-        self._init_gyro = RunningSpread(1e9)
-        self._init_accel = RunningSpread(1e9)
-        self._gyro_spreads: list[float] = []
-        self._accel_spreads: list[float] = []
-        self._compass_sum = [0.0, 0.0]
-        self._moving_from: tuple[int, float, float] | None = None  # (time, v_n, v_e) at start
+        self._startup = StartupAverage(config.standstill.window_s)  # before the filter runs
         # covariance window
         self._win = [0.0] * 9  # T, an, ae, c, s, dvn/dth, dve/dth, dvn/dph, dve/dph (x dt)
         self._win_count = 0
@@ -249,7 +262,7 @@ class Navigator:
                 at = self._block_at[i]
                 P[axis, axis] += P[at, at]
                 P[axis, at] = P[at, axis] = -P[at, at]
-        return P
+        return 0.5 * (P + P.T)  # an AR block's stationary covariance is symmetric to round-off
 
     # ------------------------------------------------------------------ state access
     @property
@@ -441,6 +454,9 @@ class Navigator:
             psi += TWO_PI
         self.psi = psi
         self._yaw_rate, self._an, self._ae = yaw_rate, an, ae
+        if not self.vn * self.vn + self.ve * self.ve <= self._max_speed2:  # NaN too
+            self._reinitialise("speed", t)
+            return
         win[0] += dt
         win[1] += an * dt
         win[2] += ae * dt
@@ -548,12 +564,12 @@ class Navigator:
         if self._win_count == 0:
             return
         phi, q_index, q_values, ticks = self._window()
-        P = phi @ self.P @ phi.T  # symmetrised at every update (kalman.update)
+        P = phi @ self.P @ phi.T
         P.reshape(-1)[q_index] += q_values  # a new C-ordered array: reshape is a view
         if self._unseen is not None:  # an IMU gap's unmeasured motion (_coast)
             P += self._unseen
             self._unseen = None
-        self.P = P
+        self.P = self._checked(0.5 * (P + P.T))
         xb = self._xb
         for (i, _, rows, part), steps in zip(self._ar_blocks, ticks, strict=True):
             if steps:
@@ -586,10 +602,21 @@ class Navigator:
         limit = self._gate(len(z), gps)
         ok = not (gate and self.config.gating and value > limit)
         inflation = 1.0
+        window = self._windows.get(kind)
+        if window is not None:
+            window.add(value, len(z))
         if not ok and self._reacquire(kind, gps):
             # the prediction is wrong, not the measurement: scale P until the innovation
-            # passes the gate (a fading-memory step), then use the measurement
+            # passes the gate (a fading-memory step), then use the measurement; a GPS aid
+            # needing more than reset_inflation_limit resets what it measures instead
             inflation = kalman.inflation(self.P, z, H, R, limit)
+            if gps and inflation > self.config.reset_inflation_limit:
+                assert self.time_ns is not None
+                self.nis_log.append(NisRecord(self.time_ns, kind, value, len(z), True, inflation))
+                self._rejections[kind] = 0
+                self._last_gps_used[kind] = self.time_ns
+                self._reset_to(kind, z, R, f"inflation {inflation:.3g}")
+                return True
             self.P = self.P * inflation
             S = kalman.innovation(self.P, H, R)
             ok = True
@@ -602,8 +629,14 @@ class Navigator:
             return False
         if gps:
             self._last_gps_used[kind] = self.time_ns
-        dx, self.P = kalman.update(self.P, z, H, R, S)
+        dx, P = kalman.update(self.P, z, H, R, S)
+        self.P = self._checked(P)
+        if self.phase is not RUNNING:  # re-initialised: P was beyond repair
+            return False
         self._set_state(self.state + dx)
+        beyond = limits_exceeded(self._limits, self.vn, self.ve, (self._bax, self._bay), self._bgz)
+        if beyond is not None:
+            self._limit_reset(beyond)
         if self.record and self.epochs:
             last = self.epochs[-1]
             if last.time_ns == self.time_ns:
@@ -650,10 +683,10 @@ class Navigator:
             self._take_position(fix, north, east)
             if self._moving_start(fix):
                 return self._try_gps_heading(fix, north, east)
-            if self._moving_from is None and (
+            if self._startup.moving_from is None and (
                 (fix.speed_mps or 0.0) > 2.0 * self.config.standstill.max_gps_speed_mps
             ):
-                self._restart_static()  # moving: the average would not be a levelling
+                self._startup.restart()  # moving: the average would not be a levelling
             return True
         if self.phase is WAIT_HEADING:
             return self._try_gps_heading(fix, north, east)
@@ -667,32 +700,39 @@ class Navigator:
             self.repeated_fixes += 1
             return False
         self._last_fix_ns = fix.stamp.time_ns
+        velocity = self._velocity_measurement(fix, lead)
+        self._fix_velocity = velocity  # a position reset takes the velocity too (_reset_to)
         if self.aids.gps_position:
-            sn, se = self._fix_sigma_ne(fix)
-            z = np.array([north - (self.n + self.vn * lead), east - (self.e + self.ve * lead)])
-            H = np.zeros((2, self.dim))
-            H[0, N] = H[1, E] = 1.0
+            predicted = (self.n + self.vn * lead, self.e + self.ve * lead)
+            z, H, R = measurements.gps_position(
+                self.dim, predicted, (north, east), self._fix_sigma_ne(fix)
+            )
             # the fix = truth + its correlated error (if modelled) + white noise
             self._measurement_error(z, H, ("gps_north", "gps_east"))
-            if self._apply("gps-position", z, H, np.diag([sn * sn, se * se])):
+            if self._apply("gps-position", z, H, R):
                 used = True
                 self.last_gps_ns = fix.stamp.time_ns
-        if (
-            self.aids.gps_velocity
-            and fix.vel_n is not None
-            and fix.vel_e is not None
-            and math.hypot(fix.vel_n, fix.vel_e) >= c.gps_velocity_min_speed_mps
-        ):
-            sv = c.gps_velocity_sigma_mps
-            s = sv if sv is not None else (fix.sigma_vel_mps or 0.2)
-            s = max(s if math.isfinite(s) else 0.2, c.gps_velocity_sigma_floor_mps)
-            back = lead - c.gps_velocity_latency_s  # the velocity's own time vs the filter
-            z = np.array([fix.vel_n - (self.vn + self._an * back),
-                          fix.vel_e - (self.ve + self._ae * back)])  # fmt: skip
-            H = np.zeros((2, self.dim))
-            H[0, VN] = H[1, VE] = 1.0
-            used |= self._apply("gps-velocity", z, H, np.eye(2) * s * s)
+        self._fix_velocity = None
+        if self.aids.gps_velocity and velocity is not None and self.phase is RUNNING:
+            speed = math.hypot(fix.vel_n or 0.0, fix.vel_e or 0.0)
+            velocity = self._velocity_measurement(fix, lead)  # after the position's update
+            if velocity is not None and speed >= c.gps_velocity_min_speed_mps:
+                used |= self._apply("gps-velocity", *velocity)
         return used
+
+    def _velocity_measurement(self, fix: GpsFix, lead: float) -> measurements.Measurement | None:
+        """The fix's velocity as a measurement at the filter's time; None without one."""
+        if fix.vel_n is None or fix.vel_e is None:
+            return None
+        if not (math.isfinite(fix.vel_n) and math.isfinite(fix.vel_e)):
+            return None
+        c = self.config
+        sv = c.gps_velocity_sigma_mps
+        s = sv if sv is not None else (fix.sigma_vel_mps or 0.2)
+        s = max(s if math.isfinite(s) else 0.2, c.gps_velocity_sigma_floor_mps)
+        back = lead - c.gps_velocity_latency_s  # the velocity's own time vs the filter
+        predicted = (self.vn + self._an * back, self.ve + self._ae * back)
+        return measurements.gps_velocity(self.dim, predicted, (fix.vel_n, fix.vel_e), s)
 
     def _ask_magnetic_model(self, fix: GpsFix) -> None:
         """The declination at the first fix, asked once: a refusal (a ValueError, such as
@@ -716,8 +756,7 @@ class Navigator:
         if reading.heading_rad is None:
             return False
         if self.phase is STATIC_INIT:  # magnetic: the declination may come later
-            self._compass_sum[0] += math.cos(reading.heading_rad)
-            self._compass_sum[1] += math.sin(reading.heading_rad)
+            self._startup.add_compass(reading.heading_rad)
             return True
         if self._declination is None:
             return False  # waiting for the first GPS fix (magnetic model)
@@ -736,11 +775,10 @@ class Navigator:
         heading = wrap(reading.heading_rad + self._declination)
         assert reading.stamp.time_ns is not None and self.time_ns is not None
         lead = (reading.stamp.time_ns - self.time_ns) * 1e-9  # reading time vs filter time
-        z = np.array([wrap(heading - (self.psi + self._yaw_rate * lead))])
-        H = np.zeros((1, self.dim))
-        H[0, PSI] = 1.0
+        sigma = math.radians(self.config.compass_sigma_deg)
+        predicted = self.psi + self._yaw_rate * lead
+        z, H, R = measurements.compass(self.dim, predicted, heading, sigma)
         self._measurement_error(z, H, ("compass",))
-        R = np.array([[math.radians(self.config.compass_sigma_deg) ** 2]])
         return self._apply("compass", z, H, R)
 
     def _measurement_error(self, z: Matrix, H: Matrix, names: tuple[str, ...]) -> None:
@@ -771,63 +809,34 @@ class Navigator:
         self._yaw_sum, self._yaw_count = 0.0, 0
         if self.aids.nhc and t - self._last_nhc_ns >= c.nhc_interval_s * 1e9:
             self._last_nhc_ns = t
-            cps, sps = math.cos(self.psi), math.sin(self.psi)
-            lateral = -sps * self.vn + cps * self.ve
-            forward = cps * self.vn + sps * self.ve
-            H = np.zeros((1, self.dim))
-            H[0, VN], H[0, VE], H[0, PSI] = -sps, cps, -forward
-            self._apply("nhc", np.array([-lateral]), H, np.array([[c.nhc_sigma_mps**2]]))
+            m = measurements.nhc(self.dim, self.vn, self.ve, self.psi, c.nhc_sigma_mps)
+            self._apply("nhc", *m)
 
     def _zero_updates(self) -> None:
         c = self.config
         if self.aids.zupt:
-            H = np.zeros((2, self.dim))
-            H[0, VN] = H[1, VE] = 1.0
-            z = np.array([-self.vn, -self.ve])
-            if not self._apply("zupt", z, H, np.eye(2) * c.zupt_sigma_mps**2):
+            m = measurements.zupt(self.dim, self.vn, self.ve, c.zupt_sigma_mps)
+            if not self._apply("zupt", *m):
                 self._detector.moving()
                 self.standstill = False
                 return
         if self.aids.zaru and not self._yaw_white and self._yaw_count:
             mean_rate = self._yaw_sum / self._yaw_count
-            H = np.zeros((1, self.dim))
-            H[0, self._block_at[2]] = -1.0
             # the mean of the window still carries the gyro's white noise
-            assert self.time_ns is not None
             span = max(self._yaw_count * self._mean_dt, 1e-3)
             r = c.zaru_sigma_radps**2 + self._arw2 / span
-            self._apply("zaru", np.array([-mean_rate]), H, np.array([[r]]))
+            self._apply("zaru", *measurements.zaru(self.dim, self._block_at[2], mean_rate, r))
             self._yaw_sum, self._yaw_count = 0.0, 0
 
     # ------------------------------------------------------------------ initialisation
     def _static_sample(self, t: int, fb: tuple[float, ...], wb: tuple[float, ...]) -> None:
-        if self._init_start_ns is None:
-            self._init_start_ns = t
-            self._init_gyro = RunningSpread(self.config.standstill.window_s)
-            self._init_accel = RunningSpread(self.config.standstill.window_s)
-        for i, v in enumerate((*fb, *wb)):
-            self._init_sum[i] += v
-        self._init_count += 1
-        self._init_gyro.add(t, wb[2])
-        self._init_accel.add(t, math.sqrt(fb[0] ** 2 + fb[1] ** 2 + fb[2] ** 2))
-        # a spread once the window has filled (it held > 10 samples only above ~20 Hz: at
-        # the paper's 20 Hz a slightly slow IMU clock left ZUPT and ZARU off for good)
-        window_ns = self.config.standstill.window_s * 1e9
-        if t - self._init_start_ns >= window_ns and self._init_gyro.count >= 3:
-            self._gyro_spreads.append(self._init_gyro.std)
-            self._accel_spreads.append(self._init_accel.std)
+        average = self._startup
+        average.add(t, fb, wb)
         self.time_ns = t
+        assert average.start_ns is not None
         # a window of driving (see _moving_start) is not a static period, however long
-        if self._moving_from is None and t - self._init_start_ns >= self.config.init_static_s * 1e9:
+        if average.moving_from is None and t - average.start_ns >= self.config.init_static_s * 1e9:
             self._finish_static(t)
-
-    def _restart_static(self) -> None:
-        self._init_start_ns = None
-        self._init_sum = [0.0] * 6
-        self._init_count = 0
-        self._compass_sum = [0.0, 0.0]
-        self._gyro_spreads, self._accel_spreads = [], []
-        self._moving_from = None
 
     def _moving_start(self, fix: GpsFix) -> bool:
         """A start while driving: True once ``init_in_motion_s`` of driving has been averaged.
@@ -844,18 +853,19 @@ class Navigator:
             and fix.vel_e is not None
             and math.hypot(fix.vel_n, fix.vel_e) >= c.heading_init_speed_mps
         )
+        average = self._startup
         if not moving:
-            if self._moving_from is not None:
-                self._restart_static()
+            if average.moving_from is not None:
+                average.restart()
             return False
         assert fix.vel_n is not None and fix.vel_e is not None
-        if self._moving_from is None:
-            self._restart_static()
-            self._moving_from = (fix.stamp.time_ns, fix.vel_n, fix.vel_e)
+        if average.moving_from is None:
+            average.restart()
+            average.moving_from = (fix.stamp.time_ns, fix.vel_n, fix.vel_e)
             return False
-        t0, vn0, ve0 = self._moving_from
+        t0, vn0, ve0 = average.moving_from
         span_s = (fix.stamp.time_ns - t0) * 1e-9
-        if span_s < c.init_in_motion_s or self._init_count == 0:
+        if span_s < c.init_in_motion_s or average.count == 0:
             return False
         self._finish_moving(span_s, (vn0, ve0), (fix.vel_n, fix.vel_e))
         return True
@@ -868,16 +878,11 @@ class Navigator:
         gravity.  The gyro biases stay at the sensor model's (0 after its nominal
         calibration): the mean rate less the GPS course's rate was tried and is worse, a few
         degrees of course noise over the window outweigh a MEMS gyro's turn-on bias."""
-        k = 1.0 / self._init_count
-        fx, fy, fz = (s * k for s in self._init_sum[:3])
-        a_n, a_e = (v1[0] - v0[0]) / span_s, (v1[1] - v0[1]) / span_s
-        course = math.atan2(v0[1] + v1[1], v0[0] + v1[0])
-        forward = a_n * math.cos(course) + a_e * math.sin(course)
-        right = -a_n * math.sin(course) + a_e * math.cos(course)
-        self._level((fx - forward, fy - right, fz), (0.0, 0.0, 0.0))
+        gravity = gravity_while_moving(self._startup.means(), span_s, v0, v1)
+        self._level(gravity, (0.0, 0.0, 0.0))
         tilt_sigma = math.radians(self.config.init_in_motion_tilt_sigma_deg)
         self.P = self._initial_covariance(tilt_sigma)
-        self._calibrate_detector_from_model(self._init_count / span_s)
+        self._calibrate_detector_from_model(self._startup.count / span_s)
         self._ar_t0_ns = self.time_ns if self.time_ns is not None else 0
         self.phase = WAIT_HEADING
 
@@ -894,10 +899,8 @@ class Navigator:
 
     def _level(self, force: tuple[float, float, float], rates: tuple[float, float, float]) -> None:
         """Roll and pitch from gravity's specific force; the rates' means as the gyro biases."""
-        fx, fy, fz = force
         wx, wy, wz = rates
-        self.pitch = math.atan2(fx, math.hypot(fy, fz))
-        self.roll = math.atan2(-fy, -fz)
+        self.roll, self.pitch = level(force)
         self.b_gz0 = wz  # turn-on yaw-rate bias (includes the earth rate component)
         r, p = self.roll, self.pitch
         self._level_trig = (math.cos(r), math.sin(r), math.cos(p), math.sin(p))
@@ -905,23 +908,23 @@ class Navigator:
             self.b_gx, self.b_gy = wx, wy
 
     def _finish_static(self, t: int) -> None:
-        k = 1.0 / self._init_count
-        fx, fy, fz, wx, wy, wz = (s * k for s in self._init_sum)
+        average = self._startup
+        fx, fy, fz, wx, wy, wz = average.means()
         self._level((fx, fy, fz), (wx, wy, wz))
-        if self._gyro_spreads:
-            self._detector.calibrate(
-                float(np.median(self._gyro_spreads)), float(np.median(self._accel_spreads))
-            )
+        spreads = average.spreads()
+        if spreads is not None:
+            self._detector.calibrate(*spreads)
         else:  # too short or too sparse to measure a spread: the model's white noise
-            span_s = max((t - (self._init_start_ns or t)) * 1e-9, 1e-3)
-            self._calibrate_detector_from_model(self._init_count / span_s)
+            span_s = max((t - (average.start_ns or t)) * 1e-9, 1e-3)
+            self._calibrate_detector_from_model(average.count / span_s)
         self.P = self._initial_covariance()
         self._ar_t0_ns = t
         self.time_ns = t
         self.phase = WAIT_HEADING
         heading = self.config.heading_init
-        if heading != "gps-course" and any(self._compass_sum) and self._declination is not None:
-            magnetic = math.atan2(self._compass_sum[1], self._compass_sum[0])
+        compass = average.compass_sum
+        if heading != "gps-course" and any(compass) and self._declination is not None:
+            magnetic = math.atan2(compass[1], compass[0])
             self.psi = wrap(magnetic + self._declination)
             self._start(t)
 
@@ -966,15 +969,189 @@ class Navigator:
 
     def _start(self, t: int) -> None:
         self.phase = RUNNING
+        self._reinitialising = False
         if self.time_ns is None or t > self.time_ns:
             self.time_ns = t
 
+    # ------------------------------------------------------------------ resets
+    def _checked(self, P: Matrix) -> Matrix:
+        """``P`` if positive definite, else its nearest positive definite (counted); a
+        non-finite one cannot be repaired: the filter re-initialises."""
+        if kalman.is_positive_definite(P):
+            return P
+        if not np.isfinite(P).all():
+            self.P = P
+            self._reinitialise("covariance not finite")
+            return self.P
+        self.covariance_repairs += 1
+        return kalman.nearest_positive_definite(P)
+
+    def _counted_reset(self, kind: str, why: str) -> None:
+        assert self.time_ns is not None
+        self.resets[kind] += 1
+        self.last_reset = f"{kind}: {why}"
+        self._last_reset_ns = self.time_ns
+        log.warning("filter reset (%s): %s", kind, why)
+
+    def _isolate(self, rows: tuple[int, ...], variances: tuple[float, ...]) -> None:
+        """P with ``rows`` made independent of the rest, with these variances."""
+        P = self.P.copy()
+        for i, var in zip(rows, variances, strict=True):
+            P[i, :] = 0.0
+            P[:, i] = 0.0
+            P[i, i] = var
+        self.P = P
+
+    def _reset_to(self, kind: str, z: Matrix, R: Matrix, why: str) -> None:
+        """Rung 1 and 2 of the ladder: the position or the velocity (and then the heading,
+        from the GPS course) set to the measurement's, their covariance to its."""
+        self._flush()
+        x = self.state
+        if kind == "gps-position":
+            x[N] += z[0]
+            x[E] += z[1]
+            self._set_state(x)
+            self._isolate((N, E), (R[0, 0], R[1, 1]))
+            for axis, name in ((N, "gps_north"), (E, "gps_east")):
+                i = self._error_blocks.get(name)
+                if i is not None:  # the fix carries its correlated error (_initial_covariance)
+                    at = self._block_at[i]
+                    self.P[axis, axis] += self.P[at, at]
+                    self.P[axis, at] = self.P[at, axis] = -self.P[at, at]
+            self._counted_reset("position", why)
+            velocity = self._fix_velocity  # PX4's order: the velocity with the position
+            if velocity is not None:
+                self._reset_velocity(velocity.z, velocity.R, "with the position")
+        else:
+            self._reset_velocity(z, R, why)
+        self._windows[kind].clear()
+        self._rejections[kind] = 0
+        self._storm_check()
+
+    def _reset_velocity(self, z: Matrix, R: Matrix, why: str) -> None:
+        x = self.state
+        x[VN] += z[0]
+        x[VE] += z[1]
+        self._set_state(x)
+        self._isolate((VN, VE), (R[0, 0], R[1, 1]))
+        self._counted_reset("velocity", why)
+        self._windows["gps-velocity"].clear()
+        self._heading_from_course(math.sqrt(R[0, 0]))
+
+    def _heading_from_course(self, sigma_v: float) -> None:
+        """Rung 2: the heading to the GPS course (the reset velocity's direction) when fast
+        enough to have one and far from it; not when the filter has the car reversing."""
+        speed = math.hypot(self.vn, self.ve)
+        if speed < self.config.heading_init_speed_mps:
+            return
+        course = math.atan2(self.ve, self.vn)
+        off = abs(wrap(course - self.psi))
+        sigma = max(sigma_v / speed, math.radians(2.0))
+        if off < max(3.0 * math.sqrt(max(self.P[PSI, PSI], 0.0)), math.radians(10.0)):
+            return
+        if off > math.radians(150.0):  # backwards: reversing, not a wrong heading
+            return
+        self.psi = course
+        self._isolate((PSI,), (sigma * sigma,))
+        self._counted_reset("heading", f"{math.degrees(off):.0f} deg off the GPS course")
+
+    def _limit_reset(self, beyond: str) -> None:
+        """A bias estimate beyond any MEMS part's: the bias blocks back to their start; a
+        speed beyond a land vehicle's: the full re-initialisation."""
+        if beyond == "speed":
+            assert self.time_ns is not None
+            self._reinitialise("speed", self.time_ns)
+            return
+        self._xb[:] = 0.0
+        self._refresh_biases()
+        nav = self._block_at[0]
+        P = self.P.copy()
+        P[nav:, :] = 0.0
+        P[:, nav:] = 0.0
+        for at, (_, block) in zip(self._block_at, self.blocks, strict=True):
+            P[at : at + block.size, at : at + block.size] = block.initial_covariance()
+        self.P = P
+        self._counted_reset("bias", f"{beyond} beyond its limit")
+        self._storm_check()
+
+    def _storm_check(self) -> None:
+        """Rung 3: resets crowding into full_reset_window_s mean the state is lost."""
+        assert self.time_ns is not None
+        c = self.config
+        times = self._reset_times
+        if self.last_reset is not None and not self.last_reset.startswith("position"):
+            times.append(self.time_ns)  # (a position reset alone is following the GPS)
+        while times and times[0] < self.time_ns - c.full_reset_window_s * 1e9:
+            times.popleft()
+        if len(times) >= c.full_reset_after:
+            self._reinitialise(f"{len(times)} resets in {c.full_reset_window_s:g} s", self.time_ns)
+
+    def _reinitialise(self, why: str, t: int | None = None) -> None:
+        """Rung 3: back to waiting for a heading, as after the static start: the biases and
+        P at their start values, the position and velocity from the next GPS fix, the
+        heading from its course (or the compass).  Poses meanwhile are ``invalid``."""
+        if t is not None:
+            self.time_ns = t
+        finite = all(math.isfinite(v) for v in (self.n, self.e, self.psi))
+        if not finite:
+            self.n = self.e = self.psi = 0.0
+        self.vn = self.ve = 0.0
+        if not all(math.isfinite(v) for v in (self.roll, self.pitch, self.b_gx, self.b_gy)):
+            self.roll = self.pitch = self.b_gx = self.b_gy = 0.0
+        self._xb[:] = 0.0
+        self._refresh_biases()
+        self._win = [0.0] * 9
+        self._win_count = 0
+        self._unseen = None
+        self.P = self._initial_covariance()
+        self.P[PSI, PSI] = math.pi**2
+        self._ar_t0_ns = self.time_ns or 0
+        self._ar_ticks = [0] * len(self.blocks)
+        for window in self._windows.values():
+            window.clear()
+        self._rejections.clear()
+        self._last_gps_used.clear()
+        self._reset_times.clear()
+        self.phase = WAIT_HEADING
+        self._reinitialising = True
+        self._counted_reset("full", why)
+
+    @property
+    def integrity(self) -> Integrity:
+        """Of the current state (see fusion.pose.Integrity)."""
+        if self.phase is not RUNNING or self.time_ns is None:
+            return Integrity.INVALID
+        c = self.config
+        t = self.time_ns
+        if self._last_reset_ns is not None and t - self._last_reset_ns < c.reset_hold_s * 1e9:
+            return Integrity.RESET
+        if any(w.inconsistent for w in self._windows.values()):
+            return Integrity.DEGRADED
+        if self.last_gps_ns is None or t - self.last_gps_ns > c.coasting_after_s * 1e9:
+            return Integrity.COASTING
+        return Integrity.OK
+
     # ------------------------------------------------------------------ output
     def pose(self) -> Pose | None:
-        if self.phase is not RUNNING or self.origin is None or self.time_ns is None:
+        """The latest state; None before the start.  After a full reset, until the filter
+        runs again, the last fix's position with integrity ``invalid``.  The position and
+        velocity sigmas are the covariance's times the square root of their GPS aid's
+        recent NIS per degree of freedom where that is above 1 (the errors the fixes show)."""
+        running = self.phase is RUNNING or self._reinitialising
+        if not running or self.origin is None or self.time_ns is None:
             return None
-        lat, lon = from_ne(self.n, self.e, *self.origin)
         P = self.P
+        variances = (P[N, N], P[E, E], P[VN, VN], P[VE, VE], P[PSI, PSI])
+        values = (self.n, self.e, self.vn, self.ve, self.psi)
+        # written so that NaN fails: a variance must be positive and finite
+        if not (all(0.0 < v < math.inf for v in variances) and math.isfinite(sum(values))):
+            self._reinitialise("the pose is not finite")
+            P = self.P
+            variances = (P[N, N], P[E, E], P[VN, VN], P[VE, VE], P[PSI, PSI])
+        lat, lon = from_ne(self.n, self.e, *self.origin)
+        k_pos = math.sqrt(self._windows["gps-position"].ratio)
+        k_vel = math.sqrt(self._windows["gps-velocity"].ratio)
+        var_n, var_e, var_vn, var_ve, var_psi = variances
         age = None if self.last_gps_ns is None else (self.time_ns - self.last_gps_ns) * 1e-9
         return new_pose(
             time_ns=self.time_ns,
@@ -985,14 +1162,15 @@ class Navigator:
             vel_n=self.vn,
             vel_e=self.ve,
             heading_rad=self.psi % TWO_PI,
-            sigma_north_m=math.sqrt(P[N, N]),
-            sigma_east_m=math.sqrt(P[E, E]),
-            sigma_vel_n=math.sqrt(P[VN, VN]),
-            sigma_vel_e=math.sqrt(P[VE, VE]),
-            sigma_heading_rad=math.sqrt(P[PSI, PSI]),
+            sigma_north_m=math.sqrt(var_n) * k_pos,
+            sigma_east_m=math.sqrt(var_e) * k_pos,
+            sigma_vel_n=math.sqrt(var_vn) * k_vel,
+            sigma_vel_e=math.sqrt(var_ve) * k_vel,
+            sigma_heading_rad=math.sqrt(var_psi),
             model_set=self.config.model_set,
             gps_age_s=age,
             time_quality=self._quality,
             origin_lat_rad=self.origin[0],
             origin_lon_rad=self.origin[1],
+            integrity=self.integrity,
         )
