@@ -277,9 +277,7 @@ class SirfDecoder:
             return []
         _, week, tow, svs, drift, bias, est = _MID7.unpack_from(payload)
         return [
-            ClockStatus(
-                stamp, self.full_week(week), tow / 100, svs, float(drift), float(bias), est
-            )
+            ClockStatus(stamp, self.full_week(week), tow / 100, svs, float(drift), float(bias), est)
         ]
 
     def _mid52(self, payload: bytes, stamp: Stamp) -> list[Record]:
