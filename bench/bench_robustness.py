@@ -1,11 +1,12 @@
 """Robustness: the filter on hundreds of seeded hard simulated drives (issue 15).
 
 ``python -m bench robustness [--drives 200] [--models paper-gm,paper-ar,full]
-[--interval 1] [--workers N] [--quick] [--no-write]``
+[--interval 1] [--duration 100] [--workers N] [--quick] [--no-write]``
 
-Drive k is the hard scenario ``HARD_SCENARIOS[k % 13]`` (idle, stop-and-go, near-stop,
+Drive k is the hard scenario ``HARD_SCENARIOS[k % 14]`` (idle, stop-and-go, near-stop,
 reversing, u-turn, gps-rate, outages, multipath, imu-gaps, time-offset, mounting,
-moving-start, city; see docs/simulator.md) with seed k.  Each is simulated in memory
+moving-start, misaligned, city; see docs/simulator.md) with seed k, planned at
+``--duration`` s (drives of 1.7-4 min).  Each is simulated in memory
 (the same :func:`replay.sim.scenarios.simulate` as ``memsnav simulate``, without the
 bytes on the wire) and run through the filter for every model set, GPS position updates
 thinned to one per ``--interval`` seconds.  Per model set the table counts:
@@ -54,6 +55,7 @@ DIVERGED_SIGMAS = 10.0
 DIVERGED_S = 10.0
 COVERAGE_SIGMAS = 3.0
 COVERAGE_TARGET = 0.95
+BENCH_DRIVE_S = 100.0  # planned length: the drives come out 1.7-4 min (median 2.4 min)
 
 
 @dataclass(frozen=True, slots=True)
@@ -235,7 +237,12 @@ def summarise(verdicts: Iterable[Verdict], models: Sequence[str]) -> list[ModelS
     return list(by_model.values())
 
 
-def markdown(summaries: Sequence[ModelSummary], interval_s: float | None, seconds: float) -> str:
+def markdown(
+    summaries: Sequence[ModelSummary],
+    interval_s: float | None,
+    seconds: float,
+    duration_s: float | None = None,
+) -> str:
     rows = [
         "| model set | drives | exceptions | non-finite | divergences | resets by kind "
         "| coverage (3 sigma) | verdict |",
@@ -251,8 +258,10 @@ def markdown(summaries: Sequence[ModelSummary], interval_s: float | None, second
     lines = [
         "## Robustness: hard simulated drives (`python -m bench robustness`)",
         "",
-        f"Seeded drives cycling through the hard scenarios ({', '.join(HARD_SCENARIOS)}; "
-        f"docs/simulator.md), GPS position updates {gps}. Targets: 0 exceptions, 0 drives "
+        f"Seeded drives (drive k: scenario k mod {len(HARD_SCENARIOS)}, seed k; planned "
+        f"length {duration_s or 180:g} s) cycling through the hard scenarios "
+        f"({', '.join(HARD_SCENARIOS)}; docs/simulator.md), simulated in memory (no bytes on "
+        f"the wire), GPS position updates {gps}. Targets: 0 exceptions, 0 drives "
         f"with a non-finite pose, 0 divergences (horizontal error above max({DIVERGED_M:g} m, "
         f"{DIVERGED_SIGMAS:g} sigma) for more than {DIVERGED_S:g} s), coverage >= "
         f"{100 * COVERAGE_TARGET:g} % (poses whose horizontal error is within 3 sigma_h).",
@@ -278,7 +287,7 @@ def markdown(summaries: Sequence[ModelSummary], interval_s: float | None, second
 def cases(
     drives: int, models: Sequence[str], interval_s: float | None, duration_s: float | None = None
 ) -> list[DriveCase]:
-    """Drive k: scenario k mod 13, seed k."""
+    """Drive k: scenario k mod 14, seed k."""
     return [
         DriveCase(HARD_SCENARIOS[k % len(HARD_SCENARIOS)], k, tuple(models), interval_s, duration_s)
         for k in range(drives)
@@ -304,17 +313,21 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--drives", type=int, default=200, help="drives per model set")
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--interval", type=float, default=1.0, help="GPS update interval, s")
-    parser.add_argument("--duration", type=float, help="planned drive length, s (default 180)")
+    parser.add_argument(
+        "--duration", type=float, default=BENCH_DRIVE_S, help="planned length, s (%(default)s)"
+    )
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    parser.add_argument("--quick", action="store_true", help="13 short drives, no BENCHMARKS.md")
+    parser.add_argument(
+        "--quick", action="store_true", help="one short drive per scenario, no BENCHMARKS.md"
+    )
     parser.add_argument("--no-write", action="store_true", help="do not write BENCHMARKS.md")
     args = parser.parse_args(argv)
     models = [m for m in args.models.split(",") if m]
-    drives, duration = (13, 90.0) if args.quick else (args.drives, args.duration)
+    drives, duration = (len(HARD_SCENARIOS), 60.0) if args.quick else (args.drives, args.duration)
     started = time.perf_counter()
     verdicts = run_cases(cases(drives, models, args.interval, duration), args.workers)
     summaries = summarise(verdicts, models)
-    text = markdown(summaries, args.interval, time.perf_counter() - started)
+    text = markdown(summaries, args.interval, time.perf_counter() - started, duration)
     print(text)
     if not (args.quick or args.no_write):
         write_section("robustness", text)

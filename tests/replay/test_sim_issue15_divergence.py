@@ -8,6 +8,10 @@ GPS updates every 2 or 3 s (``memsnav evaluate --models full --intervals 2,3``) 
 against fixes of 1 cm sigma (measured on main at e2a7286: 800 m and 1,030 m horizontal
 RMS at 2 and 3 s; in memory, without the wire, the same scenario reaches 250 km).
 
+Two more drives of the robustness bench (in memory, no bytes on the wire: the filter's
+path is chaotic, so the same seed through ``memsnav simulate`` takes another turn) end in
+the issue's ``ValueError: math domain error`` from ``Navigator.pose``.
+
 The checks are the issue's: no exception, no non-finite pose, the divergence rule
 (horizontal error above max(50 m, 10 sigma) for more than 10 s) never met, and, since a
 fix of 1 cm sigma arrives every 2-3 s, never more than 50 m off.
@@ -24,7 +28,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.bench_robustness import DIVERGED_M, DIVERGED_S, DIVERGED_SIGMAS, longest_run_s
+from bench.bench_robustness import (
+    DIVERGED_M,
+    DIVERGED_S,
+    DIVERGED_SIGMAS,
+    DriveCase,
+    check_drive,
+    longest_run_s,
+)
 from memsnav.cli import main as memsnav
 from replay.drive import load_drive
 from replay.evaluate import run_filter
@@ -47,7 +58,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_full_does_not_run_away_after_a_near_stop(recording: Path, interval_s: int) -> None:
     drive = load_drive(recording)
     config = replace(drive.filter_config, model_set="full")
-    poses = run_filter(drive, config, drive.sensor_model, interval_s)  # raises today? counted
+    poses = run_filter(drive, config, drive.sensor_model, interval_s)
     assert poses
     values = np.array([(p.lat_rad, p.lon_rad, p.sigma_north_m, p.sigma_east_m) for p in poses])
     assert np.all(np.isfinite(values)), "non-finite pose"
@@ -61,3 +72,15 @@ def test_full_does_not_run_away_after_a_near_stop(recording: Path, interval_s: i
     assert diverged_s <= DIVERGED_S, f"diverged for {diverged_s:.1f} s"
     worst = float(np.max(horizontal))
     assert math.isfinite(worst) and worst <= DIVERGED_M, f"{worst:.0f} m off a 1 cm RTK track"
+
+
+@pytest.mark.xfail(strict=True, reason="issue 15 divergence")
+@pytest.mark.parametrize(("scenario", "seed"), [("multipath", 35), ("gps-rate", 47)])
+def test_full_finishes_the_drives_that_raised(scenario: str, seed: int) -> None:
+    """Two drives of ``python -m bench robustness`` (in memory, planned 100 s, GPS every
+    1 s) on which ``full`` ends in the issue's ``ValueError: math domain error`` from
+    ``math.sqrt`` of a variance in ``Navigator.pose`` (measured on main at e2a7286)."""
+    verdict = check_drive(DriveCase(scenario, seed, ("full",), 1.0, 100.0))[0]
+    assert verdict.exception is None, verdict.exception
+    assert verdict.nonfinite == 0
+    assert not verdict.diverged, f"diverged for {verdict.diverged_s:.1f} s"
