@@ -27,12 +27,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
 import traceback
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import cast
 
 import numpy as np
@@ -81,6 +83,7 @@ class Verdict:
     covered: int = 0  # poses within 3 sigma
     max_error_m: float = 0.0
     resets: dict[str, int] = field(default_factory=dict)
+    integrity: dict[str, int] = field(default_factory=dict)  # poses per integrity state
     seconds: float = 0.0
 
     @property
@@ -99,11 +102,23 @@ def filter_poses(
 
 
 def resets_of(navigator: Navigator) -> dict[str, int]:
-    """The navigator's reset counters by kind, where it keeps them (none yet on main)."""
-    resets = getattr(navigator, "resets", None)
-    if isinstance(resets, dict):
-        return {str(k): int(v) for k, v in resets.items()}
+    """The navigator's reset counters by kind, where it keeps them (none on main yet):
+    a ``resets`` or ``reset_counts`` mapping, or the ``reset*`` keys of ``counters``."""
+    for name in ("resets", "reset_counts"):
+        resets = getattr(navigator, name, None)
+        if isinstance(resets, dict):
+            return {str(k): int(v) for k, v in resets.items() if v}
+    counters = getattr(navigator, "counters", None)
+    if isinstance(counters, dict):
+        return {str(k): int(v) for k, v in counters.items() if str(k).startswith("reset") and v}
     return {}
+
+
+def integrity_of(poses: Sequence[Pose]) -> dict[str, int]:
+    """Poses per integrity state, where poses carry one (none on main yet)."""
+    states = Counter(str(getattr(p, "integrity", "")) for p in poses)
+    states.pop("", None)
+    return dict(states)
 
 
 def measurements(drive: SimulatedDrive, compass: bool) -> list[object]:
@@ -142,6 +157,7 @@ def judge(
     return replace(
         score(drive, poses, verdict),
         resets=resets_of(navigator),
+        integrity=integrity_of(poses),
         seconds=time.perf_counter() - start,
     )
 
@@ -205,6 +221,7 @@ class ModelSummary:
     poses: int = 0
     covered: int = 0
     resets: Counter[str] = field(default_factory=Counter)
+    integrity: Counter[str] = field(default_factory=Counter)
     worst: list[Verdict] = field(default_factory=list)
 
     @property
@@ -232,6 +249,7 @@ def summarise(verdicts: Iterable[Verdict], models: Sequence[str]) -> list[ModelS
         s.poses += v.poses
         s.covered += v.covered
         s.resets.update(v.resets)
+        s.integrity.update(v.integrity)
         if v.exception is not None or v.nonfinite or v.diverged:
             s.worst.append(v)
     return list(by_model.values())
@@ -254,6 +272,9 @@ def markdown(
             f"| {s.model} | {s.drives} | {s.exceptions} | {s.nonfinite} | {s.divergences} "
             f"| {resets} | {100 * s.coverage:.1f} % | {'PASS' if s.passed else 'FAIL'} |"
         )
+    states = Counter[str]()
+    for s in summaries:
+        states.update({f"{s.model} {k}": n for k, n in s.integrity.items()})
     gps = "every fix" if interval_s is None else f"one fix per {interval_s:g} s"
     lines = [
         "## Robustness: hard simulated drives (`python -m bench robustness`)",
@@ -268,8 +289,11 @@ def markdown(
         "",
         *rows,
         "",
-        f"Wall time {seconds:.0f} s.",
+        f"Wall time {seconds:.0f} s; the code at {commit()}.",
     ]
+    if states:
+        lines += ["", "Poses per integrity state: " + ", ".join(
+            f"{k} {n}" for k, n in sorted(states.items()))]  # fmt: skip
     failing = [v for s in summaries for v in s.worst]
     if failing:
         lines += ["", "Failing drives (scenario/seed, model: what):", ""]
@@ -282,6 +306,18 @@ def markdown(
         if len(failing) > 30:
             lines.append(f"- ... and {len(failing) - 30} more")
     return "\n".join(lines)
+
+
+def commit() -> str:
+    """The checked-out commit (what the table measured), or "unknown"."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+            cwd=Path(__file__).resolve().parent,
+        )  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return out.stdout.strip() or "unknown"
 
 
 def cases(
