@@ -218,6 +218,7 @@ class ModelSummary:
     exceptions: int = 0
     nonfinite: int = 0
     divergences: int = 0
+    far_off: int = 0  # drives at some pose more than DIVERGED_M off (for however short)
     poses: int = 0
     covered: int = 0
     resets: Counter[str] = field(default_factory=Counter)
@@ -246,11 +247,12 @@ def summarise(verdicts: Iterable[Verdict], models: Sequence[str]) -> list[ModelS
         s.exceptions += v.exception is not None
         s.nonfinite += v.nonfinite > 0
         s.divergences += v.diverged
+        s.far_off += v.max_error_m > DIVERGED_M
         s.poses += v.poses
         s.covered += v.covered
         s.resets.update(v.resets)
         s.integrity.update(v.integrity)
-        if v.exception is not None or v.nonfinite or v.diverged:
+        if v.exception is not None or v.nonfinite or v.diverged or v.max_error_m > DIVERGED_M:
             s.worst.append(v)
     return list(by_model.values())
 
@@ -262,15 +264,16 @@ def markdown(
     duration_s: float | None = None,
 ) -> str:
     rows = [
-        "| model set | drives | exceptions | non-finite | divergences | resets by kind "
-        "| coverage (3 sigma) | verdict |",
-        "|---|---|---|---|---|---|---|---|",
+        "| model set | drives | exceptions | non-finite | divergences | off > 50 m at times "
+        "| resets by kind | coverage (3 sigma) | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
         resets = ", ".join(f"{k} {n}" for k, n in sorted(s.resets.items())) or "none counted"
         rows.append(
             f"| {s.model} | {s.drives} | {s.exceptions} | {s.nonfinite} | {s.divergences} "
-            f"| {resets} | {100 * s.coverage:.1f} % | {'PASS' if s.passed else 'FAIL'} |"
+            f"| {s.far_off} | {resets} | {100 * s.coverage:.1f} % "
+            f"| {'PASS' if s.passed else 'FAIL'} |"
         )
     states = Counter[str]()
     for s in summaries:
@@ -285,7 +288,10 @@ def markdown(
         f"the wire), GPS position updates {gps}. Targets: 0 exceptions, 0 drives "
         f"with a non-finite pose, 0 divergences (horizontal error above max({DIVERGED_M:g} m, "
         f"{DIVERGED_SIGMAS:g} sigma) for more than {DIVERGED_S:g} s), coverage >= "
-        f"{100 * COVERAGE_TARGET:g} % (poses whose horizontal error is within 3 sigma_h).",
+        f"{100 * COVERAGE_TARGET:g} % (poses whose horizontal error is within 3 sigma_h). "
+        f'"Off > {DIVERGED_M:g} m at times" (no target) counts drives that were that far '
+        "off at some pose, however briefly: a runaway the GPS pulls back within 10 s escapes "
+        "the divergence rule.",
         "",
         *rows,
         "",
@@ -296,15 +302,15 @@ def markdown(
             f"{k} {n}" for k, n in sorted(states.items()))]  # fmt: skip
     failing = [v for s in summaries for v in s.worst]
     if failing:
-        lines += ["", "Failing drives (scenario/seed, model: what):", ""]
-        for v in failing[:30]:
+        lines += ["", "Failing or far-off drives (scenario/seed, model: what):", ""]
+        for v in failing[:40]:
             what = v.exception or (
                 f"{v.nonfinite} non-finite poses" if v.nonfinite else
                 f"diverged {v.diverged_s:.0f} s, max error {v.max_error_m:.3g} m"
             )  # fmt: skip
             lines.append(f"- `{v.scenario}` seed {v.seed}, {v.model}: {what}")
-        if len(failing) > 30:
-            lines.append(f"- ... and {len(failing) - 30} more")
+        if len(failing) > 40:
+            lines.append(f"- ... and {len(failing) - 40} more")
     return "\n".join(lines)
 
 
