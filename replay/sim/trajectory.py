@@ -51,6 +51,11 @@ Routes can also come from TOML (:func:`load_route` / :func:`route_from_toml`)::
     [[route.segment]]
     kind = "stop"
     duration_s = 5.0
+    [[route.segment]]
+    kind = "straight"
+    length_m = 10.0
+    speed_kmh = 5.0
+    reverse = true              # backwards (a stop is put before and after a reversal)
 
 or, instead of segments, a closed or open polyline of waypoints (local north
 and east in metres; corners are rounded with ``corner_radius_m``)::
@@ -561,6 +566,7 @@ class _SegmentTable:
     angle_deg: float | None = None
     radius_m: float = 10.0
     duration_s: float | None = None
+    reverse: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -615,11 +621,11 @@ def route_from_table(table: Mapping[str, Any], where: str = "route") -> Route:
         if st.kind == "straight":
             if st.length_m is None or st.length_m <= 0:
                 raise ConfigError(f"{at}.length_m: a straight needs length_m > 0")
-            segments_list.append(Straight(st.length_m, st.speed_kmh))
+            segments_list.append(Straight(st.length_m, st.speed_kmh, st.reverse))
         elif st.kind == "turn":
             if st.angle_deg is None or st.radius_m <= 0:
                 raise ConfigError(f"{at}.angle_deg: a turn needs angle_deg and radius_m > 0")
-            segments_list.append(Turn(st.angle_deg, st.radius_m, st.speed_kmh))
+            segments_list.append(Turn(st.angle_deg, st.radius_m, st.speed_kmh, st.reverse))
         else:
             if st.duration_s is None or st.duration_s < 0:
                 raise ConfigError(f"{at}.duration_s: a stop needs duration_s >= 0")

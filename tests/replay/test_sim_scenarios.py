@@ -12,7 +12,15 @@ from fusion.models import load_default
 from replay.sim.imu_errors import EngineVibration
 from replay.sim.scenarios import HARD_SCENARIOS, setup, simulate
 from replay.sim.sensors import GpsJump, geodetic_to_local, simulate_drive
-from replay.sim.trajectory import Route, RouteOptions, Stop, Straight, Turn, build_trajectory
+from replay.sim.trajectory import (
+    Route,
+    RouteOptions,
+    Stop,
+    Straight,
+    Turn,
+    build_trajectory,
+    route_from_toml,
+)
 
 
 @pytest.mark.parametrize("name", HARD_SCENARIOS)
@@ -139,3 +147,23 @@ def test_longest_run_and_simulated_scenario_records() -> None:
     fixes = [f.stamp.time_ns for f in drive.gps]
     assert abs(np.median(np.diff(fixes)) / 1e9 - 1.0 / sim.gps_rate_hz) < 1e-6
     assert drive.gps[5].sigma_n_m == pytest.approx(0.014)
+
+
+def test_a_route_file_can_reverse() -> None:
+    text = """
+[route]
+static_start_s = 1.0
+wander_m = 0.0
+[[route.segment]]
+kind = "straight"
+length_m = 20.0
+[[route.segment]]
+kind = "straight"
+length_m = 8.0
+speed_kmh = 5.0
+reverse = true
+"""
+    route = route_from_toml(text)
+    assert route.segments[1] == Straight(8.0, 5.0, reverse=True)
+    traj = build_trajectory(route)
+    assert abs(traj.grid.north_m[-1] - 12.0) < 0.5 and np.min(traj.grid.vel_n) < -1.0
