@@ -57,6 +57,7 @@ DIVERGED_SIGMAS = 10.0
 DIVERGED_S = 10.0
 COVERAGE_SIGMAS = 3.0
 COVERAGE_TARGET = 0.95
+LISTED_PER_MODEL = 12
 BENCH_DRIVE_S = 100.0  # planned length: the drives come out 1.7-4 min (median 2.4 min)
 
 
@@ -300,17 +301,21 @@ def markdown(
     if states:
         lines += ["", "Poses per integrity state: " + ", ".join(
             f"{k} {n}" for k, n in sorted(states.items()))]  # fmt: skip
-    failing = [v for s in summaries for v in s.worst]
-    if failing:
-        lines += ["", "Failing or far-off drives (scenario/seed, model: what):", ""]
-        for v in failing[:40]:
+    if any(s.worst for s in summaries):
+        lines += ["", "Failing or far-off drives (scenario/seed, model: what; the worst first):"]
+    for s in summaries:
+        if not s.worst:
+            continue
+        lines.append("")
+        worst = sorted(s.worst, key=_badness, reverse=True)
+        for v in worst[:LISTED_PER_MODEL]:
             what = v.exception or (
                 f"{v.nonfinite} non-finite poses" if v.nonfinite else
-                f"diverged {v.diverged_s:.0f} s, max error {v.max_error_m:.3g} m"
+                f"over the rule for {v.diverged_s:.0f} s, max error {v.max_error_m:.3g} m"
             )  # fmt: skip
             lines.append(f"- `{v.scenario}` seed {v.seed}, {v.model}: {what}")
-        if len(failing) > 40:
-            lines.append(f"- ... and {len(failing) - 40} more")
+        if len(worst) > LISTED_PER_MODEL:
+            lines.append(f"- {s.model}: {len(worst) - LISTED_PER_MODEL} more")
     return "\n".join(lines)
 
 
@@ -324,6 +329,10 @@ def commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return out.stdout.strip() or "unknown"
+
+
+def _badness(v: Verdict) -> tuple[bool, bool, bool, float]:
+    return (v.exception is not None, v.nonfinite > 0, v.diverged, v.max_error_m)
 
 
 def cases(
