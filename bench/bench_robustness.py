@@ -1,11 +1,12 @@
 """Robustness: the filter on hundreds of seeded hard simulated drives (issue 15).
 
 ``python -m bench robustness [--drives 200] [--models paper-gm,paper-ar,full]
-[--interval 1] [--workers N] [--quick] [--no-write]``
+[--interval 1] [--duration 100] [--workers N] [--quick] [--no-write]``
 
-Drive k is the hard scenario ``HARD_SCENARIOS[k % 13]`` (idle, stop-and-go, near-stop,
+Drive k is the hard scenario ``HARD_SCENARIOS[k % 14]`` (idle, stop-and-go, near-stop,
 reversing, u-turn, gps-rate, outages, multipath, imu-gaps, time-offset, mounting,
-moving-start, city; see docs/simulator.md) with seed k.  Each is simulated in memory
+moving-start, misaligned, city; see docs/simulator.md) with seed k, planned at
+``--duration`` s (drives of 1.7-4 min).  Each is simulated in memory
 (the same :func:`replay.sim.scenarios.simulate` as ``memsnav simulate``, without the
 bytes on the wire) and run through the filter for every model set, GPS position updates
 thinned to one per ``--interval`` seconds.  Per model set the table counts:
@@ -26,12 +27,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
 import traceback
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import cast
 
 import numpy as np
@@ -54,6 +57,8 @@ DIVERGED_SIGMAS = 10.0
 DIVERGED_S = 10.0
 COVERAGE_SIGMAS = 3.0
 COVERAGE_TARGET = 0.95
+LISTED_PER_MODEL = 12
+BENCH_DRIVE_S = 100.0  # planned length: the drives come out 1.7-4 min (median 2.4 min)
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,6 +84,7 @@ class Verdict:
     covered: int = 0  # poses within 3 sigma
     max_error_m: float = 0.0
     resets: dict[str, int] = field(default_factory=dict)
+    integrity: dict[str, int] = field(default_factory=dict)  # poses per integrity state
     seconds: float = 0.0
 
     @property
@@ -92,6 +98,13 @@ def filter_poses(
     """The filter over one drive through the filter stage, as replay/evaluate.py runs it."""
     filter_stage = FilterStage(navigators(config, model), gps_interval_s=interval_s)
     return filter_stage.run(records), filter_stage
+
+
+def integrity_of(poses: Sequence[Pose]) -> dict[str, int]:
+    """Poses per integrity state, where poses carry one (none on main yet)."""
+    states = Counter(str(getattr(p, "integrity", "")) for p in poses)
+    states.pop("", None)
+    return dict(states)
 
 
 def measurements(drive: SimulatedDrive, compass: bool) -> list[object]:
@@ -133,6 +146,7 @@ def judge(
     return replace(
         score(drive, poses, verdict),
         resets=filter_stage.resets(),
+        integrity=integrity_of(poses),
         seconds=time.perf_counter() - start,
     )
 
@@ -193,9 +207,11 @@ class ModelSummary:
     exceptions: int = 0
     nonfinite: int = 0
     divergences: int = 0
+    far_off: int = 0  # drives at some pose more than DIVERGED_M off (for however short)
     poses: int = 0
     covered: int = 0
     resets: Counter[str] = field(default_factory=Counter)
+    integrity: Counter[str] = field(default_factory=Counter)
     worst: list[Verdict] = field(default_factory=list)
 
     @property
@@ -220,58 +236,97 @@ def summarise(verdicts: Iterable[Verdict], models: Sequence[str]) -> list[ModelS
         s.exceptions += v.exception is not None
         s.nonfinite += v.nonfinite > 0
         s.divergences += v.diverged
+        s.far_off += v.max_error_m > DIVERGED_M
         s.poses += v.poses
         s.covered += v.covered
         s.resets.update(v.resets)
-        if v.exception is not None or v.nonfinite or v.diverged:
+        s.integrity.update(v.integrity)
+        if v.exception is not None or v.nonfinite or v.diverged or v.max_error_m > DIVERGED_M:
             s.worst.append(v)
     return list(by_model.values())
 
 
-def markdown(summaries: Sequence[ModelSummary], interval_s: float | None, seconds: float) -> str:
+def markdown(
+    summaries: Sequence[ModelSummary],
+    interval_s: float | None,
+    seconds: float,
+    duration_s: float | None = None,
+) -> str:
     rows = [
-        "| model set | drives | exceptions | non-finite | divergences | resets by kind "
-        "| coverage (3 sigma) | verdict |",
-        "|---|---|---|---|---|---|---|---|",
+        "| model set | drives | exceptions | non-finite | divergences | off > 50 m at times "
+        "| resets by kind | coverage (3 sigma) | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summaries:
         resets = ", ".join(f"{k} {n}" for k, n in sorted(s.resets.items())) or "none counted"
         rows.append(
             f"| {s.model} | {s.drives} | {s.exceptions} | {s.nonfinite} | {s.divergences} "
-            f"| {resets} | {100 * s.coverage:.1f} % | {'PASS' if s.passed else 'FAIL'} |"
+            f"| {s.far_off} | {resets} | {100 * s.coverage:.1f} % "
+            f"| {'PASS' if s.passed else 'FAIL'} |"
         )
+    states = Counter[str]()
+    for s in summaries:
+        states.update({f"{s.model} {k}": n for k, n in s.integrity.items()})
     gps = "every fix" if interval_s is None else f"one fix per {interval_s:g} s"
     lines = [
         "## Robustness: hard simulated drives (`python -m bench robustness`)",
         "",
-        f"Seeded drives cycling through the hard scenarios ({', '.join(HARD_SCENARIOS)}; "
-        f"docs/simulator.md), GPS position updates {gps}. Targets: 0 exceptions, 0 drives "
+        f"Seeded drives (drive k: scenario k mod {len(HARD_SCENARIOS)}, seed k; planned "
+        f"length {duration_s or 180:g} s) cycling through the hard scenarios "
+        f"({', '.join(HARD_SCENARIOS)}; docs/simulator.md), simulated in memory (no bytes on "
+        f"the wire), GPS position updates {gps}. Targets: 0 exceptions, 0 drives "
         f"with a non-finite pose, 0 divergences (horizontal error above max({DIVERGED_M:g} m, "
         f"{DIVERGED_SIGMAS:g} sigma) for more than {DIVERGED_S:g} s), coverage >= "
-        f"{100 * COVERAGE_TARGET:g} % (poses whose horizontal error is within 3 sigma_h).",
+        f"{100 * COVERAGE_TARGET:g} % (poses whose horizontal error is within 3 sigma_h). "
+        f'"Off > {DIVERGED_M:g} m at times" (no target) counts drives that were that far '
+        "off at some pose, however briefly: a runaway the GPS pulls back within 10 s escapes "
+        "the divergence rule.",
         "",
         *rows,
         "",
-        f"Wall time {seconds:.0f} s.",
+        f"Wall time {seconds:.0f} s; the code at {commit()}.",
     ]
-    failing = [v for s in summaries for v in s.worst]
-    if failing:
-        lines += ["", "Failing drives (scenario/seed, model: what):", ""]
-        for v in failing[:30]:
+    if states:
+        lines += ["", "Poses per integrity state: " + ", ".join(
+            f"{k} {n}" for k, n in sorted(states.items()))]  # fmt: skip
+    if any(s.worst for s in summaries):
+        lines += ["", "Failing or far-off drives (scenario/seed, model: what; the worst first):"]
+    for s in summaries:
+        if not s.worst:
+            continue
+        lines.append("")
+        worst = sorted(s.worst, key=_badness, reverse=True)
+        for v in worst[:LISTED_PER_MODEL]:
             what = v.exception or (
                 f"{v.nonfinite} non-finite poses" if v.nonfinite else
-                f"diverged {v.diverged_s:.0f} s, max error {v.max_error_m:.3g} m"
+                f"over the rule for {v.diverged_s:.0f} s, max error {v.max_error_m:.3g} m"
             )  # fmt: skip
             lines.append(f"- `{v.scenario}` seed {v.seed}, {v.model}: {what}")
-        if len(failing) > 30:
-            lines.append(f"- ... and {len(failing) - 30} more")
+        if len(worst) > LISTED_PER_MODEL:
+            lines.append(f"- {s.model}: {len(worst) - LISTED_PER_MODEL} more")
     return "\n".join(lines)
+
+
+def commit() -> str:
+    """The checked-out commit (what the table measured), or "unknown"."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+            cwd=Path(__file__).resolve().parent,
+        )  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return out.stdout.strip() or "unknown"
+
+
+def _badness(v: Verdict) -> tuple[bool, bool, bool, float]:
+    return (v.exception is not None, v.nonfinite > 0, v.diverged, v.max_error_m)
 
 
 def cases(
     drives: int, models: Sequence[str], interval_s: float | None, duration_s: float | None = None
 ) -> list[DriveCase]:
-    """Drive k: scenario k mod 13, seed k."""
+    """Drive k: scenario k mod 14, seed k."""
     return [
         DriveCase(HARD_SCENARIOS[k % len(HARD_SCENARIOS)], k, tuple(models), interval_s, duration_s)
         for k in range(drives)
@@ -297,17 +352,21 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--drives", type=int, default=200, help="drives per model set")
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--interval", type=float, default=1.0, help="GPS update interval, s")
-    parser.add_argument("--duration", type=float, help="planned drive length, s (default 180)")
+    parser.add_argument(
+        "--duration", type=float, default=BENCH_DRIVE_S, help="planned length, s (%(default)s)"
+    )
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    parser.add_argument("--quick", action="store_true", help="13 short drives, no BENCHMARKS.md")
+    parser.add_argument(
+        "--quick", action="store_true", help="one short drive per scenario, no BENCHMARKS.md"
+    )
     parser.add_argument("--no-write", action="store_true", help="do not write BENCHMARKS.md")
     args = parser.parse_args(argv)
     models = [m for m in args.models.split(",") if m]
-    drives, duration = (13, 90.0) if args.quick else (args.drives, args.duration)
+    drives, duration = (len(HARD_SCENARIOS), 60.0) if args.quick else (args.drives, args.duration)
     started = time.perf_counter()
     verdicts = run_cases(cases(drives, models, args.interval, duration), args.workers)
     summaries = summarise(verdicts, models)
-    text = markdown(summaries, args.interval, time.perf_counter() - started)
+    text = markdown(summaries, args.interval, time.perf_counter() - started, duration)
     print(text)
     if not (args.quick or args.no_write):
         write_section("robustness", text)
