@@ -8,6 +8,11 @@ on ``MqttError`` the message in flight goes back to the head of the queue,
 the task waits ``reconnect_s`` and connects again (the client is reusable,
 not reentrant).  The status topic is retained, its last will says
 ``offline``, and only the newest status waits (older ones are superseded).
+
+The client speaks MQTT 5, so a broker that refuses a publish (its ACL: PUBACK
+reason code >= 0x80, for QoS 1 and 2; a QoS 0 message is dropped unseen) says
+so: the message is counted in ``denied`` (not sent again), and the first
+refusal on each topic is one warning.
 """
 
 from __future__ import annotations
@@ -17,14 +22,16 @@ import errno
 import logging
 import ssl
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import aiomqtt
+from paho.mqtt.properties import Properties
+from paho.mqtt.reasoncodes import ReasonCode
 
 from daemon import payloads
-from daemon.config import MqttConfig
+from daemon.config import MqttConfig, read_secret_file
 
 log = logging.getLogger("memsnav.mqtt")
 
@@ -45,8 +52,10 @@ class MqttStats:
     published: int = 0
     dropped_queue_full: int = 0
     failed_connects: int = 0  # attempts that never connected
+    denied: int = 0  # publishes the broker refused (its ACL), not sent again
     last_error: str | None = None  # of the last failure; None while connected
     published_by_topic: dict[str, int] = field(default_factory=dict)
+    denied_by_topic: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self, queued: int) -> dict[str, object]:
         return {
@@ -57,6 +66,8 @@ class MqttStats:
             "queued": queued,
             "dropped_queue_full": self.dropped_queue_full,
             "failed_connects": self.failed_connects,
+            "denied": self.denied,
+            "denied_topics": dict(self.denied_by_topic),
             "last_error": self.last_error,
         }
 
@@ -69,7 +80,11 @@ class MqttPublisher:
         self._queue: deque[Outgoing] = deque()
         self._status: Outgoing | None = None  # newest status, published before the queue
         self._wake = asyncio.Event()
-        self._password = _password(config)
+        self._password = _secret(config.password, config.password_file, "mqtt.password_file")
+        self._key_password = _secret(
+            config.key_password, config.key_password_file, "mqtt.key_password_file"
+        )
+        self._ack: ReasonCode | None = None  # of the publish in flight (one at a time)
 
     def topic(self, name: str) -> str:
         return payloads.topic(self.config.topic_prefix, self.vehicle, name)
@@ -111,6 +126,7 @@ class MqttPublisher:
                 ca_certs=cfg.ca_file,
                 certfile=cfg.cert_file,
                 keyfile=cfg.key_file,
+                keyfile_password=self._key_password,
                 cert_reqs=ssl.CERT_REQUIRED,
             )
         return aiomqtt.Client(
@@ -119,18 +135,36 @@ class MqttPublisher:
             username=cfg.username,
             password=self._password,
             identifier=cfg.client_id or f"memsnav-{self.vehicle}",
+            protocol=aiomqtt.ProtocolVersion.V5,
             will=will,
             keepalive=cfg.keepalive_s,
             tls_params=tls,
             timeout=10.0,
         )
 
+    def _watch_acks(self, client: aiomqtt.Client) -> None:
+        """Keep the reason code of each PUBACK: aiomqtt (2.5) drops it, so its paho
+        callback is wrapped (the send loop has one publish in flight at a time)."""
+        paho = client._client  # private: aiomqtt has no public hook for it
+        forward: Callable[..., None] | None = paho.on_publish
+
+        def on_publish(
+            paho_client: Any, userdata: Any, mid: int, code: ReasonCode, props: Properties
+        ) -> None:
+            self._ack = code
+            if forward is not None:
+                forward(paho_client, userdata, mid, code, props)
+
+        paho.on_publish = on_publish
+
     async def run(self) -> None:
         """Connect, publish, reconnect; forever (cancel to stop)."""
         quiet_closed_socket_race(asyncio.get_running_loop())
         while True:
             try:
-                async with self.client() as client:
+                client = self.client()
+                self._watch_acks(client)
+                async with client:
                     self.stats.connected = True
                     self.stats.connects += 1
                     self.stats.last_error = None
@@ -165,6 +199,7 @@ class MqttPublisher:
                 self._wake.clear()
                 await self._wake.wait()
                 continue
+            self._ack = None
             try:
                 await client.publish(
                     message.topic, message.payload, qos=message.qos, retain=message.retain
@@ -174,9 +209,27 @@ class MqttPublisher:
                 # publish waits: the message was not confirmed, so it is sent again
                 self._put_back(message)
                 raise
+            ack = self._take_ack()
+            if ack is not None and ack.is_failure:
+                self._denied(message.topic, ack)
+                continue
             self.stats.published += 1
             by_topic = self.stats.published_by_topic
             by_topic[message.topic] = by_topic.get(message.topic, 0) + 1
+
+    def _take_ack(self) -> ReasonCode | None:
+        ack, self._ack = self._ack, None
+        return ack
+
+    def _denied(self, topic: str, code: ReasonCode) -> None:
+        self.stats.denied += 1
+        by_topic = self.stats.denied_by_topic
+        by_topic[topic] = by_topic.get(topic, 0) + 1
+        if by_topic[topic] == 1:  # one warning per topic; the count goes on in the status
+            log.warning(
+                "the broker refuses publishes on %s: %s (reason code 0x%02x; its ACL?)",
+                topic, code, code.value,
+            )  # fmt: skip
 
     def _next(self) -> Outgoing | None:
         if self._status is not None:
@@ -214,10 +267,9 @@ async def _until_disconnected(client: aiomqtt.Client) -> None:
     raise aiomqtt.MqttError("disconnected")
 
 
-def _password(config: MqttConfig) -> str | None:
-    if config.password_file is not None:
-        return Path(config.password_file).read_text().strip()
-    return config.password
+def _secret(value: str | None, path: str | None, key: str) -> str | None:
+    """The secret given in the config, or read from its file (checked by preflight)."""
+    return read_secret_file(path, key) if path is not None else value
 
 
 def quiet_closed_socket_race(loop: asyncio.AbstractEventLoop) -> None:

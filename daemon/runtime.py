@@ -37,9 +37,8 @@ from daemon.pipeline import (
     load_sensor_model,
 )
 from daemon.sdnotify import Notifier
-from daemon.session import DeviceSession, Supervisor
+from daemon.session import DeviceSession, PpsSession, Supervisor
 from drivers.jsonout import record_to_json
-from drivers.pps import open_source
 from drivers.records import ClockState, DeviceReply, GpsFix, PpsEdge, RawChunk, Record
 from fusion import sensor_model as fusion_sensor_model
 from fusion.navigator import MagneticModel
@@ -168,6 +167,7 @@ class Daemon:
             name: DeviceSession(name, dev, self._feed, self.event)
             for name, dev in config.devices.items()
         }
+        self.pps_session = PpsSession(config.pps, self._on_edge, self.event)
         self.supervisor = Supervisor(self.event)
         self._stop = asyncio.Event()
         self._pps_missing = False
@@ -249,7 +249,11 @@ class Daemon:
             state=state,
             vehicle=self.config.daemon.vehicle,
             uptime_s=round((now_ns - self.started_ns) / 1e9, 1),
-            pps={"source": self.config.pps.source, "missing": self._pps_missing},
+            pps={
+                "source": self.config.pps.source,
+                "missing": self._pps_missing,
+                "session": self.pps_session.stats.as_dict(),
+            },
             mqtt=None if self.mqtt is None else self.mqtt.as_dict(),
             recorder=self.recorder.stats.as_dict(),
             tasks=dict(self.supervisor.as_dict()),
@@ -319,15 +323,9 @@ class Daemon:
             self._told_declination = True  # the navigator asks its model once: one event
             self.event("filter", "no-declination", navigator.declination_error)
 
-    async def _pps_loop(self) -> None:
-        cfg = self.config.pps
-        source = open_source(f"{cfg.source}:{cfg.path}")
-        try:
-            async for edge in source:
-                self._last_edge_ns = edge.host_ns
-                self.pipeline.pps(edge)
-        finally:
-            await source.close()
+    def _on_edge(self, edge: PpsEdge) -> None:
+        self._last_edge_ns = edge.host_ns
+        self.pipeline.pps(edge)
 
     # -- life cycle --------------------------------------------------------------------
 
@@ -359,7 +357,7 @@ class Daemon:
         for name, session in self.sessions.items():
             self.supervisor.start(f"device:{name}", session.run)
         if self.config.pps.source != "none":
-            self.supervisor.start("pps", self._pps_loop)
+            self.supervisor.start("pps", self.pps_session.run)
         if self.mqtt is not None:
             self.supervisor.start("mqtt", self.mqtt.run)
         self.supervisor.start("status", self._status_loop)

@@ -1,13 +1,17 @@
-"""Device sessions and the task supervisor.
+"""Device sessions, the PPS session and the task supervisor.
 
 A :class:`DeviceSession` owns one serial device: open it, send the driver's
 start-up commands, read it (every chunk to the pipeline with its arrival
 time), and when it fails, hangs up or falls silent for ``silence_s``: close,
-wait a jittered exponential backoff, open again.  It never ends by itself.
+wait a jittered exponential backoff (:class:`Backoff`, capped whatever the
+run time), open again.  It never ends by itself.  A :class:`PpsSession` does
+the same for the PPS source.  Both say one line per change of state (open,
+lost, missing), count every failure and keep the last error in their stats.
 
 :class:`Supervisor` runs named long-lived tasks; a task that raises is
-logged with its traceback, counted and restarted after a backoff, so no
-failure disappears and no device is lost for good.
+logged (with its traceback the first time an error is seen, in one line when
+it repeats), counted and restarted after a backoff, so no failure disappears
+and no device is lost for good.
 """
 
 from __future__ import annotations
@@ -23,13 +27,17 @@ from typing import Any
 
 import serial
 
-from daemon.config import DeviceConfig
+from daemon.config import DeviceConfig, PpsConfig
+from drivers.pps import open_source
+from drivers.records import PpsEdge
 from drivers.serialport import SerialPortError, SerialReader, open_serial
 
 log = logging.getLogger("memsnav.session")
 
 ChunkSink = Callable[[str, bytes, int], None]  # (device name, data, arrival_ns)
 EventSink = Callable[[str, str, str], None]  # (device name, event, detail)
+Sleep = Callable[[float], Awaitable[None]]  # asyncio.sleep, or a test's fake clock
+MAX_DOUBLINGS = 64  # past this many failures in a row the delay is the ceiling anyway
 
 
 # How long past its silence and longest backoff a session may go without opening,
@@ -40,6 +48,30 @@ STUCK_MARGIN_S = 5.0
 
 class SilenceError(Exception):
     """No bytes for longer than the device's ``silence_s``."""
+
+
+@dataclass(slots=True)
+class Backoff:
+    """Jittered exponential backoff: ``min_s * 2**(n-1)`` capped at ``max_s``, times a
+    random 0.5..1 (devices do not retry in step), for the n-th failure in a row.
+
+    Capped arithmetic: the exponent stops at :data:`MAX_DOUBLINGS`, so a device that
+    stays away for days never overflows a float (it did after 1024 failures, ~64 min).
+    """
+
+    min_s: float
+    max_s: float
+    rng: random.Random = field(default_factory=random.Random)
+    failures: int = 0  # in a row, since the last reset()
+
+    def next_delay(self) -> float:
+        self.failures += 1
+        exponent = min(self.failures - 1, MAX_DOUBLINGS)
+        ceiling = min(self.max_s, self.min_s * 2.0**exponent)
+        return ceiling * self.rng.uniform(0.5, 1.0)
+
+    def reset(self) -> None:
+        self.failures = 0
 
 
 @dataclass(slots=True)
@@ -77,13 +109,18 @@ class DeviceSession:
         on_chunk: ChunkSink,
         on_event: EventSink | None = None,
         rng: random.Random | None = None,
+        *,
+        sleep: Sleep = asyncio.sleep,
     ) -> None:
         self.name = name
         self.device = device
         self.on_chunk = on_chunk
         self.on_event = on_event or (lambda _n, _e, _d: None)
         self.stats = SessionStats()
-        self._rng = rng or random.Random()
+        self.backoff = Backoff(
+            device.reconnect_min_s, device.reconnect_max_s, rng or random.Random()
+        )
+        self._sleep = sleep
         self._last_chunk_mono = 0.0
         self._delivered = False  # data since the backoff last started over
         self._progress_mono = time.monotonic()  # last open, chunk, failure or command
@@ -106,37 +143,21 @@ class DeviceSession:
         self.on_chunk(self.name, data, arrival_ns)
 
     async def run(self) -> None:
-        failures_in_a_row = 0
         while True:
             self._progress_mono = time.monotonic()
             try:
                 await self._session()
             except (SerialPortError, OSError, serial.SerialException, SilenceError) as exc:
                 self._progress_mono = time.monotonic()
-                self.stats.failures += 1
-                self.stats.last_error = str(exc)
-                if self.stats.state in ("open", "starting"):  # further failed reopens: quiet
-                    self.stats.last_close_mono_s = time.monotonic()
-                    what = "device-lost" if self.stats.state == "open" else "device-missing"
-                    self.on_event(self.name, what, str(exc))
-                    log.warning("%s: %s; reopening", self.name, exc)
-                else:
-                    log.debug("%s: %s", self.name, exc)
-                self.stats.state = "reconnecting"
+                note_failure(self.name, self.stats, exc, self.on_event)
             if self._delivered:  # it worked for a while: start the backoff over
                 self._delivered = False
-                failures_in_a_row = 0
-            failures_in_a_row += 1
-            await asyncio.sleep(self._backoff(failures_in_a_row))
-
-    def _backoff(self, failures: int) -> float:
-        dev = self.device
-        ceiling = min(dev.reconnect_max_s, dev.reconnect_min_s * 2 ** (failures - 1))
-        return float(ceiling * self._rng.uniform(0.5, 1.0))  # jitter: devices do not retry in step
+                self.backoff.reset()
+            await self._sleep(self.backoff.next_delay())
 
     async def _session(self) -> None:
         dev = self.device
-        ser = await asyncio.to_thread(open_serial, dev.port, dev.baud)
+        ser = await asyncio.to_thread(_open, dev.port, dev.baud)
         reader = SerialReader(ser, self._chunk)
         try:
             now = time.monotonic()
@@ -210,6 +231,80 @@ class DeviceSession:
                 await closed
 
 
+def note_failure(name: str, stats: SessionStats, exc: BaseException, on_event: EventSink) -> None:
+    """Count a failed session; one warning (and event) when it changes the state, the
+    repeats of a failing reopen at debug level."""
+    stats.failures += 1
+    stats.last_error = str(exc) or type(exc).__name__
+    if stats.state in ("open", "starting"):
+        stats.last_close_mono_s = time.monotonic()
+        what = "device-lost" if stats.state == "open" else "device-missing"
+        on_event(name, what, stats.last_error)
+        log.warning("%s: %s; reopening", name, stats.last_error)
+    else:
+        log.debug("%s: %s", name, stats.last_error)
+    stats.state = "reconnecting"
+
+
+def _open(port: str, baud: int) -> serial.Serial:
+    try:
+        return open_serial(port, baud)
+    except (ValueError, OverflowError) as exc:  # a speed the driver or termios refuses
+        raise SerialPortError(f"cannot open {port} at {baud} baud: {exc}") from exc
+
+
+class PpsSession:
+    """The PPS source (``[pps]``), opened, read and reopened like a device.
+
+    A missing ``/dev/pps0`` (or a DCD tty unplugged) is one warning and a
+    ``device-missing`` event, then quiet retries on a capped backoff, counted in
+    ``stats``; every edge goes to ``on_edge``.
+    """
+
+    def __init__(
+        self,
+        config: PpsConfig,
+        on_edge: Callable[[PpsEdge], None],
+        on_event: EventSink | None = None,
+        rng: random.Random | None = None,
+        *,
+        sleep: Sleep = asyncio.sleep,
+    ) -> None:
+        self.config = config
+        self.on_edge = on_edge
+        self.on_event = on_event or (lambda _n, _e, _d: None)
+        self.stats = SessionStats()
+        self.backoff = Backoff(
+            config.reconnect_min_s, config.reconnect_max_s, rng or random.Random()
+        )
+        self._sleep = sleep
+
+    async def run(self) -> None:
+        spec = f"{self.config.source}:{self.config.path}"
+        while True:
+            delivered = False
+            try:
+                source = open_source(spec)
+                try:
+                    self.stats.opens += 1
+                    self.stats.state = "open"
+                    self.stats.last_open_mono_s = time.monotonic()
+                    self.on_event("pps", "device-open", spec)
+                    log.info("pps: opened %s", spec)
+                    async for edge in source:
+                        delivered = True
+                        self.stats.chunks += 1
+                        self.on_edge(edge)
+                    raise OSError(f"{spec}: the source ended")
+                finally:
+                    await source.close()
+            except (OSError, serial.SerialException) as exc:
+                note_failure("pps", self.stats, exc, self.on_event)
+            if delivered:
+                self.backoff.reset()
+            await self._sleep(self.backoff.next_delay())
+
+
 @dataclass(slots=True)
 class TaskRecord:
     name: str
@@ -217,6 +312,7 @@ class TaskRecord:
     task: asyncio.Task[None] | None = None
     restarts: int = 0
     last_error: str | None = None
+    repeats: int = 0  # restarts in a row for the same error
 
 
 class Supervisor:
@@ -241,8 +337,17 @@ class Supervisor:
             except asyncio.CancelledError:
                 raise
             except Exception as exc:
-                record.last_error = f"{type(exc).__name__}: {exc}"
-                log.exception("task %s failed; restarting", record.name)
+                error = f"{type(exc).__name__}: {exc}"
+                if error != record.last_error:  # a new error: with its traceback, once
+                    record.repeats = 0
+                    log.exception("task %s failed; restarting", record.name)
+                else:
+                    record.repeats += 1
+                    log.warning(
+                        "task %s failed again (%d in a row): %s; restarting",
+                        record.name, record.repeats + 1, error,
+                    )  # fmt: skip
+                record.last_error = error
             record.restarts += 1
             self.on_event(record.name, "task-restart", record.last_error or "")
             await asyncio.sleep(min(30.0, self.restart_delay_s * record.restarts))

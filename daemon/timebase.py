@@ -41,6 +41,7 @@ from typing import NamedTuple
 
 from drivers.gpstime import GPS_EPOCH_UTC_NS, NS_PER_S, WEEK_NS, leap_seconds_at_utc
 from drivers.records import ClockState, GpsTimeMark, PpsEdge, TimeQuality
+from drivers.tables import limited
 
 MARK_REPEAT_S = 2  # a mark up to this many seconds before the last is a repeat (dropped)
 # an edge the NMEA line puts further than this from its second's start is not its edge
@@ -58,26 +59,24 @@ LeapSchedule = tuple[tuple[int, int], ...]  # (GPS ns from which it holds, GPS-U
 class TimebaseConfig:
     """The ``[timebase]`` table."""
 
-    pps_latency_us: float = 0.0  # true PPS edge -> its host stamp (subtracted)
-    max_fix_age_s: float = 1.1  # gpsd: no current GPS seconds when the last fix is older
-    window: int = 32  # PPS edges (or NMEA seconds) in the line fit
-    lock_timeout_s: float = 2.5  # PPS_LOCKED while the last accepted edge is younger
-    holdover_drift_ppb: float = 1000.0  # assumed host oscillator wander once PPS is lost
-    pps_tolerance_us: float = 200.0  # an edge further than this (or 6 sigma) off the line: rejected
-    reacquire_after: int = 5  # consecutive off-line edges before the line is dropped
-    nmea_delay_ms: float = (
-        0.0  # top of the second -> first byte of the receiver's first time message
-    )
-    nmea_sigma_ms: float = 100.0  # stated 1-sigma of NMEA-only time
-    leap_seconds: int | None = None  # override GPS-UTC; else receiver-stated, else table
-
-    def __post_init__(self) -> None:
-        if self.window < 2:
-            raise ValueError("window must be >= 2")
-        if self.max_fix_age_s <= 0 or self.lock_timeout_s <= 0:
-            raise ValueError("max_fix_age_s and lock_timeout_s must be > 0")
-        if self.nmea_sigma_ms <= 0 or self.pps_tolerance_us <= 0:
-            raise ValueError("nmea_sigma_ms and pps_tolerance_us must be > 0")
+    # true PPS edge -> its host stamp (subtracted)
+    pps_latency_us: float = limited(0.0, low=-1e6, high=1e6)
+    # gpsd: no current GPS seconds when the last fix is older
+    max_fix_age_s: float = limited(1.1, low=0.01, high=60.0)
+    window: int = limited(32, low=2, high=3600)  # PPS edges (or NMEA seconds) in the line fit
+    # PPS_LOCKED while the last accepted edge is younger
+    lock_timeout_s: float = limited(2.5, low=0.01, high=3600.0)
+    # assumed host oscillator wander once PPS is lost
+    holdover_drift_ppb: float = limited(1000.0, low=0.0, high=1e6)
+    # an edge further than this (or 6 sigma) off the line: rejected
+    pps_tolerance_us: float = limited(200.0, low=0.001, high=1e6)
+    # consecutive off-line edges before the line is dropped
+    reacquire_after: int = limited(5, low=1, high=3600)
+    # top of the second -> first byte of the receiver's first time message
+    nmea_delay_ms: float = limited(0.0, low=-1000.0, high=1000.0)
+    nmea_sigma_ms: float = limited(100.0, low=0.001, high=1e4)  # stated 1-sigma of NMEA-only time
+    # override GPS-UTC; else receiver-stated, else table
+    leap_seconds: int | None = limited(None, low=0, high=100)
 
 
 class _Fit(NamedTuple):

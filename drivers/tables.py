@@ -8,11 +8,18 @@ accepted), ``str``, ``tuple[float, ...]`` / ``tuple[int, ...]`` /
 ``tuple[str, ...]``, nested dataclasses (sub-tables), ``X | None``, unions
 such as ``float | Literal["wmm"]`` (the first alternative that takes the value),
 and ``Literal[...]`` of strings.
+
+Whatever the type, a value that would break the program later is refused here,
+named: floats must be finite (no ``nan``, ``inf``), integers fit TOML's 64 bits,
+strings hold no NUL and at most :data:`MAX_STRING` characters.  A field can
+narrow that with :func:`limited` (a range, a shorter length); ``__post_init__``
+raises :class:`FieldError` to name one key of its own.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from collections.abc import Mapping
@@ -20,9 +27,41 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 
+MAX_STRING = 4096  # characters: a path (Linux PATH_MAX), a device command
+INT_LIMIT = 2**63  # TOML integers are 64-bit signed
+LIMITS = "memsnav.limits"  # the field metadata key :func:`limited` sets
+
 
 class ConfigError(ValueError):
     """A configuration value that cannot be used; the message names the key."""
+
+
+class FieldError(ValueError):
+    """Raised by a ``__post_init__`` about one of its fields: reported as ``where.key``."""
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"{key}: {message}")
+        self.key = key
+        self.message = message
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Limits:
+    low: float | None = None  # numbers (and each number of a tuple): low <= value <= high
+    high: float | None = None
+    max_length: int = MAX_STRING  # strings (and each string of a tuple), in characters
+
+
+def limited(
+    default: Any = dataclasses.MISSING,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    max_length: int = MAX_STRING,
+) -> Any:
+    """A dataclass field whose value :func:`from_table` keeps within these limits
+    (no ``default``: a required key)."""
+    return dataclasses.field(default=default, metadata={LIMITS: Limits(low, high, max_length)})
 
 
 def from_table(cls: type[T], table: Mapping[str, Any] | None, where: str) -> T:
@@ -44,6 +83,7 @@ def from_table(cls: type[T], table: Mapping[str, Any] | None, where: str) -> T:
         key = _join(where, name)
         if name in table:
             values[name] = _convert(hints[name], table[name], key)
+            _check_limits(f.metadata.get(LIMITS, DEFAULT_LIMITS), values[name], key)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{key}: required key is missing")
     try:
@@ -51,7 +91,33 @@ def from_table(cls: type[T], table: Mapping[str, Any] | None, where: str) -> T:
     except (TypeError, ValueError) as exc:
         if isinstance(exc, ConfigError):
             raise
+        if isinstance(exc, FieldError):
+            raise ConfigError(f"{_join(where, exc.key)}: {exc.message}") from None
         raise ConfigError(f"{where}: {exc}") from None
+
+
+DEFAULT_LIMITS = Limits()
+
+
+def _check_limits(limits: Limits, value: Any, key: str) -> None:
+    if isinstance(value, tuple):
+        for i, item in enumerate(value):
+            _check_limits(limits, item, f"{key}[{i}]")
+    elif isinstance(value, str):
+        if len(value) > limits.max_length:
+            raise ConfigError(f"{key}: {len(value)} characters, at most {limits.max_length}")
+    elif isinstance(value, int | float) and not isinstance(value, bool):
+        low, high = limits.low, limits.high
+        if (low is not None and value < low) or (high is not None and value > high):
+            raise ConfigError(f"{key}: {value!r} is out of range ({_range(low, high)})")
+
+
+def _range(low: float | None, high: float | None) -> str:
+    if high is None:
+        return f">= {low:g}"
+    if low is None:
+        return f"<= {high:g}"
+    return f"{low:g} to {high:g}"
 
 
 def _join(where: str, key: str) -> str:
@@ -72,7 +138,7 @@ def _convert(hint: Any, value: Any, key: str) -> Any:
         raise ConfigError(f"{key}: {' or '.join(errors)}")
     if origin is typing.Literal:
         if value not in args:
-            raise ConfigError(f"{key}: {value!r} is not one of {', '.join(map(repr, args))}")
+            raise ConfigError(f"{key}: {_short(value)} is not one of {', '.join(map(repr, args))}")
         return value
     if origin is tuple:
         if not isinstance(value, list | tuple):
@@ -87,16 +153,32 @@ def _convert(hint: Any, value: Any, key: str) -> Any:
         return value
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+            raise ConfigError(f"{key}: expected an integer, got {_short(value)}")
+        if not -INT_LIMIT <= value < INT_LIMIT:
+            raise ConfigError(f"{key}: out of range (TOML integers are 64-bit)")
         return value
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{key}: expected a number, got {value!r}")
+            raise ConfigError(f"{key}: expected a number, got {_short(value)}")
+        if isinstance(value, int) and not -INT_LIMIT <= value < INT_LIMIT:
+            raise ConfigError(f"{key}: out of range (TOML integers are 64-bit)")
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: {value!r} is not a finite number")
         return float(value)
     if hint is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{key}: expected a string, got {value!r}")
+            raise ConfigError(f"{key}: expected a string, got {_short(value)}")
+        if "\0" in value:
+            raise ConfigError(f"{key}: contains a NUL character")
         return value
     if hint is Any:
         return value
     raise TypeError(f"{key}: unsupported field type {hint}")
+
+
+def _short(value: Any) -> str:
+    """A value for an error line: a 70k-character string is not echoed whole."""
+    if isinstance(value, int) and abs(value) >= INT_LIMIT:
+        return "an integer beyond 64 bits"  # repr() of a 5000-digit int raises
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"

@@ -1,25 +1,27 @@
 """``memsnav check-config``: validate a configuration file, naming the offending key.
 
-It checks what the daemon checks at start: the file itself, the MQTT credential
-files, and (when the filter runs) the ``[daemon] sensor_model``, loaded as the
-daemon loads it and tried against ``[filter] model_set``.
+It checks exactly what ``memsnav run`` checks before it starts: the file itself
+(:func:`daemon.config.load_config`) and what it names (:func:`daemon.preflight.preflight`:
+the MQTT secret and certificate files, the log file's directory, the sensor model
+tried against ``[filter] model_set``).  Warnings (credentials over plain TCP, a device
+not plugged in) are printed and leave the file valid.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from daemon.config import DEFAULT_PATH, Config, load_config
-from daemon.pipeline import load_sensor_model
+from daemon.config import DEFAULT_PATH, load_config
+from daemon.preflight import preflight
 from drivers.tables import ConfigError
-from fusion.navigator import Navigator
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path", nargs="?", default=DEFAULT_PATH, help=f"default {DEFAULT_PATH}")
-    parser.add_argument("--quiet", "-q", action="store_true", help="print nothing when valid")
+    parser.add_argument(
+        "--quiet", "-q", action="store_true", help="print nothing when valid (no warnings)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,20 +30,16 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"invalid: {exc}", file=sys.stderr)
         return 1
-    problems = []
-    mqtt = config.mqtt
-    for key in ("password_file", "ca_file", "cert_file", "key_file"):
-        value = getattr(mqtt, key)
-        if mqtt.enabled and value is not None and not Path(value).is_file():
-            problems.append(f"mqtt.{key}: {value} does not exist")
-    model_problem = sensor_model_problem(config)
-    if model_problem is not None:
-        problems.append(model_problem)
-    if problems:
-        for problem in problems:
+    verdict = preflight(config)
+    if not args.quiet or verdict.errors:  # run logs the warnings too
+        for warning in verdict.warnings:
+            print(f"warning: {args.path}: {warning}", file=sys.stderr)
+    if verdict.errors:
+        for problem in verdict.errors:
             print(f"invalid: {args.path}: {problem}", file=sys.stderr)
         return 1
     if not args.quiet:
+        mqtt = config.mqtt
         devices = ", ".join(
             f"{name} ({dev.protocol} on {dev.port} at {dev.baud})"
             for name, dev in config.devices.items()
@@ -59,25 +57,3 @@ def run(args: argparse.Namespace) -> int:
         else:
             print("  sensor model: not loaded (run_filter = false)")
     return 0
-
-
-def sensor_model_problem(config: Config) -> str | None:
-    """Why the daemon would fail to start its filter with this sensor model, or None."""
-    if not config.daemon.run_filter:
-        return None  # the daemon does not load the model then
-    name = config.daemon.sensor_model
-    where = f"daemon.sensor_model = {name!r}"
-    try:
-        model = load_sensor_model(name)
-    except OSError as exc:
-        return f"{where}: cannot read it ({exc.strerror or exc})"
-    except UnicodeDecodeError:
-        return f"{where}: not a TOML file (not UTF-8 text)"
-    except ValueError as exc:  # SensorModelError, naming the key
-        return f"{where}: {str(exc).removeprefix(name + ': ')}"
-    try:
-        # the daemon's pipeline builds this navigator at start: the model set's needs
-        Navigator(config.filter, model)
-    except ValueError as exc:
-        return f"{where}: {exc} (filter.model_set = {config.filter.model_set!r})"
-    return None

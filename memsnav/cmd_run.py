@@ -1,17 +1,22 @@
-"""``memsnav run``: the vehicle daemon, as systemd starts it."""
+"""``memsnav run``: the vehicle daemon, as systemd starts it.
+
+Before anything starts it checks what ``memsnav check-config`` checks (the file,
+then :func:`daemon.preflight.preflight`), and refuses in one line per problem
+with exit code 2: a config check-config accepts is one run starts with.
+"""
 
 from __future__ import annotations
 
 import argparse
 import asyncio
 import json
+import logging
 import sys
 
 from daemon.config import DEFAULT_PATH, load_config
 from daemon.logs import LogSetup
-from daemon.runtime import Daemon
+from daemon.preflight import preflight
 from drivers.tables import ConfigError
-from memsnav.cmd_check_config import sensor_model_problem
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,12 +34,22 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"memsnav run: {exc}", file=sys.stderr)
         return 2
-    problem = sensor_model_problem(config)  # as check-config: one line, not a traceback
-    if problem is not None:
-        print(f"memsnav run: {config.source}: {problem}", file=sys.stderr)
+    verdict = preflight(config)
+    if verdict.errors:
+        for problem in verdict.errors:
+            print(f"memsnav run: {config.source}: {problem}", file=sys.stderr)
         return 2
-    logs = LogSetup(config.daemon.log_level, config.daemon.log_file)
     try:
+        logs = LogSetup(config.daemon.log_level, config.daemon.log_file)
+    except OSError as exc:  # the log file went away since the check above
+        print(f"memsnav run: daemon.log_file: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    try:
+        for warning in verdict.warnings:
+            logging.getLogger("memsnav.daemon").warning("%s: %s", config.source, warning)
+        # the daemon's modules are heavy (numpy, scipy): imported once the config is good
+        from daemon.runtime import Daemon  # noqa: PLC0415
+
         daemon = Daemon(config, logs=logs)
         summary = asyncio.run(daemon.run())
     finally:

@@ -58,9 +58,10 @@ class Broker:
         *,
         tls: tuple[Path, Path, Path] | None = None,
         users: dict[str, str] | None = None,
+        acl: str | None = None,
     ) -> None:
         """``tls``: (CA, server certificate, server key) PEM files; ``users``: name -> password
-        (then anonymous clients are refused)."""
+        (then anonymous clients are refused); ``acl``: the text of a mosquitto ACL file."""
         self.binary = mosquitto_path()
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         if directory is None:
@@ -90,6 +91,10 @@ class Broker:
             lines += ["allow_anonymous false", f"password_file {passwd}"]
         else:
             lines.append("allow_anonymous true")
+        if acl is not None:
+            acl_path = self.directory / "acl"
+            acl_path.write_text(acl)
+            lines.append(f"acl_file {acl_path}")
         self.config_path.write_text(
             "\n".join(lines) + "\n"
             "persistence false\n"

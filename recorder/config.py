@@ -5,8 +5,14 @@ Built with ``drivers.tables.from_table(RecorderConfig, table, "recorder")``.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Literal
+
+from drivers.tables import FieldError
+
+# a file-name part that stays in its directory and matches no other tool's files as a glob
+PREFIX = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,6 +36,10 @@ class RecorderConfig:
     recover_on_start: bool = True  # rebuild unfinished files found in the directory
 
     def __post_init__(self) -> None:
+        if not PREFIX.fullmatch(self.prefix):
+            raise FieldError("prefix", "letters, digits, _ . - (a file name part, no / .. * ?)")
+        if self.free_space_check_s <= 0:
+            raise FieldError("free_space_check_s", "must be > 0")
         if self.flush_interval_s <= 0:
             raise ValueError("flush_interval_s must be > 0")
         if self.queue_size < 1:

@@ -70,23 +70,23 @@ def test_defaults_apply() -> None:
     [
         ("[daemon]\nvehicel = 'x'\n", "daemon.vehicel: unknown key"),
         ("[mqtt]\nport = 'high'\n", "mqtt.port: expected an integer"),
-        ("[mqtt]\nqos = 3\n", "mqtt: qos must be 0, 1 or 2"),
+        ("[mqtt]\nqos = 3\n", "mqtt.qos: 3 is out of range (0 to 2)"),
         ("[filter]\nmodel_set = 'paper-xx'\n", "filter.model_set"),
         ("[recorder]\ncompression = 'gzip'\n", "recorder.compression"),
-        ("[timebase]\nwindow = 1\n", "timebase: window must be >= 2"),
+        ("[timebase]\nwindow = 1\n", "timebase.window: 1 is out of range (2 to"),
         ("[pps]\nsource = 'gpio'\n", "pps.source"),
         ("[devices.imu.options]\nvariant = 'x'\n", "devices.imu.options"),
         ("[devices.gps]\nprotocol = 'nmea'\nport = '/dev/x'\n", "devices.gps.baud: required"),
         ("[devices.gps]\nprotocol = 'ubx'\nport = '/dev/x'\nbaud = 9600\n", "devices.gps.protocol"),
         ("[mqttt]\n", "mqttt: unknown table"),
         # values that passed once and then broke the running daemon
-        ("[mqtt]\ntopic_prefix = 'fleet/+'\n", "mqtt: topic_prefix must be"),
-        ("[mqtt]\ntopic_prefix = ''\n", "mqtt: topic_prefix must be"),
-        ("[mqtt]\nreconnect_s = 0\n", "mqtt: reconnect_s must be >= 0.1"),
-        ("[mqtt]\nkeepalive_s = -5\n", "mqtt: keepalive_s must be 0..65535"),
-        ("[daemon]\nhealthy_imu_age_s = -1\n", "daemon: healthy_imu_age_s and stop_timeout_s"),
-        ("[daemon]\nstop_timeout_s = 0\n", "daemon: healthy_imu_age_s and stop_timeout_s"),
-        ("[pps]\ntimeout_s = -5\n", "pps: timeout_s must be > 0"),
+        ("[mqtt]\ntopic_prefix = 'fleet/+'\n", "mqtt.topic_prefix: must be"),
+        ("[mqtt]\ntopic_prefix = ''\n", "mqtt.topic_prefix: must be"),
+        ("[mqtt]\nreconnect_s = 0\n", "mqtt.reconnect_s: 0.0 is out of range (0.1 to 3600)"),
+        ("[mqtt]\nkeepalive_s = -5\n", "mqtt.keepalive_s: -5 is out of range (0 to 65535)"),
+        ("[daemon]\nhealthy_imu_age_s = -1\n", "daemon.healthy_imu_age_s: -1.0 is out of range"),
+        ("[daemon]\nstop_timeout_s = 0\n", "daemon.stop_timeout_s: 0.0 is out of range"),
+        ("[pps]\ntimeout_s = -5\n", "pps.timeout_s: -5.0 is out of range"),
     ],
 )
 def test_offending_key_is_named(extra: str, named: str) -> None:
@@ -97,12 +97,17 @@ def test_offending_key_is_named(extra: str, named: str) -> None:
 
 
 def test_check_config_command(tmp_path: Path) -> None:
+    # the example as installed: its log directory exists (install.sh makes it)
+    example = tmp_path / "memsnav.toml"
+    example.write_text(EXAMPLE.read_text().replace("/var/log/memsnav/", f"{tmp_path}/"))
     good = subprocess.run(
-        [sys.executable, "-m", "memsnav", "check-config", str(EXAMPLE)],
+        [sys.executable, "-m", "memsnav", "check-config", str(example)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert good.returncode == 0, good.stderr
     assert "valid" in good.stdout
+    # the devices are not plugged in here: said, and still valid (the daemon waits for them)
+    assert "devices.imu.port: /dev/navimu does not exist (yet)" in good.stderr
     bad_path = tmp_path / "bad.toml"
     bad_path.write_text(MINIMAL + "[devices.imu.extra]\n")
     bad = subprocess.run(
@@ -149,7 +154,7 @@ def test_check_config_loads_the_sensor_model_as_the_daemon_does(
     daemon = f'[daemon]\nsensor_model = "{model}"\n'
     config.write_text(daemon + MINIMAL + f'[filter]\nmodel_set = "{model_set}"\n')
     assert main(["check-config", str(config)]) == 1
-    err = capsys.readouterr().err
+    err = _invalid(capsys.readouterr().err)
     assert err.startswith(f"invalid: {config}: daemon.sensor_model = '{model}': ")
     assert named in err
     assert len(err.splitlines()) == 1  # one line, no traceback
@@ -175,6 +180,11 @@ def test_check_config_accepts_a_shipped_and_a_complete_model(
     assert "no shipped sensor model 'rga300ca-papr'" in capsys.readouterr().err
 
 
+def _invalid(err: str) -> str:
+    """The error lines of check-config's stderr (the absent /dev/navimu is a warning)."""
+    return "".join(line for line in err.splitlines(keepends=True) if not line.startswith("warn"))
+
+
 def test_the_daemon_refuses_a_bad_sensor_model_in_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -184,7 +194,7 @@ def test_the_daemon_refuses_a_bad_sensor_model_in_one_line(
     missing = tmp_path / "nowhere.toml"
     config.write_text(f'[daemon]\nsensor_model = "{missing}"\n' + MINIMAL)
     assert main(["run", "--config", str(config)]) == 2  # was a FileNotFoundError traceback
-    err = capsys.readouterr().err
+    err = _invalid(capsys.readouterr().err)
     assert (
         err == f"memsnav run: {config}: daemon.sensor_model = '{missing}': cannot read it "
         "(No such file or directory)\n"
