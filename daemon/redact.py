@@ -7,10 +7,11 @@ needs, and a recording travels much further than ``/etc/memsnav``: their
 values are replaced by :data:`REDACTED`.
 
 The text is kept as written (comments, order) where possible: each
-``password = ...`` line gets the placeholder and every literal occurrence of a
-secret goes.  The result must parse to the same tables with the placeholder in
-the secrets' places; when it does not (a multi-line string, an inline table),
-the tables themselves are written out as TOML instead, secrets replaced.
+``password = ...`` line (commented out too: an old password) gets the
+placeholder and every literal occurrence of a secret goes.  The result must
+parse to the same tables with the placeholder in the secrets' places; when it
+does not (a multi-line string), the tables themselves are written out as TOML
+instead, secrets replaced.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import Any
 REDACTED = "<redacted>"
 SECRET_KEYS = (("mqtt", "password"), ("mqtt", "key_password"))
 _SECRET_LINE = re.compile(
-    r"""^(\s*(?:mqtt\s*\.\s*)?["']?(?:password|key_password)["']?\s*=\s*).*$""", re.M
+    r"""^(\s*(?:#\s*)?(?:mqtt\s*\.\s*)?["']?(?:password|key_password)["']?\s*=\s*).*$""", re.M
 )
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 

@@ -239,3 +239,42 @@ def test_the_closed_socket_race_is_one_warning_and_other_errors_stay_errors(
     assert all(w.exc_info is None for w in warnings)  # no traceback
     assert len(errors) == 1 and errors[0].exc_info is not None  # the bug keeps its traceback
     assert isinstance(errors[0].exc_info[1], ValueError)
+
+
+def test_publishes_the_broker_denies_are_counted_and_warned_once_per_topic(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    # mosquitto with a password file and an ACL that lets "car" write its status and
+    # poses but not its GPS fixes: over MQTT 3.1.1 those were "published", silently lost.
+    acl = "user car\ntopic write memsnav/car1/status\ntopic write memsnav/car1/pose\n"
+    with Broker(tmp_path / "acl-broker", users={"car": "pw-7f3a"}, acl=acl) as broker:
+
+        async def main() -> MqttPublisher:
+            config = MqttConfig(
+                host=broker.host, port=broker.port, username="car", password="pw-7f3a",
+                qos=1, reconnect_s=0.2,
+            )  # fmt: skip
+            pub = MqttPublisher(config, "car1")
+            task = asyncio.create_task(pub.run())
+            await _until(lambda: pub.stats.connected)
+            pub.publish_status(b'{"state":"running"}')
+            for i in range(5):
+                pub.publish("pose", json.dumps({"i": i}).encode())
+                pub.publish("gps/fix", json.dumps({"i": i}).encode())
+            await _until(lambda: pub.queued == 0 and pub.stats.published + pub.stats.denied == 11)
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+            gc.collect()
+            return pub
+
+        with caplog.at_level(logging.WARNING, logger="memsnav"):
+            pub = asyncio.run(main())
+    assert pub.stats.denied == 5
+    assert pub.stats.denied_by_topic == {"memsnav/car1/gps/fix": 5}
+    assert pub.stats.published_by_topic == {"memsnav/car1/status": 1, "memsnav/car1/pose": 5}
+    status = pub.as_dict()
+    assert status["denied"] == 5 and status["denied_topics"] == {"memsnav/car1/gps/fix": 5}
+    warnings = [r.getMessage() for r in caplog.records if "refuses" in r.getMessage()]
+    assert len(warnings) == 1  # one per topic, not one per message
+    assert "memsnav/car1/gps/fix" in warnings[0] and "0x87" in warnings[0]  # Not authorized
+    assert "pw-7f3a" not in caplog.text
