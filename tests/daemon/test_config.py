@@ -199,3 +199,62 @@ def test_the_daemon_refuses_a_bad_sensor_model_in_one_line(
         err == f"memsnav run: {config}: daemon.sensor_model = '{missing}': cannot read it "
         "(No such file or directory)\n"
     )
+
+
+def test_credentials_over_plain_tcp_are_a_warning_and_require_tls_refuses_them(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from memsnav.cli import main
+
+    secret = tmp_path / "mqtt.password"
+    secret.write_text("s3cret\n")
+    config = tmp_path / "car.toml"
+    mqtt = f'[mqtt]\nhost = "broker.fleet.example"\nusername = "car"\npassword_file = "{secret}"\n'
+    config.write_text(MINIMAL + mqtt)
+    assert main(["check-config", str(config)]) == 0  # valid, but said
+    err = capsys.readouterr().err
+    assert "mqtt: the username and password go to broker.fleet.example over plain TCP" in err
+    assert "s3cret" not in err
+    config.write_text(MINIMAL + mqtt + "require_tls = true\n")
+    assert main(["check-config", str(config)]) == 1
+    assert "mqtt.require_tls: true, but tls = false" in capsys.readouterr().err
+    config.write_text(MINIMAL + mqtt + "require_tls = true\ntls = true\n")
+    assert main(["check-config", str(config)]) == 0
+    assert "plain TCP" not in capsys.readouterr().err
+    # on this machine (loopback) the credentials do not cross a network: no warning
+    config.write_text(MINIMAL + mqtt.replace("broker.fleet.example", "127.0.0.1"))
+    assert main(["check-config", str(config)]) == 0
+    assert "plain TCP" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("content", "named"),
+    [
+        (b"", "mqtt.key_password_file: {path} is empty"),
+        (b"one\ntwo\n", "holds more than one line"),
+        (b"\xff\xfe", "not UTF-8 text (byte 0)"),
+    ],
+)
+def test_a_secret_file_is_checked_without_showing_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: bytes, named: str
+) -> None:
+    from memsnav.cli import main
+
+    path = tmp_path / "key.password"
+    path.write_bytes(content)
+    config = tmp_path / "car.toml"
+    config.write_text(MINIMAL + f'[mqtt]\ntls = true\nkey_password_file = "{path}"\n')
+    assert main(["check-config", str(config)]) == 1
+    err = _invalid(capsys.readouterr().err)
+    assert named.replace("{path}", str(path)) in err and len(err.splitlines()) == 1
+    assert "two" not in err
+
+
+def test_what_check_config_and_run_read_is_bounded(tmp_path: Path) -> None:
+    # /dev/zero as a config or a sensor model: was read until memory ran out
+    with pytest.raises(ConfigError, match="larger than 1048576 bytes"):
+        load_config("/dev/zero")
+    from daemon.preflight import sensor_model_problem
+
+    config = parse_config('[daemon]\nsensor_model = "/dev/zero"\n' + MINIMAL)
+    assert "not a sensor model file" in (sensor_model_problem(config) or "")
