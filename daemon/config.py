@@ -120,8 +120,6 @@ class PpsConfig:
     reconnect_max_s: float = limited(30.0, low=0.01, high=HOUR_S)
 
     def __post_init__(self) -> None:
-        if self.source != "none" and not self.path:
-            raise FieldError("path", f"needed with source = {self.source!r}")
         if self.reconnect_min_s > self.reconnect_max_s:
             raise FieldError("reconnect_min_s", "must be <= reconnect_max_s")
 

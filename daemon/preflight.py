@@ -7,7 +7,7 @@ daemon starts anyway:
 
 - errors: an MQTT secret or certificate file that cannot be read (or is not
   UTF-8 text), a log file that cannot be opened for appending, a sensor model
-  the filter cannot use;
+  the filter cannot use, a PPS source without its path;
 - warnings: credentials sent over plain TCP to a host that is not this one,
   a device port or PPS path that does not exist (yet: the daemon waits for it).
 """
@@ -45,7 +45,9 @@ def preflight(config: Config) -> Verdict:
                 f"devices.{name}.port: {device.port} does not exist (yet): the daemon waits for it"
             )
     pps = config.pps
-    if pps.source != "none" and not _exists(pps.path):
+    if pps.source != "none" and not pps.path:  # replay reads such configs; run cannot
+        verdict.errors.append(f"pps.path: needed with source = {pps.source!r}")
+    elif pps.source != "none" and not _exists(pps.path):
         verdict.warnings.append(
             f"pps.path: {pps.path} does not exist (yet): the daemon waits for it"
         )
