@@ -234,6 +234,9 @@ def test_check_config_and_run_agree(
         assert verdict == 0, checked
         assert run.started, run.stderr
         assert run.returncode == 0, run.stderr
+        prefix = f"warning: {config}: "
+        for warning in checked.splitlines():  # what check-config warns about, run logs
+            assert warning.startswith(prefix) and warning.removeprefix(prefix) in run.stderr
         return
     expected = entry.refused.replace("{tmp}", str(tmp_path))
     assert verdict == 1
