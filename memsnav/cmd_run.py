@@ -50,7 +50,11 @@ def run(args: argparse.Namespace) -> int:
         # the daemon's modules are heavy (numpy, scipy): imported once the config is good
         from daemon.runtime import Daemon  # noqa: PLC0415
 
-        daemon = Daemon(config, logs=logs)
+        try:
+            daemon = Daemon(config, logs=logs)
+        except ConfigError as exc:  # a secret file that went away since the check above
+            print(f"memsnav run: {config.source}: {exc}", file=sys.stderr)
+            return 2
         summary = asyncio.run(daemon.run())
     finally:
         logs.close()
