@@ -19,12 +19,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from daemon.redact import redact_config_text
 from daemon.timebase import TimebaseConfig
 from drivers import registry
 from drivers.tables import ConfigError, FieldError, from_table, limited
 from fusion.config import FilterConfig
 from recorder.config import RecorderConfig
+from recorder.redact import redact_config_text
 
 DEFAULT_PATH = "/etc/memsnav/memsnav.toml"
 TOP_LEVEL = ("daemon", "devices", "pps", "timebase", "mqtt", "filter", "recorder")

@@ -25,6 +25,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from recorder.mcapscan import McapScan, is_finished
 from recorder.partial import written_when_finished
+from recorder.redact import redact_recorded_config
 
 __all__ = ["RecoveryReport", "damaged_name", "is_finished", "recover", "recover_in_place"]
 
@@ -139,9 +140,10 @@ def _copy(src: IO[bytes], dst: IO[bytes]) -> RecoveryReport:
     def copy_side_records() -> None:
         nonlocal copied_attachments, copied_metadata
         for a in scan.attachments[copied_attachments:]:
-            writer.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+            data = _redacted_attachment(a.name, a.data)  # credentials of older recordings
+            writer.add_attachment(a.create_time, a.log_time, a.name, a.media_type, data)
         for m in scan.metadata[copied_metadata:]:
-            writer.add_metadata(m.name, m.metadata)
+            writer.add_metadata(m.name, _redacted_metadata(m.name, m.metadata))
         copied_attachments, copied_metadata = len(scan.attachments), len(scan.metadata)
 
     count = dropped = 0
@@ -192,3 +194,18 @@ def _copy(src: IO[bytes], dst: IO[bytes]) -> RecoveryReport:
         source_messages=scan.statistics.message_count if scan.statistics else None,
         damage=tuple(scan.damage),
     )
+
+
+def _redacted_attachment(name: str, data: bytes) -> bytes:
+    if not name.endswith(".toml"):
+        return data
+    try:
+        return redact_recorded_config(data.decode("utf-8")).encode("utf-8")
+    except UnicodeDecodeError:
+        return data
+
+
+def _redacted_metadata(name: str, metadata: dict[str, str]) -> dict[str, str]:
+    if name != "config" or "text" not in metadata:
+        return metadata
+    return {**metadata, "text": redact_recorded_config(metadata["text"])}

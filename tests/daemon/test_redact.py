@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import pytest
 
 from daemon.config import parse_config
-from daemon.redact import REDACTED
+from recorder.redact import REDACTED
 
 SECRET = "Tr0ub4dor&3-horse"  # appears nowhere else in the configs below
 
@@ -54,3 +55,36 @@ def test_no_credential_in_the_recorded_text(mqtt: str, kept_as_written: bool) ->
 def test_a_config_without_credentials_is_recorded_as_written() -> None:
     text = HEADER + TABLES + '[mqtt]\nusername = "car"\npassword_file = "/etc/mqtt.password"\n'
     assert parse_config(text).text == text  # the file's path is no secret
+
+
+def test_recover_redacts_the_credentials_of_an_older_recording(tmp_path: Path) -> None:
+    # a recording made before the redaction: the password in metadata and attachment
+    from mcap.reader import make_reader
+
+    from recorder.recovery import recover
+    from recorder.writer import FileWriter, write_item
+    from tests.recorder import samples
+
+    text = HEADER + f'[mqtt]\nusername = "car"\npassword = "{SECRET}"\n' + TABLES
+    old = tmp_path / "old.mcap"
+    with old.open("wb") as f:
+        w = FileWriter(
+            f, to_utc=lambda ns: samples.UTC0 + ns,
+            metadata={"config": {"source": "van.toml", "text": text}},
+            attachments={"van.toml": text.encode()},
+        )  # fmt: skip
+        for i in range(20):
+            write_item(w, samples.kill_item(i, 10**9 + i * 10**6))
+        w.flush()  # then killed: no summary, no footer
+    assert SECRET.encode() in old.read_bytes()
+    out = tmp_path / "recovered.mcap"
+    report = recover(old, out)
+    assert report.messages == 40 and report.attachments == 1  # two messages an item
+    assert b"horse" not in out.read_bytes()
+    with out.open("rb") as f:
+        reader = make_reader(f)
+        config = next(m for m in reader.iter_metadata() if m.name == "config").metadata
+        attachment = next(iter(reader.iter_attachments()))
+    assert tomllib.loads(config["text"])["mqtt"]["password"] == REDACTED
+    assert config["source"] == "van.toml" and config["text"].startswith(HEADER)
+    assert attachment.data.decode() == config["text"]

@@ -2,7 +2,9 @@
 
 The daemon records its configuration (metadata ``config.text`` and the TOML
 attachment) so that a drive can be replayed with the settings it was made
-with.  The MQTT password and the TLS key passphrase are not settings a replay
+with; ``daemon.config.parse_config`` redacts it as it reads it, and
+:func:`redact_recorded_config` does it for what ``recover`` copies from a
+recording made before that.  The MQTT password and the TLS key passphrase are not settings a replay
 needs, and a recording travels much further than ``/etc/memsnav``: their
 values are replaced by :data:`REDACTED`.
 
@@ -46,6 +48,15 @@ def redact_config_text(text: str, table: Mapping[str, Any]) -> str:
     if _parses_to(dumped, expected) and not any(secret in dumped for secret in secrets):
         return dumped
     return "# memsnav: the configuration is not recorded: its credentials could not be redacted\n"
+
+
+def redact_recorded_config(text: str) -> str:
+    """A config text as found in a recording: redacted if it is TOML, else as it is."""
+    try:
+        table = tomllib.loads(text)
+    except (ValueError, RecursionError):
+        return text  # not a config (or not one the daemon would have started with)
+    return redact_config_text(text, table)
 
 
 def _get(table: Mapping[str, Any], path: tuple[str, ...]) -> Any:
