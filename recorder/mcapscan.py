@@ -20,6 +20,14 @@ and on the first damaged record.  This reads what can be read, in file order:
 A chunk whose CRC, compression or records are bad is skipped and counted.
 Afterwards ``error`` says why the walk ended early (a cut-off tail, usually) and
 ``damaged`` whether anything was skipped (``damage`` lists what, where).
+
+The file may be hostile (docs/recording.md, "Reading untrusted files"): what one
+scan spends is bounded by :class:`ReadLimits`.  A chunk is decompressed only when
+its header's size is under the cap and the file's budget, into a buffer of that
+size (a frame that yields more or less is damage); a record is read into memory
+only under a cap (a longer one is passed over, counted); the summary's index
+entries are taken once each and must not overlap (a chunk indexed twice is read
+once); a search past damage, and the whole scan if asked, end on a deadline.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from __future__ import annotations
 import io
 import os
 import struct
+import time
 import zlib
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
@@ -52,6 +61,7 @@ _RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
 _MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, CRC
 _TWO_U64 = struct.Struct("<QQ")
+_FOUR_U64 = struct.Struct("<QQQQ")
 _INDEX_HEAD = struct.Struct("<HI")  # MessageIndex: channel id, entries length
 _FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, CRC
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
@@ -65,13 +75,38 @@ _NOTED: dict[int, type[Header | Schema | Channel | Attachment | Metadata]] = {
     _OP_ATTACHMENT: Attachment,
     _OP_METADATA: Metadata,
 }
-_RECORD_SIZE_LIMIT = 4 * 2**30  # as mcap's StreamReader: a damaged length must not allocate
 # the fixed part of a Chunk record: head, times, size, CRC, compression name length
 _CHUNK_FIXED = _RECORD_HEAD.size + _CHUNK_HEAD.size + 4
 _CHUNK_OPCODE = bytes([_OP_CHUNK])
 _COMPRESSIONS = ("zstd", "lz4", "")  # the ones chunk_data can read
 _SEARCH_BLOCK = 1 << 20  # bytes read at a time while searching for the next chunk
 _MAX_NOTES = 100  # damage notes kept (the counters count everything)
+
+
+_MIB = 2**20
+
+
+@dataclass(frozen=True, slots=True)
+class ReadLimits:
+    """What one reading of one file may cost at most.  The daemon's own chunks are
+    1 MiB at most (``chunk_size_kb``) and decompress to 2 to 4 times their size."""
+
+    chunk_bytes: int = 16 * _MIB  # one chunk, decompressed (claimed, and what it yields)
+    record_bytes: int = 32 * _MIB  # one record held in memory (a chunk as stored, an
+    # attachment, the summary section): a longer one is passed over, not read
+    inflation: int = 100  # the chunks of a file decompress to at most this many times
+    # its size (plus one chunk of chunk_bytes): a file of zstd bombs cannot cost more
+    search_s: float = 10.0  # a search for the next whole chunk past damage gives up then
+    seconds: float | None = None  # the whole scan (start-up recovery sets one), else none
+    schema_bytes: int = _MIB  # a schema's data (checked by the decoders: recorder.reader)
+    schema_depth: int = 32  # message types nested in a schema, and JSON payload depth
+
+
+DEFAULT_LIMITS = ReadLimits()
+
+
+class ScanTimeoutError(Exception):
+    """The scan ran past ``ReadLimits.seconds``: what it read so far is not the file."""
 
 
 def _chunk(body: bytes) -> Chunk:
@@ -97,25 +132,54 @@ def _chunk(body: bytes) -> Chunk:
     )
 
 
-def chunk_data(chunk: Chunk) -> bytes:
-    """The chunk's records, decompressed and CRC checked; raises on any damage."""
+def chunk_data(chunk: Chunk, limits: ReadLimits = DEFAULT_LIMITS) -> bytes:
+    """The chunk's records, decompressed and CRC checked; raises on any damage.
+
+    Bounded: a chunk claiming more than ``limits.chunk_bytes`` is refused before any
+    work, and decompression never yields more than the claim (a zstd frame header that
+    says otherwise, an lz4 frame that goes on, are damage)."""
+    size = chunk.uncompressed_size
+    if size > limits.chunk_bytes:
+        raise ValueError(
+            f"chunk claims {size} bytes decompressed, over the limit of {limits.chunk_bytes}"
+        )
     if chunk.compression == "zstd":
-        data: bytes = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+        data = _zstd(chunk.data, size)
     elif chunk.compression == "lz4":
-        data = lz4.frame.decompress(chunk.data)
+        decompressor = lz4.frame.LZ4FrameDecompressor()
+        data = decompressor.decompress(chunk.data, max_length=size + 1) if size else b""
     elif chunk.compression == "":
         data = chunk.data
     else:
         raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    if len(data) != size:
+        raise ValueError(
+            f"chunk decompresses to {'more' if len(data) > size else len(data)} "
+            f"bytes, its header says {size}"
+        )
     if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
         raise ValueError("chunk CRC mismatch")
     return data
+
+
+def _zstd(data: bytes, size: int) -> bytes:
+    """At most ``size`` bytes out of a zstd frame.  zstandard allocates what the frame
+    header says when it says anything (``max_output_size`` only bounds a frame that
+    does not), so that is checked against ``size`` first."""
+    if not size:
+        return b""
+    declared = zstandard.frame_content_size(data)
+    if declared not in (-1, size):
+        raise ValueError(f"zstd frame says {declared} bytes, the chunk header {size}")
+    out: bytes = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    return out
 
 
 def chunk_records(
     chunk: Chunk,
     keep: Callable[[Channel], bool] | None = None,
     channels: Mapping[int, Channel] | None = None,
+    limits: ReadLimits = DEFAULT_LIMITS,
 ) -> tuple[list[Schema | Channel], list[Message]]:
     """The schemas and channels a chunk declares, and its messages; CRC checked
     (faster than mcap's breakup_chunk, which reads every field through a stream
@@ -126,7 +190,7 @@ def chunk_records(
     the first declaration of its id, in ``channels`` (those seen before) or in the
     chunk itself.  Messages of channels not declared by then are left out.
     """
-    return _records(chunk_data(chunk), keep, channels)
+    return _records(chunk_data(chunk, limits), keep, channels)
 
 
 def _records(
@@ -149,6 +213,8 @@ def _records(
         body_end = pos + length
         if body_end > end:
             raise ValueError("record runs past the end of its chunk")
+        if not opcode:  # reserved: zeros (a bomb of them takes a record per 9 bytes)
+            raise ValueError("no record starts here (opcode 0x0)")
         if opcode == _OP_MESSAGE:
             channel_id, sequence, log_time, publish_time = unpack_message(data, pos)
             if keep is not None:
@@ -243,15 +309,26 @@ class NotMcapError(ValueError):
     goes)."""
 
 
+@dataclass(frozen=True, slots=True)
+class Place:
+    """Where the summary says a chunk, metadata or attachment record is."""
+
+    offset: int
+    length: int  # of the whole record
+    opcode: int
+    start_ns: int = 0  # a chunk's message log times (0 and 2**64 - 1 for the others)
+    end_ns: int = 2**64 - 1
+
+
 @dataclass(slots=True)
 class Summary:
-    """What a scan uses of a finished file's summary section.  The places are
-    (offset, record length, opcode) of the chunks, metadata and attachments."""
+    """What a scan uses of a finished file's summary section: its schemas and channels,
+    and the places of the chunks, metadata and attachments, in file order."""
 
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     statistics: Statistics | None = None
-    places: list[tuple[int, int, int]] = field(default_factory=list)
+    places: list[Place] = field(default_factory=list)
 
 
 def _parse_summary(data: bytes) -> Summary:
@@ -263,6 +340,7 @@ def _parse_summary(data: bytes) -> Summary:
         if pos + length > len(data):
             raise ValueError(f"summary record {opcode:#x} runs past the summary")
         stream = ReadDataStream(io.BytesIO(data[pos : pos + length]))
+        body_at = pos
         pos += length
         if opcode == _OP_SCHEMA:
             schema = Schema.read(stream)
@@ -273,13 +351,23 @@ def _parse_summary(data: bytes) -> Summary:
         elif opcode == _OP_STATISTICS:
             summary.statistics = Statistics.read(stream)
         elif opcode == _OP_CHUNK_INDEX:  # start time, end time, offset, length, ...
-            offset, chunk_length = _TWO_U64.unpack_from(data, pos - length + 16)
-            summary.places.append((offset, chunk_length, _OP_CHUNK))
+            start, end, offset, chunk_length = _FOUR_U64.unpack_from(data, body_at)
+            summary.places.append(Place(offset, chunk_length, _OP_CHUNK, start, end))
         elif opcode in (_OP_METADATA_INDEX, _OP_ATTACHMENT_INDEX):  # offset, length, ...
-            offset, record_length = _TWO_U64.unpack_from(data, pos - length)
+            offset, record_length = _TWO_U64.unpack_from(data, body_at)
             kind = _OP_METADATA if opcode == _OP_METADATA_INDEX else _OP_ATTACHMENT
-            summary.places.append((offset, record_length, kind))
-    summary.places.sort()
+            summary.places.append(Place(offset, record_length, kind))
+    # The index against the file's real content: records do not overlap, so an index
+    # naming one twice, or one inside another, is no index of this file (reading it
+    # would read the same chunk once per entry, and count its messages as often).
+    summary.places.sort(key=lambda p: (p.offset, p.length))
+    end = 0
+    for place in summary.places:
+        if place.offset < end:
+            raise ValueError(
+                f"the summary indexes offset {place.offset} twice or inside another record"
+            )
+        end = place.offset + place.length
     return summary
 
 
@@ -292,10 +380,13 @@ class McapScan:
     """Iterate ``messages()`` once; schemas, channels, attachments, metadata fill in as found.
 
     ``stream``: the file, opened for reading at its start (a file that cannot seek is
-    only walked, with no summary and no search past damage).
+    only walked, with no summary and no search past damage).  ``limits``: what the scan
+    may spend (the file may be hostile); a chunk over them is skipped and counted, a scan
+    past ``limits.seconds`` raises ScanTimeoutError.
     """
 
     stream: IO[bytes]
+    limits: ReadLimits = DEFAULT_LIMITS
     header: Header | None = None
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
@@ -313,6 +404,10 @@ class McapScan:
     error: str | None = None  # why the scan stopped early, if it did
     damage: list[str] = field(default_factory=list)  # what was skipped, and where
     _noted_at: set[int] = field(default_factory=set, repr=False)  # side records already noted
+    _inflate_left: int | None = field(default=None, repr=False)  # decompressed bytes allowed
+    _deadline: float | None = field(default=None, repr=False)  # of the whole scan
+    _search_deadline: float | None = field(default=None, repr=False)  # of all its searches
+    _window: tuple[int, int] = field(default=(0, 2**64), repr=False)  # log times wanted
 
     @property
     def truncated(self) -> bool:
@@ -326,18 +421,28 @@ class McapScan:
             self.damage
         )
 
-    def messages(self, keep: Callable[[Channel], bool] | None = None) -> Iterator[Message]:
+    def messages(
+        self,
+        keep: Callable[[Channel], bool] | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[Message]:
         """Messages in file order, each with its channel registered before it.
 
         ``keep(channel)``: only the messages of channels it accepts; the others are
         skipped before their payloads are copied.  It must be a cheap, pure test (it
         runs inside the chunk walk, where an exception counts as a damaged chunk).
+        ``start_ns``, ``end_ns``: chunks whose messages all lie outside that window of
+        log times are not read (the messages of the others still need a test).
 
         Records are read here rather than by mcap's readers, which parse every
         message index (a Python call per indexed message): index records are
         skipped, chunk and message headers are unpacked in one call.
         """
         f = self.stream
+        self._window = (start_ns or 0, 2**64 if end_ns is None else end_ns)
+        if self.limits.seconds is not None:
+            self._deadline = time.monotonic() + self.limits.seconds
         magic = f.read(len(MAGIC))
         if magic != MAGIC:
             if not MAGIC.startswith(magic):  # a cut-off magic is a recording cut at its start
@@ -348,6 +453,7 @@ class McapScan:
         size = None
         if f.seekable():
             size = f.seek(0, os.SEEK_END)
+            self._inflate_left = self.limits.inflation * size + self.limits.chunk_bytes
             summary = self._summary(size)
             if summary is not None:
                 self.statistics = summary.statistics
@@ -355,7 +461,7 @@ class McapScan:
                     self.schemas.setdefault(schema.id, schema)
                 for channel in summary.channels.values():
                     self.channels.setdefault(channel.id, channel)
-                if any(opcode == _OP_CHUNK for _, _, opcode in summary.places):
+                if any(place.opcode == _OP_CHUNK for place in summary.places):
                     yield from self._indexed(summary, size, keep)
                     return
             f.seek(len(MAGIC))
@@ -381,6 +487,11 @@ class McapScan:
         try:
             if not len(MAGIC) < summary_start <= footer_at:
                 raise ValueError(f"summary start {summary_start} is outside the file")
+            if footer_at - summary_start > self.limits.record_bytes:
+                raise ValueError(
+                    f"summary of {footer_at - summary_start} bytes, over the "
+                    f"limit of {self.limits.record_bytes}"
+                )
             f.seek(summary_start)
             data = f.read(footer_at - summary_start)
             # the CRC covers the summary and the footer up to the CRC itself
@@ -400,10 +511,20 @@ class McapScan:
         f = self.stream
         self.indexed = self.data_end = True
         self._indexed_header(size)
-        for offset, length, opcode in summary.places:
+        wanted_from, wanted_to = self._window
+        for place in summary.places:
+            self._check_time()
+            offset, length, opcode = place.offset, place.length, place.opcode
+            if opcode == _OP_CHUNK and (place.end_ns < wanted_from or place.start_ns >= wanted_to):
+                continue  # no message of the window in it
             try:
                 if length < _RECORD_HEAD.size or offset + length > size:
                     raise ValueError("the summary's index points outside the file")
+                if length > self.limits.record_bytes:
+                    raise ValueError(
+                        f"the summary's index says {length} bytes, over the "
+                        f"limit of {self.limits.record_bytes}"
+                    )
                 f.seek(offset)
                 head = f.read(_RECORD_HEAD.size)
                 # the index's length, not the record's: a damaged length costs nothing here
@@ -416,7 +537,7 @@ class McapScan:
                         raise ValueError(f"damaged opcode {head[0]:#x}")
                     self._note_damage(f"offset {offset}: damaged opcode {head[0]:#x}")
                 if opcode == _OP_CHUNK:
-                    declared, inner = chunk_records(_chunk(body), keep, self.channels)
+                    declared, inner = self._chunk_records(_chunk(body), keep)
                 else:
                     self._note(_side_record(opcode, body), offset)
                     continue
@@ -436,7 +557,8 @@ class McapScan:
         f.seek(len(MAGIC))
         try:
             opcode, length = _RECORD_HEAD.unpack(f.read(_RECORD_HEAD.size))
-            if opcode != _OP_HEADER or len(MAGIC) + _RECORD_HEAD.size + length > size:
+            too_long = length > self.limits.record_bytes
+            if opcode != _OP_HEADER or too_long or len(MAGIC) + _RECORD_HEAD.size + length > size:
                 raise ValueError("no header record after the magic")
             self._note(_side_record(opcode, f.read(length)))
         except Exception as exc:
@@ -453,10 +575,11 @@ class McapScan:
         good_end = pos  # a sure record boundary: the end of the last chunk read whole
         search_from = pos  # a search never finds the same chunk twice
         crc: int | None = zlib.crc32(MAGIC)  # of the data section so far, for DataEnd's CRC
-        head_size, limit = _RECORD_HEAD.size, _RECORD_SIZE_LIMIT
+        head_size, limit = _RECORD_HEAD.size, self.limits.record_bytes
         index_fixed, unpack_index = _INDEX_HEAD.size, _INDEX_HEAD.unpack_from
         data_end = False
         while True:
+            self._check_time()
             record_at = pos
             try:
                 head = f.read(head_size)
@@ -465,10 +588,22 @@ class McapScan:
                 opcode, length = _RECORD_HEAD.unpack(head)
                 if opcode == 0:  # reserved: no record starts here (zeros, or misaligned)
                     raise ValueError("no record starts here (opcode 0x0)")
-                if length > limit:
-                    raise ValueError(f"record {opcode:#x} claims {length} bytes")
                 if size is not None and pos + head_size + length > size:
                     raise EOFError(f"file ends inside record {opcode:#x}")
+                if length > limit:
+                    if size is None:  # a stream cannot pass over it
+                        raise ValueError(f"record {opcode:#x} claims {length} bytes")
+                    # inside the file, but not read: passed over (a damaged length shows
+                    # at the next record, and the search then starts before this one)
+                    pos = record_at + head_size + length
+                    f.seek(pos)
+                    crc = None
+                    too_long = ValueError(f"{length} bytes, over the limit of {limit}: not read")
+                    if opcode == _OP_CHUNK:
+                        self._skip_chunk(record_at, too_long)
+                    else:
+                        self._skip_record(record_at, opcode, too_long)
+                    continue
                 body = f.read(length)
                 if len(body) < length:
                     raise EOFError(f"file ends inside record {opcode:#x}")
@@ -488,7 +623,7 @@ class McapScan:
                     crc = zlib.crc32(body, zlib.crc32(head, crc))
                 if opcode == _OP_CHUNK:
                     try:
-                        declared, inner = chunk_records(_chunk(body), keep, self.channels)
+                        declared, inner = self._chunk_records(_chunk(body), keep)
                     except Exception as exc:
                         self._skip_chunk(record_at, exc)
                         continue
@@ -563,10 +698,19 @@ class McapScan:
         self.footer = True
 
     def _find_chunk(self, start: int, size: int) -> int | None:
-        """Offset of the first whole, readable Chunk record at or after ``start``."""
+        """Offset of the first whole, readable Chunk record at or after ``start``; None
+        when there is none, or the scan's searches have taken ``limits.search_s``."""
         f = self.stream
+        if self._search_deadline is None:
+            self._search_deadline = time.monotonic() + self.limits.search_s
         at = start
         while at < size:
+            if time.monotonic() > self._search_deadline:
+                self._note_damage(
+                    f"offset {at}: the search for a whole chunk stopped after "
+                    f"{self.limits.search_s:g} s"
+                )
+                return None
             f.seek(at)
             block = f.read(_SEARCH_BLOCK + _CHUNK_FIXED)  # whole heads for offsets in the block
             i = block.find(_CHUNK_OPCODE, 0, _SEARCH_BLOCK)
@@ -586,6 +730,8 @@ class McapScan:
         (name_length,) = struct.unpack_from("<I", block, i + _CHUNK_FIXED - 4)
         if name_length > 4 or offset + _RECORD_HEAD.size + length > size:
             return False
+        if length > self.limits.record_bytes:
+            return False
         if length < _CHUNK_FIXED - _RECORD_HEAD.size + name_length + 8:
             return False
         f = self.stream
@@ -594,7 +740,7 @@ class McapScan:
         if chunk is None:
             return False  # lengths that disagree: not a chunk record
         try:
-            data = chunk_data(chunk)
+            data = self._inflate(chunk)
             _records(data)  # its records parse (the test when a chunk has no CRC)
         except Exception:
             return False
@@ -609,7 +755,7 @@ class McapScan:
         if chunk is None or not chunk.uncompressed_crc:
             return None
         try:
-            return chunk_records(chunk, keep, self.channels)
+            return self._chunk_records(chunk, keep)
         except Exception:
             return None
 
@@ -619,7 +765,7 @@ class McapScan:
         self.error = _describe(exc)
         if isinstance(exc, EOFError) and not self._chunk_fits(pos, size):
             return  # the last record is cut off: nothing after it was ever written
-        if self._zeros(pos, size):
+        if not self._searched_out() and self._zeros(pos, size):
             self.error = f"EOFError: the file ends in {size - pos} zero bytes (never written)"
             return
         if isinstance(exc, EOFError):  # a chunk's record length runs past the end, its fields not
@@ -644,6 +790,9 @@ class McapScan:
         end = pos + _CHUNK_FIXED + int(name_length) + 8 + int.from_bytes(data_length, "little")
         return end <= size
 
+    def _searched_out(self) -> bool:
+        return self._search_deadline is not None and time.monotonic() > self._search_deadline
+
     def _zeros(self, pos: int, size: int) -> bool:
         f = self.stream
         f.seek(pos)
@@ -653,6 +802,34 @@ class McapScan:
                 return False
             pos += len(block)
         return True
+
+    # -- the limits --------------------------------------------------------------------
+
+    def _chunk_records(
+        self, chunk: Chunk, keep: Callable[[Channel], bool] | None
+    ) -> tuple[list[Schema | Channel], list[Message]]:
+        """chunk_records within the scan's limits; a chunk whose messages all lie outside
+        the window (by its header's times) yields none, and is not decompressed."""
+        wanted_from, wanted_to = self._window
+        if chunk.message_end_time < wanted_from or chunk.message_start_time >= wanted_to:
+            return [], []
+        return _records(self._inflate(chunk), keep, self.channels)
+
+    def _inflate(self, chunk: Chunk) -> bytes:
+        """chunk_data, counted against the file's decompression budget."""
+        left = self._inflate_left
+        if left is not None:
+            if chunk.uncompressed_size > left:
+                raise ValueError(
+                    f"the file's chunks decompress to more than {self.limits.inflation} times "
+                    "its size: not read"
+                )
+            self._inflate_left = left - chunk.uncompressed_size
+        return chunk_data(chunk, self.limits)
+
+    def _check_time(self) -> None:
+        if self._deadline is not None and time.monotonic() > self._deadline:
+            raise ScanTimeoutError(f"reading stopped after {self.limits.seconds:g} s")
 
     # -- bookkeeping -------------------------------------------------------------------
 

@@ -12,17 +12,22 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
+from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from mcap.reader import make_reader
+from google.protobuf import descriptor_pb2
 from mcap.records import Channel, Schema
 
 from recorder import topics as topic_names
 from recorder import views
-from recorder.mcapscan import McapScan, is_finished
+from recorder.mcapscan import DEFAULT_LIMITS, McapScan, ReadLimits
 from recorder.schemas import MessageCodec
+
+log = logging.getLogger("memsnav.recorder")
 
 
 class RecordedMessage(NamedTuple):
@@ -34,13 +39,81 @@ class RecordedMessage(NamedTuple):
     schema: Schema | None = None  # its channel's schema record as stored
 
 
-def decoder_for(channel: Channel, schema: Schema | None) -> Callable[[bytes], Any]:
-    """Payload bytes -> Python object, for one channel."""
+@dataclass(slots=True)
+class ReadReport:
+    """What a read_messages pass could not give: messages whose payload (or schema) does
+    not decode, by topic with the first reason, and what its scan skipped."""
+
+    path: str
+    undecodable: Counter[str] = field(default_factory=Counter)
+    reasons: dict[str, str] = field(default_factory=dict)  # topic -> the first failure
+    skipped_chunks: int = 0
+    skipped_records: int = 0
+    skipped_bytes: int = 0
+    damage: list[str] = field(default_factory=list)  # the scan's notes
+
+    def count(self, topic: str, reason: str) -> None:
+        self.undecodable[topic] += 1
+        self.reasons.setdefault(topic, reason)
+
+    def take_scan(self, scan: McapScan) -> None:
+        self.skipped_chunks, self.skipped_records = scan.skipped_chunks, scan.skipped_records
+        self.skipped_bytes, self.damage = scan.skipped_bytes, list(scan.damage)
+
+    def line(self) -> str:
+        """One line saying what was skipped ("" when nothing was)."""
+        parts = []
+        if self.undecodable:
+            topic, reason = next(iter(self.reasons.items()))
+            parts.append(
+                f"{sum(self.undecodable.values())} messages undecodable, skipped "
+                f"({topic}: {reason})"
+            )
+        counts = [(self.skipped_chunks, "chunks"), (self.skipped_records, "other records")]
+        parts += [f"{n} {what} skipped" for n, what in counts if n]
+        if self.skipped_bytes:
+            parts.append(f"{self.skipped_bytes} bytes passed over")
+        if self.damage and (self.skipped_chunks or self.skipped_records or self.skipped_bytes):
+            parts.append(f"first: {self.damage[0]}")
+        return f"{self.path}: {'; '.join(parts)}" if parts else ""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "undecodable": dict(self.undecodable),
+            "undecodable_reasons": dict(self.reasons),
+            "skipped_chunks": self.skipped_chunks,
+            "skipped_records": self.skipped_records,
+            "skipped_bytes": self.skipped_bytes,
+            "damage": list(self.damage),
+        }
+
+
+class UndecodableError(ValueError):
+    """A payload or a schema that does not decode (the file's, not the reader's, fault)."""
+
+
+def decoder_for(
+    channel: Channel, schema: Schema | None, limits: ReadLimits = DEFAULT_LIMITS
+) -> Callable[[bytes], Any]:
+    """Payload bytes -> Python object, for one channel (the decoder raises what protobuf,
+    json or the record readers raise on a payload that does not decode); this raises
+    UndecodableError on a schema that is garbage or over ``limits`` (schema_bytes,
+    schema_depth)."""
     if channel.message_encoding == "json":
         return json.loads
     if channel.message_encoding != "protobuf" or schema is None:
         return bytes  # unknown encoding: hand back the payload as it is
-    codec = _codec(schema.name, schema.data)
+    if len(schema.data) > limits.schema_bytes:
+        raise UndecodableError(
+            f"schema {schema.name!r} of {len(schema.data)} bytes, over the limit of "
+            f"{limits.schema_bytes}"
+        )
+    try:
+        codec = _codec(schema.name, schema.data, limits.schema_depth)
+    except UndecodableError:
+        raise
+    except Exception as exc:  # whatever protobuf makes of garbage
+        raise UndecodableError(f"schema {schema.name!r}: {type(exc).__name__}: {exc}") from None
     if schema.name == "foxglove.Log":
 
         def log_entry(data: bytes) -> dict[str, Any]:
@@ -57,8 +130,24 @@ def decoder_for(channel: Channel, schema: Schema | None) -> Callable[[bytes], An
 
 
 @functools.lru_cache(maxsize=128)
-def _codec(name: str, data: bytes) -> MessageCodec:
+def _codec(name: str, data: bytes, max_depth: int) -> MessageCodec:
+    depth = _nesting(descriptor_pb2.FileDescriptorSet.FromString(data))
+    if depth > max_depth:
+        raise UndecodableError(
+            f"schema {name!r} nests message types {depth} deep, over the limit of {max_depth}"
+        )
     return MessageCodec(name, data)  # building a descriptor pool is the costly part
+
+
+def _nesting(fds: descriptor_pb2.FileDescriptorSet) -> int:
+    """How deep message types nest in a schema (without recursion: it may be hostile)."""
+    deepest = 0
+    stack = [(message, 1) for file in fds.file for message in file.message_type]
+    while stack:
+        message, depth = stack.pop()
+        deepest = max(deepest, depth)
+        stack.extend((nested, depth + 1) for nested in message.nested_type)
+    return deepest
 
 
 def read_messages(
@@ -66,21 +155,25 @@ def read_messages(
     topics: Iterable[str] | None = None,
     start_ns: int | None = None,
     end_ns: int | None = None,
+    *,
+    report: ReadReport | None = None,
+    limits: ReadLimits = DEFAULT_LIMITS,
 ) -> Iterator[RecordedMessage]:
-    """Messages of ``topics`` (all if None) with ``start_ns <= log_time < end_ns``.
+    """Messages of ``topics`` (all if None) with ``start_ns <= log_time < end_ns``, in one
+    tolerant, bounded pass (recorder.mcapscan); a finished file's chunks outside the
+    window are not read.
 
-    A time window on a finished file uses its chunk index, so only the chunks that
-    overlap the window are read; anything else is one tolerant pass over the file.
+    A message whose payload or schema does not decode is skipped and counted in
+    ``report``; when the pass ends, what it skipped is logged in one warning line.
     """
     wanted = None if topics is None else set(topics)
-    if (start_ns is not None or end_ns is not None) and is_finished(path):
-        yield from _read_indexed(path, wanted, start_ns, end_ns)
-        return
+    report = ReadReport(str(path)) if report is None else report
     with open(path, "rb") as f:
-        scan = McapScan(f)
-        decoders: dict[int, tuple[str, Callable[[bytes], Any], Schema | None]] = {}
+        scan = McapScan(f, limits)
+        # a channel's topic, decoder (None: its schema does not decode, and why) and schema
+        decoders: dict[int, tuple[str, Callable[[bytes], Any] | None, str, Schema | None]] = {}
         keep = None if wanted is None else (lambda channel: channel.topic in wanted)
-        for message in scan.messages(keep):
+        for message in scan.messages(keep, start_ns, end_ns):
             log_time = message.log_time
             if start_ns is not None and log_time < start_ns:
                 continue
@@ -91,35 +184,32 @@ def read_messages(
                 channel = scan.channels.get(message.channel_id)
                 if channel is None:  # not declared (a damaged file): nothing to decode with
                     continue
-                schema = scan.schemas.get(channel.schema_id)
-                found = decoders[message.channel_id] = (
-                    channel.topic, decoder_for(channel, schema), schema
-                )  # fmt: skip
-            topic, decode, schema = found
+                found = decoders[message.channel_id] = _decoder(channel, scan, limits)
+            topic, decode, why, schema = found
             data = message.data
-            yield RecordedMessage(topic, log_time, message.publish_time, decode(data), data, schema)
-
-
-def _read_indexed(
-    path: str | Path, wanted: set[str] | None, start_ns: int | None, end_ns: int | None
-) -> Iterator[RecordedMessage]:
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        decoders: dict[int, Callable[[bytes], Any]] = {}
-        messages = reader.iter_messages(
-            topics=None if wanted is None else sorted(wanted),
-            log_time_order=False,  # file order, as the linear pass
-            starting_at=start_ns,
-            ending_before=end_ns,
-        )
-        for schema, channel, message in messages:
-            decode = decoders.get(channel.id)
             if decode is None:
-                decode = decoders[channel.id] = decoder_for(channel, schema)
-            data = message.data
-            yield RecordedMessage(
-                channel.topic, message.log_time, message.publish_time, decode(data), data, schema
-            )
+                report.count(topic, why)
+                continue
+            try:
+                record = decode(data)
+            except Exception as exc:  # the file's data: protobuf, json, ... each fail their way
+                report.count(topic, f"{type(exc).__name__}: {exc}")
+                continue
+            yield RecordedMessage(topic, log_time, message.publish_time, record, data, schema)
+        report.take_scan(scan)
+    line = report.line()
+    if line:
+        log.warning("%s", line)
+
+
+def _decoder(
+    channel: Channel, scan: McapScan, limits: ReadLimits
+) -> tuple[str, Callable[[bytes], Any] | None, str, Schema | None]:
+    schema = scan.schemas.get(channel.schema_id)
+    try:
+        return channel.topic, decoder_for(channel, schema, limits), "", schema
+    except UndecodableError as exc:
+        return channel.topic, None, str(exc), schema
 
 
 def port_of(topic: str) -> str | None:

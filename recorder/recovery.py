@@ -10,6 +10,10 @@ app, ``@mcap/core``) open it.
 In place, a copy that is not complete (see ``RecoveryReport.complete``) never
 replaces the source alone: the source is kept beside it as ``NAME.damaged``,
 for a better reader or a second look.
+
+The daemon's start-up recovery (:class:`BackgroundRecovery`) runs beside the
+recording, never before it, with a time limit per file; a file it cannot read at
+all (not MCAP, over the limits) is moved aside as ``NAME.damaged`` whole.
 """
 
 from __future__ import annotations
@@ -17,16 +21,35 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from mcap.writer import CompressionType, IndexType, Writer
 
-from recorder.mcapscan import McapScan, is_finished
+from recorder.mcapscan import (
+    DEFAULT_LIMITS,
+    McapScan,
+    NotMcapError,
+    ReadLimits,
+    ScanTimeoutError,
+    is_finished,
+)
 from recorder.partial import written_when_finished
 
-__all__ = ["RecoveryReport", "damaged_name", "is_finished", "recover", "recover_in_place"]
+__all__ = [
+    "BackgroundRecovery",
+    "RecoveryReport",
+    "damaged_name",
+    "is_finished",
+    "recover",
+    "recover_in_place",
+]
+
+# start-up recovery: a file of the daemon's own (256 MB by default) takes well under this
+STARTUP_LIMITS = dataclasses.replace(DEFAULT_LIMITS, seconds=300.0)
 
 log = logging.getLogger("memsnav.recorder")
 
@@ -82,18 +105,29 @@ class RecoveryReport:
         return {**dataclasses.asdict(self), "damage": list(self.damage), "complete": self.complete}
 
 
-def recover(source: str | Path, target: str | Path) -> RecoveryReport:
+class RecoveryStoppedError(Exception):
+    """``stop`` was set: the copy is abandoned, the source left as it was."""
+
+
+def recover(
+    source: str | Path,
+    target: str | Path,
+    limits: ReadLimits = DEFAULT_LIMITS,
+    stop: threading.Event | None = None,
+) -> RecoveryReport:
     """Copy every readable message of ``source`` into a new, finished ``target`` (which
     appears when finished: ``target`` may be ``source`` itself).
 
     In place (``target`` is ``source``), a copy that is not ``complete`` takes the
     name only after the source has been renamed to ``damaged_name(source)``: the
-    source is never lost, only moved aside.
+    source is never lost, only moved aside.  Reading is bounded by ``limits`` (over
+    ``limits.seconds``: ScanTimeoutError, and nothing is written); ``stop`` set
+    abandons the copy (RecoveryStoppedError).
     """
     source, target = Path(source), Path(target)
     in_place = target.exists() and os.path.samefile(source, target)
     with open(source, "rb") as src, written_when_finished(target) as out:
-        report = _copy(src, out.file)
+        report = _copy(src, out.file, limits, stop)
         if in_place and not report.complete:
             kept = damaged_name(source)
             os.rename(source, kept)  # then written_when_finished renames the copy to source
@@ -103,10 +137,12 @@ def recover(source: str | Path, target: str | Path) -> RecoveryReport:
     return report
 
 
-def recover_in_place(path: str | Path) -> RecoveryReport:
+def recover_in_place(
+    path: str | Path, limits: ReadLimits = DEFAULT_LIMITS, stop: threading.Event | None = None
+) -> RecoveryReport:
     """Recover ``path`` into a file beside it that then replaces it atomically; when the
     copy is not complete, the original is kept as ``damaged_name(path)``."""
-    return recover(path, path)
+    return recover(path, path, limits, stop)
 
 
 def damaged_name(path: Path) -> Path:
@@ -121,8 +157,10 @@ def damaged_name(path: Path) -> Path:
     return candidate
 
 
-def _copy(src: IO[bytes], dst: IO[bytes]) -> RecoveryReport:
-    scan = McapScan(src)
+def _copy(
+    src: IO[bytes], dst: IO[bytes], limits: ReadLimits, stop: threading.Event | None
+) -> RecoveryReport:
+    scan = McapScan(src, limits)
     writer = Writer(dst, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
     started = False
     schema_ids: dict[int, int] = {}
@@ -146,6 +184,8 @@ def _copy(src: IO[bytes], dst: IO[bytes]) -> RecoveryReport:
 
     count = dropped = 0
     for message in scan.messages():
+        if stop is not None and stop.is_set():
+            raise RecoveryStoppedError
         start()
         copy_side_records()
         channel_id = channel_ids.get(message.channel_id)
@@ -192,3 +232,73 @@ def _copy(src: IO[bytes], dst: IO[bytes]) -> RecoveryReport:
         source_messages=scan.statistics.message_count if scan.statistics else None,
         damage=tuple(scan.damage),
     )
+
+
+EventCallback = Callable[[str, dict[str, Any]], None]
+
+
+class BackgroundRecovery:
+    """The daemon's start-up recovery: rebuilds a previous run's unfinished files
+    (``paths``, listed before the first new file was opened) in a supervised thread of
+    its own while recording goes on.  Each file is bounded by ``limits``; one that is
+    no MCAP file, or over the limits, is moved aside whole as ``NAME.damaged`` (so no
+    later start tries it again).  ``on_event(event, details)`` gets "recovered" or
+    "error" per file, from this thread."""
+
+    def __init__(
+        self,
+        paths: Sequence[Path],
+        on_event: EventCallback,
+        limits: ReadLimits = STARTUP_LIMITS,
+    ) -> None:
+        self.paths = list(paths)
+        self._on_event = on_event
+        self._limits = limits
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="memsnav-recovery", daemon=True)
+        self._thread.start()
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Abandon the file in hand (it stays as it was, for the next start) and end."""
+        self._stop.set()
+        self._thread.join(timeout_s)
+
+    def _run(self) -> None:
+        try:
+            for path in self.paths:
+                if self._stop.is_set():
+                    return
+                self._recover(path)
+        except Exception as exc:  # supervised: a bug here must not pass unsaid
+            log.exception("start-up recovery failed")
+            self._on_event("error", {"error": f"recovery failed: internal: {exc!r}"})
+
+    def _recover(self, path: Path) -> None:
+        try:
+            report = recover_in_place(path, self._limits, self._stop)
+        except RecoveryStoppedError:
+            return
+        except (NotMcapError, ScanTimeoutError) as exc:  # cannot be read: out of the way
+            self._move_aside(path, str(exc))
+            return
+        except OSError as exc:  # left as it is, and said
+            self._on_event("error", {"error": f"recovery failed: {exc}", "path": str(path)})
+            return
+        log.warning("recovered %s: %d messages", path, report.messages)
+        self._on_event("recovered", {"path": str(path), **report.as_dict()})
+
+    def _move_aside(self, path: Path, why: str) -> None:
+        kept = damaged_name(path)
+        try:
+            os.rename(path, kept)
+        except OSError as exc:
+            why += f"; it could not be moved aside: {exc}"
+            self._on_event("error", {"error": f"recovery failed: {why}", "path": str(path)})
+            return
+        message = f"recovery failed: {why}; moved aside as {kept.name}"
+        log.error("%s: %s", path, message)
+        self._on_event("error", {"error": message, "path": str(path), "kept_original": str(kept)})

@@ -26,6 +26,7 @@ import logging
 import os
 import platform
 import queue
+import re
 import shutil
 import socket
 import threading
@@ -47,7 +48,6 @@ from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, Truth
 from fusion.pose import Pose
 from recorder import recovery, schemas, topics, views
 from recorder.config import RecorderConfig
-from recorder.mcapscan import NotMcapError
 from recorder.mcapwrite import McapWriter
 from recorder.partial import written_when_finished
 
@@ -416,6 +416,13 @@ def file_name(prefix: str, session_utc_ns: int, sequence: int) -> str:
     return f"{prefix}-{t:%Y%m%dT%H%M%S}.{t.microsecond // 1000:03d}Z-{sequence:04d}.mcap"
 
 
+def is_own_file_name(prefix: str, name: str) -> bool:
+    """``name`` is one file_name makes with ``prefix`` (start-up recovery touches no
+    other file: not another tool's, whatever the prefix, "*" included)."""
+    pattern = re.escape(prefix) + r"-\d{8}T\d{6}\.\d{3}Z-\d{4,}\.mcap"
+    return re.fullmatch(pattern, name) is not None
+
+
 class Recorder:
     """The daemon's recorder: thread, bounded queue, timed flush, rotation, failover.
 
@@ -451,6 +458,7 @@ class Recorder:
         self._reported_drops = 0
         self._next_space_check = 0.0
         self._fallback_to_utc = realtime_offset_to_utc()
+        self._recovery: recovery.BackgroundRecovery | None = None
         self._session_utc = self._utc(time.monotonic_ns())
         self._thread = threading.Thread(target=self._run, name="memsnav-recorder", daemon=True)
         if config.enabled:
@@ -508,6 +516,8 @@ class Recorder:
     def close(self, timeout_s: float = 30.0) -> dict[str, Any]:
         """Drain the queue, finish the file, stop the thread; returns the summary."""
         if not self._closed:
+            if self._recovery is not None:  # what it has not finished waits for the next start
+                self._recovery.stop()
             self._closed = True
             if self._thread.is_alive():
                 self._queue.put(_STOP)
@@ -533,9 +543,11 @@ class Recorder:
             self._report("error", error=f"internal: {exc!r}")
 
     def _loop(self) -> None:
-        if self.config.recover_on_start:
-            self._recover_leftovers()
+        # listed before the first file is opened, so it is never among them
+        leftovers = self._leftovers() if self.config.recover_on_start else []
         self._open_file()
+        if leftovers:  # beside the recording, which must not wait for it
+            self._recovery = recovery.BackgroundRecovery(leftovers, self._recovery_event)
         interval = self.config.flush_interval_s
         next_flush = time.monotonic() + interval
         stopping = False
@@ -554,6 +566,9 @@ class Recorder:
             if now >= next_flush and not stopping:
                 self._tick(now)
                 next_flush = now + interval
+        if self._recovery is not None:  # close() may have come before it started
+            self._recovery.stop()
+            self._late_recovery_events()
         self._report_drops()
         self._finish_file()
         self.stats.state = "closed"
@@ -563,6 +578,9 @@ class Recorder:
         depth = self._queue.qsize() + 1
         self.stats.queue_high_water = max(self.stats.queue_high_water, depth)
         op = item[0]
+        if op == "recovery":
+            self._recovered(item[1], item[2])
+            return
         if op == "set_metadata":
             self._metadata[item[1]] = item[2]
             op = "write_metadata"
@@ -815,25 +833,50 @@ class Recorder:
     def _now_utc(self) -> int:
         return self._utc(time.monotonic_ns())
 
-    def _recover_leftovers(self) -> None:
-        """Rebuild unfinished files a previous run left (crash, power cut).  A file with
-        damage beyond its cut-off tail is kept as ``NAME.damaged`` beside its rebuilt
-        copy (recovery.recover_in_place), and the status event says where."""
+    def _leftovers(self) -> list[Path]:
+        """Unfinished files a previous run left (crash, power cut), of this recorder's own
+        naming only, for start-up recovery (recovery.BackgroundRecovery)."""
+        found = []
         for directory in (self.config.directory, self.config.fallback_directory):
             if directory is None or not Path(directory).is_dir():
                 continue
-            for path in sorted(Path(directory).glob(f"{self.config.prefix}-*.mcap")):
-                if recovery.is_finished(path):
+            try:
+                entries = sorted(os.scandir(directory), key=lambda e: e.name)
+            except OSError as exc:
+                self.stats.errors.append(f"{directory}: recovery: {exc}")
+                continue
+            for entry in entries:
+                if not is_own_file_name(self.config.prefix, entry.name):
                     continue
-                try:
-                    report = recovery.recover_in_place(path)
-                except (OSError, NotMcapError) as exc:  # left as it is, and said
-                    self.stats.errors.append(f"{path}: recovery failed: {exc}")
-                    self._report("error", error=f"recovery failed: {exc}", path=str(path))
-                    continue
-                self.stats.recovered.append(str(path))
-                log.warning("recovered %s: %d messages", path, report.messages)
-                self._report("recovered", path=str(path), **report.as_dict())
+                path = Path(entry.path)
+                # not a symlink's target, not a directory: nothing but the file itself
+                if entry.is_file(follow_symlinks=False) and not recovery.is_finished(path):
+                    found.append(path)
+        return found
+
+    def _recovery_event(self, event: str, details: dict[str, Any]) -> None:
+        """From the recovery thread: handled in this one, in turn with the writes."""
+        try:
+            self._queue.put_nowait(("recovery", event, details))
+        except queue.Full:
+            self.stats.dropped_queue_full += 1
+
+    def _late_recovery_events(self) -> None:
+        """The recovery's events queued after the stop (nothing else is, once closed)."""
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            if item is not _STOP and item[0] == "recovery":
+                self._recovered(item[1], item[2])
+
+    def _recovered(self, event: str, details: dict[str, Any]) -> None:
+        if event == "recovered":
+            self.stats.recovered.append(str(details["path"]))
+        else:
+            self.stats.errors.append(f"{details.get('path', '')}: {details.get('error')}")
+        self._report(event, **details)
 
 
 class LogHandler(logging.Handler):

@@ -8,9 +8,9 @@ from pathlib import Path
 from drivers.records import RawChunk
 from memsnav.cli import main as memsnav
 from recorder.config import RecorderConfig
-from recorder.mcapscan import is_finished
+from recorder.mcapscan import ReadLimits, is_finished
 from recorder.reader import read_messages
-from recorder.recovery import recover
+from recorder.recovery import BackgroundRecovery, recover
 from recorder.writer import FileWriter, Recorder, write_file, write_item
 from tests.recorder import samples
 from tests.recorder.helpers import (
@@ -92,6 +92,17 @@ def test_memsnav_recover_cli(tmp_path: Path, capsys: object) -> None:
     assert is_finished(src) and primary_items(src) == items[:100]
 
 
+def recovery_events(statuses: list[dict[str, object]], n: int) -> list[dict[str, object]]:
+    """The first ``n`` start-up recovery events, waited for (recovery runs in the
+    background, beside the recording)."""
+    deadline = time.monotonic() + 20
+    while True:
+        found = [s for s in statuses if s["event"] in ("recovered", "error") and "path" in s]
+        if len(found) >= n or time.monotonic() > deadline:
+            return found
+        time.sleep(0.02)
+
+
 def test_unfinished_files_recovered_at_start(tmp_path: Path) -> None:
     left = tmp_path / "memsnav-20200101T000000.000Z-0000.mcap"
     items = _flushed_file(left, 60, flush_every=20)
@@ -100,28 +111,88 @@ def test_unfinished_files_recovered_at_start(tmp_path: Path) -> None:
         RecorderConfig(directory=str(tmp_path), min_free_mb=0), on_status=statuses.append
     )
     rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"new"))
+    events = recovery_events(statuses, 1)
     summary = rec.close()
     assert summary["recovered"] == [str(left)]
     assert is_finished(left) and primary_items(left) == items
-    assert statuses[0]["event"] == "recovered"
-    assert statuses[0]["messages"] == sum(our_counts(left).values())
+    assert [e["event"] for e in events] == ["recovered"]
+    assert events[0]["messages"] == sum(our_counts(left).values())
+    assert statuses[0]["event"] == "file_opened"  # recording started first
     assert [m.record.data for m in read_messages(summary["files"][0], ["/imu/raw"])] == [b"new"]
+    # the recovery's event is in the new recording too
+    recorded = [m.record for m in read_messages(summary["files"][0], ["/status"])]
+    assert any(r.get("event") == "recovered" and r["path"] == str(left) for r in recorded)
 
 
-def test_a_foreign_file_among_the_recordings_is_left_alone(tmp_path: Path) -> None:
+def test_a_foreign_file_among_the_recordings_is_moved_aside(tmp_path: Path) -> None:
     """Not an MCAP file at all (a mistaken copy under a recording's name): the recorder
-    says so and starts; the file is not "recovered" into an empty recording."""
+    says so and records; the file is not "recovered" into an empty recording, but moved
+    aside whole (NAME.damaged), so that no later start tries it again."""
     foreign = tmp_path / "memsnav-20200101T000000.000Z-0000.mcap"
     foreign.write_bytes(b"PK\x03\x04 a zip archive, say")
     empty = tmp_path / "memsnav-20200101T000100.000Z-0000.mcap"
     empty.write_bytes(b"")  # a power cut right after the file was made: recovered, empty
-    rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
+    statuses: list[dict[str, object]] = []
+    rec = Recorder(
+        RecorderConfig(directory=str(tmp_path), min_free_mb=0), on_status=statuses.append
+    )
     rec.write_raw(RawChunk("imu", time.monotonic_ns(), b"new"))
+    recovery_events(statuses, 2)
     summary = rec.close()
     assert summary["recovered"] == [str(empty)] and is_finished(empty)
-    assert foreign.read_bytes() == b"PK\x03\x04 a zip archive, say"
-    assert any("not an MCAP recording" in e for e in summary["errors"])
+    kept = tmp_path / (foreign.name + ".damaged")
+    assert not foreign.exists() and kept.read_bytes() == b"PK\x03\x04 a zip archive, say"
+    assert any("not an MCAP recording" in e and "moved aside" in e for e in summary["errors"])
     assert [m.record.data for m in read_messages(summary["files"][-1], ["/imu/raw"])] == [b"new"]
+
+
+def test_start_up_recovery_touches_only_the_daemons_own_names(tmp_path: Path) -> None:
+    """prefix "*": another tool's unfinished file, a symlink and a directory with a
+    matching name, and names that are almost the daemon's are all left as they are."""
+    own = tmp_path / "*-20200101T000000.000Z-0000.mcap"
+    _flushed_file(own, 40, flush_every=20)
+    data = own.read_bytes()
+    others = [
+        "other-tool.mcap",
+        "*-foreign.mcap",
+        "*-20200101T000000.000Z-0000.mcap.bak",
+        "*-20200101T000000Z-0000.mcap",
+        "x*-20200101T000000.000Z-0000.mcap",
+    ]
+    for name in others:
+        (tmp_path / name).write_bytes(data)
+    target = tmp_path / "elsewhere.mcap"
+    target.write_bytes(data)
+    (tmp_path / "*-20200101T000000.000Z-0001.mcap").symlink_to(target)
+    (tmp_path / "*-20200101T000000.000Z-0002.mcap").mkdir()
+    statuses: list[dict[str, object]] = []
+    rec = Recorder(
+        RecorderConfig(directory=str(tmp_path), prefix="*", min_free_mb=0),
+        on_status=statuses.append,
+    )
+    recovery_events(statuses, 1)
+    summary = rec.close()
+    assert summary["recovered"] == [str(own)] and is_finished(own)
+    for name in [*others, "elsewhere.mcap"]:
+        assert (tmp_path / name).read_bytes() == data, name
+    assert not is_finished(target)
+
+
+def test_start_up_recovery_over_its_time_limit_moves_the_file_aside(tmp_path: Path) -> None:
+    """A file that cannot be read within the limit is set aside whole, not half copied."""
+    left = tmp_path / "memsnav-20200101T000000.000Z-0000.mcap"
+    _flushed_file(left, 60, flush_every=20)
+    data = left.read_bytes()
+    events: list[tuple[str, dict[str, object]]] = []
+    limits = ReadLimits(seconds=0.0)
+    worker = BackgroundRecovery([left], lambda e, d: events.append((e, d)), limits)
+    deadline = time.monotonic() + 20
+    while worker.running and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert not worker.running
+    assert [e for e, _ in events] == ["error"] and "after 0 s" in str(events[0][1]["error"])
+    assert (tmp_path / (left.name + ".damaged")).read_bytes() == data
+    assert sorted(p.name for p in tmp_path.iterdir()) == [left.name + ".damaged"]
 
 
 def test_memsnav_recover_refuses_a_foreign_file(tmp_path: Path) -> None:
