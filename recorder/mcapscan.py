@@ -32,6 +32,7 @@ once); a search past damage, and the whole scan if asked, end on a deadline.
 
 from __future__ import annotations
 
+import errno
 import io
 import os
 import struct
@@ -91,10 +92,10 @@ class ReadLimits:
     """What one reading of one file may cost at most.  The daemon's own chunks are
     1 MiB at most (``chunk_size_kb``) and decompress to 2 to 4 times their size."""
 
-    chunk_bytes: int = 16 * _MIB  # one chunk, decompressed (claimed, and what it yields)
+    chunk_bytes: int = 8 * _MIB  # one chunk, decompressed (claimed, and what it yields)
     record_bytes: int = 32 * _MIB  # one record held in memory (a chunk as stored, an
     # attachment, the summary section): a longer one is passed over, not read
-    inflation: int = 100  # the chunks of a file decompress to at most this many times
+    inflation: int = 20  # the chunks of a file decompress to at most this many times
     # its size (plus one chunk of chunk_bytes): a file of zstd bombs cannot cost more
     search_s: float = 10.0  # a search for the next whole chunk past damage gives up then
     seconds: float | None = None  # the whole scan (start-up recovery sets one), else none
@@ -143,15 +144,12 @@ def chunk_data(chunk: Chunk, limits: ReadLimits = DEFAULT_LIMITS) -> bytes:
         raise ValueError(
             f"chunk claims {size} bytes decompressed, over the limit of {limits.chunk_bytes}"
         )
-    if chunk.compression == "zstd":
-        data = _zstd(chunk.data, size)
-    elif chunk.compression == "lz4":
-        decompressor = lz4.frame.LZ4FrameDecompressor()
-        data = decompressor.decompress(chunk.data, max_length=size + 1) if size else b""
-    elif chunk.compression == "":
-        data = chunk.data
-    else:
+    if chunk.compression not in _COMPRESSIONS:
         raise ValueError(f"unknown chunk compression {chunk.compression!r}")
+    try:
+        data = _decompress(chunk.compression, chunk.data, size)
+    except (zstandard.ZstdError, RuntimeError) as exc:  # lz4's errors are RuntimeErrors
+        raise ValueError(f"{chunk.compression}: {exc}") from None
     if len(data) != size:
         raise ValueError(
             f"chunk decompresses to {'more' if len(data) > size else len(data)} "
@@ -162,17 +160,19 @@ def chunk_data(chunk: Chunk, limits: ReadLimits = DEFAULT_LIMITS) -> bytes:
     return data
 
 
-def _zstd(data: bytes, size: int) -> bytes:
-    """At most ``size`` bytes out of a zstd frame.  zstandard allocates what the frame
-    header says when it says anything (``max_output_size`` only bounds a frame that
-    does not), so that is checked against ``size`` first."""
-    if not size:
-        return b""
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    """At most ``size`` bytes (and one more, to show there are more) out of ``data``."""
+    if not size or not compression:
+        return data if not compression else b""
+    if compression == "lz4":
+        out: bytes = lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size + 1)
+        return out
+    # zstandard allocates what the frame header says when it says anything
+    # (max_output_size bounds only a frame that does not): that is checked first
     declared = zstandard.frame_content_size(data)
     if declared not in (-1, size):
         raise ValueError(f"zstd frame says {declared} bytes, the chunk header {size}")
-    out: bytes = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    return out
+    return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
 
 
 def chunk_records(
@@ -339,9 +339,10 @@ def _parse_summary(data: bytes) -> Summary:
         pos += _RECORD_HEAD.size
         if pos + length > len(data):
             raise ValueError(f"summary record {opcode:#x} runs past the summary")
-        stream = ReadDataStream(io.BytesIO(data[pos : pos + length]))
         body_at = pos
         pos += length
+        if opcode in (_OP_SCHEMA, _OP_CHANNEL, _OP_STATISTICS):
+            stream = ReadDataStream(io.BytesIO(data[body_at:pos]))
         if opcode == _OP_SCHEMA:
             schema = Schema.read(stream)
             summary.schemas.setdefault(schema.id, schema)
@@ -705,6 +706,10 @@ class McapScan:
             self._search_deadline = time.monotonic() + self.limits.search_s
         at = start
         while at < size:
+            data_at = self._next_data(at)
+            if data_at is None:
+                return None  # holes to the end
+            at = data_at
             if time.monotonic() > self._search_deadline:
                 self._note_damage(
                     f"offset {at}: the search for a whole chunk stopped after "
@@ -795,13 +800,33 @@ class McapScan:
 
     def _zeros(self, pos: int, size: int) -> bool:
         f = self.stream
-        f.seek(pos)
         while pos < size:
+            data_at = self._next_data(pos)
+            if data_at is None:
+                return True  # holes to the end
+            pos = data_at
+            f.seek(pos)
             block = f.read(min(_SEARCH_BLOCK, size - pos))
             if not block or block.count(0) != len(block):
                 return False
             pos += len(block)
         return True
+
+    def _next_data(self, at: int) -> int | None:
+        """Where the first byte at or after ``at`` that is not in a hole of a sparse file
+        is; None if only holes follow.  A hole reads as zeros, where no record starts:
+        a search passes over 2 GB of it at once, not in 2,000 reads."""
+        try:
+            fd = self.stream.fileno()
+            here = os.lseek(fd, 0, os.SEEK_CUR)  # put back: the buffered file counts on it
+        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            return at  # not a file (or no SEEK_DATA): read it all
+        try:
+            return os.lseek(fd, at, os.SEEK_DATA)
+        except OSError as exc:
+            return None if exc.errno == errno.ENXIO else at
+        finally:
+            os.lseek(fd, here, os.SEEK_SET)
 
     # -- the limits --------------------------------------------------------------------
 
@@ -818,7 +843,7 @@ class McapScan:
     def _inflate(self, chunk: Chunk) -> bytes:
         """chunk_data, counted against the file's decompression budget."""
         left = self._inflate_left
-        if left is not None:
+        if left is not None and chunk.uncompressed_size <= self.limits.chunk_bytes:
             if chunk.uncompressed_size > left:
                 raise ValueError(
                     f"the file's chunks decompress to more than {self.limits.inflation} times "
