@@ -403,15 +403,18 @@ def corpus(directory: Path) -> dict[str, Path]:
 
     add("good", good)
     # 49 KB of zstd that says, and is, 1.5 GB of zeros, in a finished file's index
-    add("zstd-bomb", _around(good, bomb(zstd_zeros(big), big)))
+    zeros = zstd_zeros(big)
+    add("zstd-bomb", _around(good, bomb(zeros, big)))
+    add("zstd-bomb-unfinished", _around(good, bomb(zeros, big)), finished=False)
     # bombs that lie: the header says 1 MiB, the frame 1.5 GB / nothing; lz4 that goes on
+    # (unfinished: read record by record, as start-up recovery reads)
     add(
         "bombs-that-lie",
         _around(
             good,
-            bomb(zstd_zeros(big), 1 << 20),
+            bomb(zeros, 1 << 20),
             bomb(zstd_zeros(256 << 20, content_size=False), 1 << 20),
-            bomb(lz4.frame.compress(bytes(256 << 20)), 1 << 20, "lz4"),
+            bomb(lz4.frame.compress(bytes(64 << 20)), 1 << 20, "lz4"),
         ),
         finished=False,
     )
