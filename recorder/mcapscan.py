@@ -100,7 +100,7 @@ class ReadLimits:
     search_s: float = 10.0  # a search for the next whole chunk past damage gives up then
     seconds: float | None = None  # the whole scan (start-up recovery sets one), else none
     schema_bytes: int = _MIB  # a schema's data (checked by the decoders: recorder.reader)
-    schema_depth: int = 32  # message types nested in a schema, and JSON payload depth
+    schema_depth: int = 32  # message types nested in a schema (payloads: protobuf's own 100)
 
 
 DEFAULT_LIMITS = ReadLimits()

@@ -855,21 +855,27 @@ class Recorder:
         return found
 
     def _recovery_event(self, event: str, details: dict[str, Any]) -> None:
-        """From the recovery thread: handled in this one, in turn with the writes."""
+        """From the recovery thread: handled in this one, in turn with the writes (that
+        thread may wait for room: it is in no one's way)."""
         try:
-            self._queue.put_nowait(("recovery", event, details))
-        except queue.Full:
-            self.stats.dropped_queue_full += 1
+            self._queue.put(("recovery", event, details), timeout=5.0)
+        except queue.Full:  # recording is stuck: the log still has it
+            log.warning("recorder: start-up recovery %s not recorded: %s", event, details)
 
     def _late_recovery_events(self) -> None:
-        """The recovery's events queued after the stop (nothing else is, once closed)."""
+        """The recovery's events queued after the stop (and a write that raced with
+        close(): not recorded, counted)."""
         while True:
             try:
                 item = self._queue.get_nowait()
             except queue.Empty:
                 return
-            if item is not _STOP and item[0] == "recovery":
+            if item is _STOP:
+                continue
+            if item[0] == "recovery":
                 self._recovered(item[1], item[2])
+            elif item[0] != _ROTATE:
+                self.stats.dropped_not_recording += 1
 
     def _recovered(self, event: str, details: dict[str, Any]) -> None:
         if event == "recovered":
