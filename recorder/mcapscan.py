@@ -97,6 +97,8 @@ class ReadLimits:
     # attachment, the summary section): a longer one is passed over, not read
     inflation: int = 20  # the chunks of a file decompress to at most this many times
     # its size (plus one chunk of chunk_bytes): a file of zstd bombs cannot cost more
+    side_bytes: int = 64 * _MIB  # attachments and metadata kept in memory, in all: past
+    # that they are passed over unread, counted (a file of 30 MiB attachments, sparse)
     search_s: float = 10.0  # a search for the next whole chunk past damage gives up then
     seconds: float | None = None  # the whole scan (start-up recovery sets one), else none
     schema_bytes: int = _MIB  # a schema's data (checked by the decoders: recorder.reader)
@@ -409,6 +411,7 @@ class McapScan:
     _deadline: float | None = field(default=None, repr=False)  # of the whole scan
     _search_deadline: float | None = field(default=None, repr=False)  # of all its searches
     _window: tuple[int, int] = field(default=(0, 2**64), repr=False)  # log times wanted
+    _side_left: int = field(default=0, repr=False)  # attachment and metadata bytes allowed
 
     @property
     def truncated(self) -> bool:
@@ -442,6 +445,7 @@ class McapScan:
         """
         f = self.stream
         self._window = (start_ns or 0, 2**64 if end_ns is None else end_ns)
+        self._side_left = self.limits.side_bytes
         if self.limits.seconds is not None:
             self._deadline = time.monotonic() + self.limits.seconds
         magic = f.read(len(MAGIC))
@@ -526,6 +530,8 @@ class McapScan:
                         f"the summary's index says {length} bytes, over the "
                         f"limit of {self.limits.record_bytes}"
                     )
+                if opcode != _OP_CHUNK:
+                    self._keep_side(length)
                 f.seek(offset)
                 head = f.read(_RECORD_HEAD.size)
                 # the index's length, not the record's: a damaged length costs nothing here
@@ -591,20 +597,28 @@ class McapScan:
                     raise ValueError("no record starts here (opcode 0x0)")
                 if size is not None and pos + head_size + length > size:
                     raise EOFError(f"file ends inside record {opcode:#x}")
-                if length > limit:
-                    if size is None:  # a stream cannot pass over it
-                        raise ValueError(f"record {opcode:#x} claims {length} bytes")
+                side = opcode in (_OP_ATTACHMENT, _OP_METADATA) and not data_end
+                over = length > limit or (side and length > self._side_left)
+                if over and size is not None:
                     # inside the file, but not read: passed over (a damaged length shows
                     # at the next record, and the search then starts before this one)
                     pos = record_at + head_size + length
                     f.seek(pos)
                     crc = None
-                    too_long = ValueError(f"{length} bytes, over the limit of {limit}: not read")
-                    if opcode == _OP_CHUNK:
-                        self._skip_chunk(record_at, too_long)
-                    else:
-                        self._skip_record(record_at, opcode, too_long)
+                    try:
+                        if length > limit:
+                            raise ValueError(f"{length} bytes, over the limit of {limit}: not read")
+                        self._keep_side(length)
+                    except ValueError as too_long:
+                        if opcode == _OP_CHUNK:
+                            self._skip_chunk(record_at, too_long)
+                        else:
+                            self._skip_record(record_at, opcode, too_long)
                     continue
+                if length > limit:  # a stream cannot pass over it
+                    raise ValueError(f"record {opcode:#x} claims {length} bytes")
+                if side:
+                    self._side_left -= length
                 body = f.read(length)
                 if len(body) < length:
                     raise EOFError(f"file ends inside record {opcode:#x}")
@@ -851,6 +865,15 @@ class McapScan:
                 )
             self._inflate_left = left - chunk.uncompressed_size
         return chunk_data(chunk, self.limits)
+
+    def _keep_side(self, length: int) -> None:
+        """An attachment or metadata record of ``length`` bytes is to be kept: within the
+        scan's budget for them, or ValueError."""
+        if length > self._side_left:
+            raise ValueError(
+                f"attachments and metadata over {self.limits.side_bytes} bytes in all: not read"
+            )
+        self._side_left -= length
 
     def _check_time(self) -> None:
         if self._deadline is not None and time.monotonic() > self._deadline:

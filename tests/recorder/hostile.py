@@ -241,6 +241,14 @@ def record_head(opcode: int, length: int) -> bytes:
     return bytes([opcode]) + length.to_bytes(8, "little")
 
 
+def sparse_attachment(size: int) -> list[Piece]:
+    """An Attachment record whose ``size`` bytes of data are a hole (CRC 0: unchecked)."""
+    name, media = b"big.bin", b"application/octet-stream"
+    fields = (2 * samples.UTC0.to_bytes(8, "little") + len(name).to_bytes(4, "little") + name
+              + len(media).to_bytes(4, "little") + media + size.to_bytes(8, "little"))  # fmt: skip
+    return [record_head(0x09, len(fields) + size + 4) + fields, Hole(size), bytes(4)]
+
+
 def _around(records: list[McapRecord], *bad: Piece) -> list[Piece]:
     """``bad`` between the good file's second and third chunks."""
     at = [i for i, r in enumerate(records) if isinstance(r, Chunk)][2]
@@ -429,6 +437,12 @@ def corpus(directory: Path) -> dict[str, Path]:
     # a finished file whose index points 2 GB into a hole, and a record head that says 2 GB
     at = len(MAGIC) + sum(len(_bytes(r)) for r in good)
     add("sparse-2gb-index", [*good, Hole(2 * GB + 1)], summary=_index_into_hole(at))
+    # 100 attachments of 30 MiB each (a 3 GB sparse file): readers keep 64 MiB of them
+    add(
+        "sparse-attachments",
+        _around(good, *[piece for _ in range(100) for piece in sparse_attachment(30 << 20)]),
+        finished=False,
+    )
     add("garbage-payloads", _rewrite_chunks(good, _garbage(rng)))
     add("garbage-schemas", _rewrite_chunks(good, _garbage_schema(rng)))
     add("deep-schemas", _around(good, chunk_of(_deep_records())))

@@ -41,6 +41,7 @@ AROUND = [
     "amplified-index",
     "sparse-2gb-record",
     "sparse-2gb-index",
+    "sparse-attachments",
 ]
 HOSTILE = [*AROUND, "message-bombs", "garbage-payloads", "garbage-schemas", "deep-schemas"]
 CUTS = ["cut-magic", "cut-header", "cut-third", "cut-summary", "cut-footer"]
