@@ -3,19 +3,17 @@
 In process: the good chunks around a bad one are all read, what is skipped is counted,
 and nothing raises.  As commands (``memsnav info``, ``recover``, ``export``, ``replay``,
 ``replay --decoded``, ``evaluate``, each a subprocess): every one ends within 10 s of
-CPU time and 300 MB of RSS (the child's own rusage, from wait4), with at most a line or
-three on stderr, each naming the file, and never a traceback.  CPU time, not wall time:
-on a shared 2-core machine at load 12 the wall clock runs 4 to 6 times the CPU time of
-a child; a hang shows in both (the wall limit below is a hang guard).
+CPU time and 300 MB of RSS (its own rusage, from wait4: tests/support/rusage.py), with
+at most a line or three on stderr, each naming the file, and never a traceback.  CPU
+time, not wall time: on a shared 2-core machine at load 12 the wall clock runs 4 to 6
+times the CPU time of a child; a hang shows in both (the wall limit is a hang guard).
 """
 
 from __future__ import annotations
 
-import os
-import signal
+import json
 import subprocess
 import sys
-import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -134,22 +132,23 @@ class Ran:
 
 def run_measured(args: list[str], cwd: Path) -> Ran:
     """``memsnav ARGS`` in a subprocess; its own CPU time and peak RSS from wait4 (which
-    include the children it waited for: evaluate's pool workers)."""
-    out, err = cwd / "stdout.txt", cwd / "stderr.txt"
+    include the children it waited for: evaluate's pool workers), measured by
+    tests/support/rusage.py."""
+    out, err, usage = cwd / "stdout.txt", cwd / "stderr.txt", cwd / "rusage.json"
     started = time.monotonic()
+    command = [sys.executable, "-m", "tests.support.rusage", str(usage)]
+    command += [sys.executable, "-m", "memsnav", *args]
     with open(out, "wb") as o, open(err, "wb") as e:
-        child = subprocess.Popen([sys.executable, "-m", "memsnav", *args], stdout=o, stderr=e)
-        guard = threading.Timer(WALL_GUARD_S, os.kill, (child.pid, signal.SIGKILL))
-        guard.start()
+        child = subprocess.Popen(command, stdout=o, stderr=e, cwd=REPO)
         try:
-            _, status, usage = os.wait4(child.pid, 0)
+            child.wait(timeout=WALL_GUARD_S)
         finally:
-            guard.cancel()
-        child.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
+            child.kill()
+    measured = json.loads(usage.read_text())
     return Ran(
-        child.returncode,
-        usage.ru_utime + usage.ru_stime,
-        usage.ru_maxrss / 1024,
+        measured["returncode"],
+        measured["cpu_s"],
+        measured["max_rss_mb"],
         time.monotonic() - started,
         out.read_text(errors="replace"),
         err.read_text(errors="replace"),

@@ -31,6 +31,7 @@ from tests.daemon.test_end_to_end import _notify_listener, daemon_config
 from tests.recorder import hostile
 from tests.support.broker import broker_at
 
+REPO = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 
@@ -57,10 +58,12 @@ def test_daemon_records_from_its_first_second_beside_hostile_files(tmp_path: Pat
             stop_notify = threading.Event()
             listener = _notify_listener(tmp_path / "notify.sock", notify, stop_notify)
             env = {**os.environ, "NOTIFY_SOCKET": str(tmp_path / "notify.sock")}
-            cmd = [sys.executable, "-m", "memsnav", "run", "--config", str(config)]
+            usage = tmp_path / "rusage.json"  # its RSS, measured apart from this process
+            cmd = [sys.executable, "-m", "tests.support.rusage", str(usage)]
+            cmd += [sys.executable, "-m", "memsnav", "run", "--config", str(config)]
             cmd += ["--summary", str(tmp_path / "summary.json")]
             errors = open(tmp_path / "stderr.txt", "wb")  # noqa: SIM115 (closed below)
-            daemon = subprocess.Popen(cmd, env=env, stderr=errors)
+            daemon = subprocess.Popen(cmd, env=env, stderr=errors, cwd=REPO)
             try:
                 deadline = time.monotonic() + 60
                 while not any("READY=1" in n for n in notify):
@@ -71,9 +74,8 @@ def test_daemon_records_from_its_first_second_beside_hostile_files(tmp_path: Pat
                 assert sim.wait(timeout=trajectory.duration_s + 30)
                 assert sim.error is None
                 time.sleep(1.0)  # the last bytes through the pipeline
-                daemon.send_signal(signal.SIGTERM)
-                _, status, usage = os.wait4(daemon.pid, 0)
-                daemon.returncode = os.waitstatus_to_exitcode(status)
+                daemon.send_signal(signal.SIGTERM)  # passed on to the daemon
+                daemon.wait(timeout=30)
             finally:
                 if daemon.poll() is None:
                     daemon.kill()
@@ -82,9 +84,10 @@ def test_daemon_records_from_its_first_second_beside_hostile_files(tmp_path: Pat
                 stop_notify.set()
                 listener.join(5)
     log = (tmp_path / "stderr.txt").read_text(errors="replace")
-    assert daemon.returncode == 0, log[-3000:]
+    measured = json.loads(usage.read_text())
+    assert measured["returncode"] == 0, log[-3000:]
     assert "Traceback" not in log, log[-3000:]
-    assert usage.ru_maxrss / 1024 < 300, usage.ru_maxrss
+    assert measured["max_rss_mb"] < 300, measured
     recording = json.loads((tmp_path / "summary.json").read_text())["recording"]
     new = [Path(f) for f in recording["files"]]
     assert new and all(f.parent == rec and f not in leftovers for f in new)
