@@ -28,6 +28,7 @@ import logging
 import os
 import platform
 import queue
+import re
 import shutil
 import socket
 import threading
@@ -49,7 +50,6 @@ from drivers.records import ClockState, GpsFix, PpsEdge, RawChunk, Record, Truth
 from fusion.pose import Pose
 from recorder import recovery, schemas, topics, views
 from recorder.config import RecorderConfig
-from recorder.mcapscan import NotMcapError
 from recorder.mcapwrite import McapWriter
 from recorder.partial import written_when_finished
 
@@ -510,6 +510,13 @@ def file_name(prefix: str, session_utc_ns: int, sequence: int) -> str:
     return f"{prefix}-{t:%Y%m%dT%H%M%S}.{t.microsecond // 1000:03d}Z-{sequence:04d}.mcap"
 
 
+def is_own_file_name(prefix: str, name: str) -> bool:
+    """``name`` is one file_name makes with ``prefix`` (start-up recovery touches no
+    other file: not another tool's, whatever the prefix, "*" included)."""
+    pattern = re.escape(prefix) + r"-\d{8}T\d{6}\.\d{3}Z-\d{4,}\.mcap"
+    return re.fullmatch(pattern, name) is not None
+
+
 class Recorder:
     """The daemon's recorder: thread, bounded queue, timed flush, rotation, healing.
 
@@ -558,6 +565,8 @@ class Recorder:
         self._reported_drops = 0
         self._next_space_check = 0.0
         self._fallback_to_utc = realtime_offset_to_utc()
+        self._recovery: recovery.BackgroundRecovery | None = None
+        self._leftover_files: list[Path] = []  # for start-up recovery, once a file is open
         self._session_utc = self._utc(time.monotonic_ns())
         self._thread = threading.Thread(target=self._run, name="memsnav-recorder", daemon=True)
         if config.enabled:
@@ -632,6 +641,8 @@ class Recorder:
         Whatever is still queued at the end (the recorder could not write, or its thread
         did not finish within ``timeout_s``) is counted as dropped, not recording."""
         if not self._closed:
+            if self._recovery is not None:  # what it has not finished waits for the next start
+                self._recovery.stop()
             self._closed = True
             self._stopping.set()
             if self._thread.is_alive():
@@ -676,7 +687,8 @@ class Recorder:
     def _loop(self) -> None:
         if self.config.recover_on_start and not self._recovery_done:
             self._recovery_done = True  # once, even if the loop is restarted
-            self._recover_leftovers()
+            # listed before the first file is opened, so it is never among them
+            self._leftover_files = self._leftovers()
         interval = self.config.flush_interval_s
         next_flush = time.monotonic() + interval
         last_try = False
@@ -694,6 +706,11 @@ class Recorder:
                     self._retry_now.clear()
                     self._open_anywhere(self._reopen_reason)
             if self._file is not None:
+                if self._leftover_files:  # beside the recording, which must not wait for it
+                    self._recovery = recovery.BackgroundRecovery(
+                        self._leftover_files, self._recovery_event
+                    )
+                    self._leftover_files = []
                 self._drain()
                 if stopping and self._queue.empty():
                     break
@@ -709,6 +726,8 @@ class Recorder:
             else:
                 wake = min(next_flush, self._retry_at)
             self._stopping.wait(max(0.0, min(BATCH_INTERVAL_S, wake - time.monotonic())))
+        if self._recovery is not None:  # what it has not finished waits for the next start
+            self._recovery.stop()
         self._report_drops()
         self._drain()  # what came meanwhile, and the reports above
         self._drop_queued()
@@ -736,6 +755,9 @@ class Recorder:
                 item = self._queue.get_nowait()
             except queue.Empty:
                 return
+            if item[0] == "recovery":  # an event, not a message: reported, not dropped
+                self._recovered(item[1], item[2])
+                continue
             self._drop(item, not_recording=True)
 
     def _handle(self, item: tuple[Any, ...]) -> None:
@@ -746,6 +768,9 @@ class Recorder:
         if op == _ROTATE:
             self._retry_now.clear()
             self._rotate_now("rotate")
+            return
+        if op == "recovery":
+            self._recovered(item[1], item[2])
             return
         if op == "set_metadata":
             self._metadata[item[1]] = item[2]
@@ -1080,24 +1105,41 @@ class Recorder:
         """Now on the recording's log-time scale (``to_utc`` of the monotonic clock)."""
         return self._utc(time.monotonic_ns())
 
-    def _recover_leftovers(self) -> None:
-        """Rebuild unfinished files a previous run left (crash, power cut).  A file with
-        damage beyond its cut-off tail is kept as ``NAME.damaged`` beside its rebuilt
-        copy (recovery.recover_in_place), and the status event says where."""
+    def _leftovers(self) -> list[Path]:
+        """Unfinished files a previous run left (crash, power cut), of this recorder's own
+        naming only, for start-up recovery (recovery.BackgroundRecovery)."""
+        found = []
         for directory in (self.config.directory, self.config.fallback_directory):
             if directory is None or not Path(directory).is_dir():
                 continue
-            for path in sorted(Path(directory).glob(f"{self.config.prefix}-*.mcap")):
-                if recovery.is_finished(path):
+            try:
+                entries = sorted(os.scandir(directory), key=lambda e: e.name)
+            except OSError as exc:
+                self.stats.errors.append(f"{directory}: recovery: {exc}")
+                continue
+            for entry in entries:
+                if not is_own_file_name(self.config.prefix, entry.name):
                     continue
-                try:
-                    report = recovery.recover_in_place(path)
-                except (OSError, NotMcapError) as exc:  # left as it is, and said
-                    self._fault(f"{path}: recovery failed: {exc}", path=str(path))
-                    continue
-                self.stats.recovered.append(str(path))
-                log.warning("recovered %s: %d messages", path, report.messages)
-                self._report("recovered", path=str(path), **report.as_dict())
+                path = Path(entry.path)
+                # not a symlink's target, not a directory: nothing but the file itself
+                if entry.is_file(follow_symlinks=False) and not recovery.is_finished(path):
+                    found.append(path)
+        return found
+
+    def _recovery_event(self, event: str, details: dict[str, Any]) -> None:
+        """From the recovery thread: handled in this one, in turn with the writes (that
+        thread may wait for room: it is in no one's way)."""
+        try:
+            self._queue.put(("recovery", event, details), timeout=5.0)
+        except queue.Full:  # recording is stuck: the log still has it
+            log.warning("recorder: start-up recovery %s not recorded: %s", event, details)
+
+    def _recovered(self, event: str, details: dict[str, Any]) -> None:
+        if event == "recovered":
+            self.stats.recovered.append(str(details["path"]))
+        else:
+            self.stats.errors.append(f"{details.get('path', '')}: {details.get('error')}")
+        self._report(event, **details)
 
 
 class LogHandler(logging.Handler):
