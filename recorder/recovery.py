@@ -279,6 +279,11 @@ class BackgroundRecovery:
     def running(self) -> bool:
         return self._thread.is_alive()
 
+    def wait(self, timeout_s: float) -> bool:
+        """Let the work in hand finish for up to ``timeout_s``; True when all is done."""
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
     def stop(self, timeout_s: float = 5.0) -> None:
         """Abandon the file in hand (it stays as it was, for the next start) and end."""
         self._stop.set()

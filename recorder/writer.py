@@ -466,6 +466,7 @@ class RecorderStats:
 
 
 _ROTATE = "rotate"
+RECOVERY_GRACE_S = 1.0  # at the stop, start-up recovery may finish the file in hand
 # The writer thread takes what is queued in batches this far apart instead of waking
 # for every message: each wake-up is a thread switch and a GIL hand-over that the
 # event loop pays for (at 20 Hz IMU rates they were most of the daemon's CPU).
@@ -727,6 +728,7 @@ class Recorder:
                 wake = min(next_flush, self._retry_at)
             self._stopping.wait(max(0.0, min(BATCH_INTERVAL_S, wake - time.monotonic())))
         if self._recovery is not None:  # what it has not finished waits for the next start
+            self._recovery.wait(RECOVERY_GRACE_S)  # a small file in hand is done in that
             self._recovery.stop()
         self._report_drops()
         self._drain()  # what came meanwhile, and the reports above

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -63,3 +64,14 @@ def primary_items(path: str | Path) -> list[Any]:
         elif port_of(m.topic) is not None and not m.topic.endswith("/location"):
             out.append((port_of(m.topic), m.record))
     return out
+
+
+def recovery_events(statuses: list[dict[str, object]], n: int) -> list[dict[str, object]]:
+    """The first ``n`` start-up recovery events, waited for (recovery runs in the
+    background, beside the recording)."""
+    deadline = time.monotonic() + 20
+    while True:
+        found = [s for s in statuses if s["event"] in ("recovered", "error") and "path" in s]
+        if len(found) >= n or time.monotonic() > deadline:
+            return found
+        time.sleep(0.02)

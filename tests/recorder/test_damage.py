@@ -23,7 +23,7 @@ from recorder.mcapscan import McapScan
 from recorder.recovery import recover, recover_in_place
 from recorder.writer import FileWriter, Recorder, write_item
 from tests.recorder import samples
-from tests.recorder.helpers import assert_independent_reader_agrees
+from tests.recorder.helpers import assert_independent_reader_agrees, recovery_events
 
 Key = tuple[str, int, int, bytes]  # topic, log time, sequence, payload
 
@@ -196,6 +196,7 @@ def test_bad_chunk_with_the_channel_records_unfinished_file(intact: Path, tmp_pa
     rec = Recorder(
         RecorderConfig(directory=str(tmp_path), min_free_mb=0), on_status=statuses.append
     )
+    recovery_events(statuses, 1)  # start-up recovery runs beside the recording
     summary = rec.close()
     assert summary["recovered"] == [str(left)]
     (event,) = [s for s in statuses if s["event"] == "recovered"]

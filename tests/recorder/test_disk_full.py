@@ -276,11 +276,12 @@ def test_items_queued_while_the_recorder_never_started_are_counted(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # before: a recorder held up before its first file (start-up recovery of a zstd
-    # bomb) ended with "items_written 0, dropped 0": the queued items vanished uncounted
+    # bomb, now run beside the recording; here an open that hangs) ended with
+    # "items_written 0, dropped 0": the queued items vanished uncounted
     import threading
 
     gate = threading.Event()
-    monkeypatch.setattr(Recorder, "_recover_leftovers", lambda self: gate.wait(10))
+    monkeypatch.setattr(Recorder, "_open_anywhere", lambda self, reason: gate.wait(10))
     rec = Recorder(RecorderConfig(directory=str(tmp_path), min_free_mb=0))
     for i in range(100):
         rec.write_raw(RawChunk("imu", i, b"x"))

@@ -17,6 +17,7 @@ from tests.recorder.helpers import (
     assert_independent_reader_agrees_all,
     our_counts,
     primary_items,
+    recovery_events,
 )
 from tests.support.mcapjs import channel_counts, read_mcaps
 
@@ -92,17 +93,6 @@ def test_memsnav_recover_cli(tmp_path: Path, capsys: object) -> None:
     assert is_finished(src) and primary_items(src) == items[:100]
 
 
-def recovery_events(statuses: list[dict[str, object]], n: int) -> list[dict[str, object]]:
-    """The first ``n`` start-up recovery events, waited for (recovery runs in the
-    background, beside the recording)."""
-    deadline = time.monotonic() + 20
-    while True:
-        found = [s for s in statuses if s["event"] in ("recovered", "error") and "path" in s]
-        if len(found) >= n or time.monotonic() > deadline:
-            return found
-        time.sleep(0.02)
-
-
 def test_unfinished_files_recovered_at_start(tmp_path: Path) -> None:
     left = tmp_path / "memsnav-20200101T000000.000Z-0000.mcap"
     items = _flushed_file(left, 60, flush_every=20)
@@ -147,27 +137,29 @@ def test_a_foreign_file_among_the_recordings_is_moved_aside(tmp_path: Path) -> N
 
 
 def test_start_up_recovery_touches_only_the_daemons_own_names(tmp_path: Path) -> None:
-    """prefix "*": another tool's unfinished file, a symlink and a directory with a
-    matching name, and names that are almost the daemon's are all left as they are."""
-    own = tmp_path / "*-20200101T000000.000Z-0000.mcap"
+    """Another tool's unfinished file, a symlink and a directory with a matching name,
+    and names that are almost the daemon's are all left as they are (a prefix of "*",
+    which made the old glob take another tool's file, is now refused by the config)."""
+    own = tmp_path / "memsnav-20200101T000000.000Z-0000.mcap"
     _flushed_file(own, 40, flush_every=20)
     data = own.read_bytes()
     others = [
         "other-tool.mcap",
-        "*-foreign.mcap",
-        "*-20200101T000000.000Z-0000.mcap.bak",
-        "*-20200101T000000Z-0000.mcap",
-        "x*-20200101T000000.000Z-0000.mcap",
+        "memsnav-foreign.mcap",
+        "memsnav-old-20200101T000000.000Z-0000.mcap",
+        "memsnav-20200101T000000.000Z-0000.mcap.bak",
+        "memsnav-20200101T000000Z-0000.mcap",
+        "xmemsnav-20200101T000000.000Z-0000.mcap",
     ]
     for name in others:
         (tmp_path / name).write_bytes(data)
     target = tmp_path / "elsewhere.mcap"
     target.write_bytes(data)
-    (tmp_path / "*-20200101T000000.000Z-0001.mcap").symlink_to(target)
-    (tmp_path / "*-20200101T000000.000Z-0002.mcap").mkdir()
+    (tmp_path / "memsnav-20200101T000000.000Z-0001.mcap").symlink_to(target)
+    (tmp_path / "memsnav-20200101T000000.000Z-0002.mcap").mkdir()
     statuses: list[dict[str, object]] = []
     rec = Recorder(
-        RecorderConfig(directory=str(tmp_path), prefix="*", min_free_mb=0),
+        RecorderConfig(directory=str(tmp_path), min_free_mb=0),
         on_status=statuses.append,
     )
     recovery_events(statuses, 1)
