@@ -1,4 +1,5 @@
-"""``memsnav evaluate FILE.mcap... [--intervals 1,5,10,20,30,60] [--models ...] [--report DIR]``."""
+"""``memsnav evaluate FILE.mcap... [--intervals 1,5,10,20,30,60] [--models ...] [--report DIR]
+[--workers N | --scheduler tcp://HOST:8786]``."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import json
 import sys
 from pathlib import Path
 
+from replay import batch
 from replay.evaluate import evaluate
 from replay.metrics import format_table4, parse_intervals
 
@@ -15,9 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "files",
         nargs="+",
-        type=Path,
         metavar="FILE.mcap",
-        help="recordings with a truth channel (simulated, or imported with RTK)",
+        help="recordings with a truth channel (simulated, or imported with RTK): paths or "
+        "fsspec URLs (file://, s3://, ...) the workers can read",
     )
     parser.add_argument(
         "--intervals",
@@ -31,7 +33,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--report",
-        type=Path,
         metavar="DIR",
         help="write table4.txt/.md, results.json and the figures (PNG) here",
     )
@@ -47,7 +48,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME|FILE",
         help="the filter's sensor model: shipped name or TOML (default: the recorded one)",
     )
-    parser.add_argument("--workers", type=int, help="processes (default: all cores)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        help="local worker processes (default: all cores; 1: in this process)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:8786",
+        help="run the jobs on this Dask cluster instead (see docs/fleet.md)",
+    )
     parser.add_argument(
         "--raw",
         action="store_true",
@@ -63,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"memsnav evaluate: {exc}", file=sys.stderr)
         return 2
-    missing = [str(f) for f in [*args.files, args.config] if f and not f.is_file()]
+    missing = batch.missing(args.files, args.config)
     if missing:
         print(f"memsnav evaluate: no such file: {', '.join(missing)}", file=sys.stderr)
         return 2
@@ -75,9 +85,9 @@ def run(args: argparse.Namespace) -> int:
             models=models,
             intervals=intervals,
             report_dir=args.report,
-            workers=args.workers,
             progress=None if args.quiet else sys.stderr,
             from_raw=args.raw,
+            where=batch.Where(args.scheduler, args.workers),
         )
     except (ValueError, OSError) as exc:  # ConfigError and SensorModelError are ValueErrors
         print(f"memsnav evaluate: {exc}", file=sys.stderr)

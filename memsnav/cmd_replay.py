@@ -1,4 +1,5 @@
-"""``memsnav replay FILE.mcap -o OUT.mcap [--speed max|realtime|xN] [--config F] [--mqtt URL]``."""
+"""``memsnav replay FILE.mcap -o OUT.mcap [--speed max|realtime|xN] [--config F] [--mqtt URL]``,
+``memsnav replay A.mcap B.mcap ... --output-dir DIR [--workers N | --scheduler URL]``."""
 
 from __future__ import annotations
 
@@ -8,20 +9,42 @@ import sys
 from pathlib import Path
 
 from drivers.tables import ConfigError
+from replay import batch
+from replay.batch_replay import ReplayJob, outputs_for, replay_all
 from replay.mqtt import PosePublisher
 from replay.pacer import parse_speed
 from replay.runner import recording_config, replay
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("input", type=Path, metavar="FILE.mcap", help="a recording")
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="FILE.mcap",
+        help="a recording (several, or fsspec URLs, with --output-dir)",
+    )
     parser.add_argument(
         "-o",
         "--output",
         type=Path,
-        required=True,
         metavar="OUT.mcap",
         help="the new recording (raw, decoded, clock, poses, truth)",
+    )
+    parser.add_argument(
+        "--output-dir",
+        metavar="DIR",
+        help="batch: each FILE.mcap replayed into DIR/FILE.mcap, on a Dask cluster "
+        "(a path or an fsspec URL; one JSON line per file)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        help="batch: local worker processes (default: all cores; 1: in this process)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:8786",
+        help="batch: run on this Dask cluster instead (see docs/fleet.md)",
     )
     parser.add_argument(
         "--speed", default="max", help="max (default), realtime, or xN (N times real time)"
@@ -45,6 +68,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.output_dir is not None:
+        return run_batch(args)
+    if len(args.inputs) > 1 or args.output is None:
+        what = "several recordings need" if len(args.inputs) > 1 else "give -o OUT.mcap, or"
+        print(f"memsnav replay: {what} --output-dir DIR", file=sys.stderr)
+        return 2
+    args.input = Path(args.inputs[0])
     try:
         speed = parse_speed(args.speed)
         config = recording_config(args.input, args.config)
@@ -84,3 +114,40 @@ def run(args: argparse.Namespace) -> int:
     if summary.interrupted:
         return 130  # as a shell reports Ctrl-C
     return 0 if summary.events else 1
+
+
+def run_batch(args: argparse.Namespace) -> int:
+    """Every input into ``--output-dir`` on a Dask cluster: one JSON line per file, in
+    the order given; 2 when one failed (its line says why), 1 when one had no events."""
+    refused = [
+        ("-o and --output-dir", args.output is not None),
+        ("--mqtt", args.mqtt is not None),
+        ("--speed other than max", args.speed != "max"),
+    ]
+    for what, given in refused:
+        if given:
+            print(f"memsnav replay: {what}: not with a batch (--output-dir)", file=sys.stderr)
+            return 2
+    missing = batch.missing(args.inputs, args.config)
+    if missing:
+        print(f"memsnav replay: no such file: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    try:
+        outputs = outputs_for(args.inputs, args.output_dir)
+        batch.make_directory(args.output_dir)
+    except (ValueError, OSError) as exc:
+        print(f"memsnav replay: {exc}", file=sys.stderr)
+        return 2
+    config = None if args.config is None else str(args.config)
+    jobs = [
+        ReplayJob(i, o, config, args.decoded) for i, o in zip(args.inputs, outputs, strict=True)
+    ]
+    rc = 0
+    for report in replay_all(jobs, batch.Where(args.scheduler, args.workers), sys.stderr):
+        print(json.dumps(report, default=str), flush=True)
+        if "error" in report:
+            print(f"memsnav replay: {report['input']}: {report['error']}", file=sys.stderr)
+            rc = 2
+        elif not report["events"]:
+            rc = max(rc, 1)
+    return rc

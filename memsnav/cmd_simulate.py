@@ -21,13 +21,13 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from daemon.pipeline import load_sensor_model
+from replay.batch import Batch, Where
 from replay.sim.clock import HostClock
 from replay.sim.devices import (
     DEFAULT_PORTS,
@@ -38,7 +38,6 @@ from replay.sim.devices import (
 from replay.sim.sensors import BodyMotion, simulate_drive
 from replay.sim.to_mcap import write_drive_mcap
 from replay.sim.trajectory import SCENARIOS, scenario
-from replay.workers import ignore_interrupts, pool_context
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,7 +85,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="body pitch/roll on the suspension and the lot's slope (gravity leaks into the "
         "horizontal accelerometers; default: a level, rigid vehicle)",
     )
-    parser.add_argument("--jobs", type=int, default=0, metavar="N", help="processes (0: cores)")
+    parser.add_argument(
+        "--jobs", type=int, default=0, metavar="N", help="local processes (0: the cores)"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,17 +196,12 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"memsnav simulate: {exc}", file=sys.stderr)
         return 2
-    jobs = args.jobs or os.cpu_count() or 1
     try:
-        if len(specs) == 1 or jobs == 1:
-            for result in map(simulate_one, specs):
-                print(json.dumps(result), flush=True)
-            return 0
-        # a multiprocessing pool, not concurrent.futures: leaving its block terminates
-        # the workers, so Ctrl-C stops every run (the executor finished the queued ones
-        # first, for half a minute, and then reported none of them)
-        with pool_context().Pool(min(jobs, len(specs)), initializer=ignore_interrupts) as pool:
-            for result in pool.imap(simulate_one, specs):
+        # a LocalCluster of --jobs processes (replay.batch); leaving the block stops the
+        # workers, so Ctrl-C stops every run at once
+        with Batch(Where(workers=args.jobs or None), len(specs)) as batch:
+            handles = [batch.submit(simulate_one, spec) for spec in specs]
+            for result in batch.in_order(handles):
                 print(json.dumps(result), flush=True)
     except KeyboardInterrupt:
         for spec in specs:  # a terminated worker leaves its unfinished .partial file

@@ -8,18 +8,17 @@ drives).  Errors are pooled over all recordings into north, east and
 horizontal RMS per (model, interval): the layout of Park & Gao (2008)
 Table 4.  Figures 14-19 analogs are drawn for the first recording.
 
-The work fans out over all cores: first each recording is decoded once
-(raw device bytes through the daemon's pipeline, or its decoded channels),
-then the (recording, model, interval) jobs run in a process pool.
+The work fans out on dask.distributed (replay.batch: the cores of this machine by
+default, or a cluster): first each recording is decoded once (raw device bytes
+through the daemon's pipeline, or its decoded channels) and kept in a worker's
+memory, then the (recording, model, interval) jobs run where their drive is.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
-import os
-import pickle
 import sys
-import tempfile
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -35,6 +34,7 @@ from fusion.navigator import Navigator
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
 from replay import plots
+from replay.batch import Batch, Progress, Where, local_input, local_output
 from replay.drive import DriveData, load_drive
 from replay.metrics import (
     ErrorSeries,
@@ -47,7 +47,6 @@ from replay.metrics import (
     position_errors,
     rms_row,
 )
-from replay.workers import ignore_interrupts, pool_context
 
 DEFAULT_MODELS = ("paper-gm", "paper-ar", "full")
 DEFAULT_INTERVALS = (1, 5, 10, 20, 30, 60)
@@ -57,7 +56,6 @@ PLOT_RATE_HZ = 10.0  # estimate tracks kept for plots are thinned to this rate
 @dataclass(frozen=True, slots=True)
 class Job:
     drive_index: int
-    drive_file: str  # pickled DriveData written by the loading phase
     model: str
     interval_s: int
     keep_track: bool  # return the estimate track (for the plots)
@@ -98,46 +96,29 @@ class Evaluation:
         return notes
 
 
-# --- the two phases, as process-pool workers ---------------------------------
-
-_worker_cache: dict[str, DriveData] = {}
+# --- the two phases, as batch jobs ---------------------------------------------
 
 
 @dataclass(frozen=True, slots=True)
 class LoadJob:
-    index: int
-    path: str
-    out_dir: str
-    config_path: str | None
-    sensor_model: str | None  # a shipped name or a TOML path
+    path: str  # a path or an fsspec URL the workers can read
+    config_path: str | None  # the same
+    sensor_model: SensorModel | None  # None: the recording's own
     from_raw: bool
 
 
-def _load_job(job: LoadJob) -> tuple[int, str, DriveSummary]:
-    model_path, config_path = job.sensor_model, job.config_path
-    model = load_sensor_model(model_path) if model_path else None
-    drive = load_drive(
-        Path(job.path), Path(config_path) if config_path else None, model, from_raw=job.from_raw
-    )
-    index, out_dir = job.index, job.out_dir
-    out = str(Path(out_dir) / f"drive{index:04d}.pickle")
-    with open(out, "wb") as f:
-        pickle.dump(drive, f, protocol=pickle.HIGHEST_PROTOCOL)
-    return index, out, DriveSummary.of(drive)
+def _load_job(job: LoadJob) -> DriveData:
+    with (
+        local_input(job.path) as path,
+        contextlib.ExitStack() as stack,
+    ):
+        config_path = None
+        if job.config_path is not None:
+            config_path = stack.enter_context(local_input(job.config_path))
+        return load_drive(path, config_path, job.sensor_model, from_raw=job.from_raw)
 
 
-def _drive(path: str) -> DriveData:
-    drive = _worker_cache.get(path)
-    if drive is None:
-        _worker_cache.clear()  # jobs come grouped by drive: keep one in memory
-        with open(path, "rb") as f:
-            drive = pickle.load(f)
-        _worker_cache[path] = drive
-    return drive
-
-
-def _run_job(job: Job) -> JobResult:
-    drive = _drive(job.drive_file)
+def _run_job(job: Job, drive: DriveData) -> JobResult:
     config = replace(drive.filter_config, model_set=cast(ModelSet, job.model))
     start = time.perf_counter()
     navigator = Navigator(config, drive.sensor_model)
@@ -190,38 +171,21 @@ def thin(track: Track, rate_hz: float) -> Track:
     return Track(track.time_ns[keep], track.lat_rad[keep], track.lon_rad[keep])
 
 
-class Progress:
-    """One line per step on stderr: ``[evaluate] 12/180 paper-ar 10 s drive03 (4.1 s)``."""
-
-    def __init__(self, total: int, stream: TextIO | None, label: str) -> None:
-        self.total, self.done, self.stream, self.label = total, 0, stream, label
-        self.start = time.perf_counter()
-
-    def step(self, what: str) -> None:
-        self.done += 1
-        if self.stream is not None:
-            elapsed = time.perf_counter() - self.start
-            print(
-                f"[evaluate] {self.label} {self.done}/{self.total} {what} ({elapsed:.1f} s)",
-                file=self.stream,
-                flush=True,
-            )
-
-
 # --- the experiment ------------------------------------------------------------
 
 
 def evaluate(
-    paths: Sequence[Path],
+    paths: Sequence[str | Path],
     *,
     config_path: Path | None = None,
     sensor_model: str | None = None,
     models: Sequence[str] = DEFAULT_MODELS,
     intervals: Sequence[int] = DEFAULT_INTERVALS,
-    report_dir: Path | None = None,
+    report_dir: str | Path | None = None,
     workers: int | None = None,
     progress: TextIO | None = sys.stderr,
     from_raw: bool = False,
+    where: Where | None = None,
 ) -> Evaluation:
     """Run the experiment; write table, JSON and figures into ``report_dir`` if given.
 
@@ -230,6 +194,8 @@ def evaluate(
     own recorded config).  ``sensor_model``: a shipped model name or a
     sensor-model TOML (default: the config's ``[daemon] sensor_model``).  ``from_raw``: decode
     the raw device bytes again instead of using the recorded decoded channels.
+    ``where``: the cluster the jobs run on (default: ``workers`` local processes, see
+    replay.batch); ``paths`` and ``config_path`` may be fsspec URLs the workers read.
     """
     if not paths:
         raise ValueError("no recordings to evaluate")
@@ -240,46 +206,46 @@ def evaluate(
         raise ValueError("no update intervals")
     started = time.perf_counter()
     jobs_total = len(paths) * len(models) * len(intervals)
-    workers = max(1, min(workers or os.cpu_count() or 1, jobs_total))
-    with (
-        tempfile.TemporaryDirectory(prefix="memsnav-evaluate-") as tmp,
-        pool_context().Pool(workers, initializer=ignore_interrupts) as pool,
-    ):
-        loading = Progress(len(paths), progress, "decoded")
-        drive_files: dict[int, str] = {}
+    model = load_sensor_model(sensor_model) if sensor_model else None
+    config = None if config_path is None else str(config_path)
+    with Batch(where or Where(workers=workers), jobs_total) as batch:
+        # the drives stay in the workers' memory, each moved to where its jobs run
+        drives = [batch.submit(_load_job, LoadJob(str(p), config, model, from_raw)) for p in paths]
         summaries: dict[int, DriveSummary] = {}
-        load_args = [
-            LoadJob(i, str(p), tmp, _opt(config_path), sensor_model, from_raw)
-            for i, p in enumerate(paths)
-        ]
-        for index, drive_file, summary in pool.imap_unordered(_load_job, load_args):
-            drive_files[index], summaries[index] = drive_file, summary
-            loading.step(f"{summary.name}: {summary.imu_samples} IMU samples ({summary.mode})")
+        with Progress("evaluate", "decoded", len(paths), progress) as loading:
+            for index, summary in batch.completed(
+                [batch.submit(DriveSummary.of, d) for d in drives]
+            ):
+                summaries[index] = summary
+                loading.step(f"{summary.name}: {summary.imu_samples} IMU samples ({summary.mode})")
         for index, summary in summaries.items():
             if len(summary.truth) == 0:
                 raise ValueError(f"{paths[index]}: no truth channel to evaluate against")
         jobs = [
-            Job(i, drive_files[i], model, interval, keep_track=(i == 0))
+            Job(i, model_set, interval, keep_track=(i == 0))
             for i in range(len(paths))
-            for model in models
+            for model_set in models
             for interval in intervals
         ]
-        running = Progress(len(jobs), progress, "ran")
         results: list[JobResult] = []
-        for result in pool.imap(_run_job, jobs):
-            results.append(result)
-            name = summaries[result.drive_index].name
-            running.step(f"{result.model} {result.interval_s} s {name} ({result.seconds:.1f} s)")
+        with Progress("evaluate", "ran", len(jobs), progress) as running:
+            handles = [batch.submit(_run_job, job, drives[job.drive_index]) for job in jobs]
+            for _, result in batch.completed(handles):
+                results.append(result)
+                name = summaries[result.drive_index].name
+                running.step(
+                    f"{result.model} {result.interval_s} s {name} ({result.seconds:.1f} s)"
+                )
+    results.sort(
+        key=lambda r: (r.drive_index, models.index(r.model), intervals.index(r.interval_s))
+    )
     names = [summaries[i].name for i in range(len(paths))]
     evaluation = summarise(results, names, models, intervals)
     evaluation.seconds = time.perf_counter() - started
     if report_dir is not None:
-        write_report(report_dir, evaluation, results, summaries[0])
+        with local_output(report_dir) as local_dir:  # a URL: written here, then uploaded
+            write_report(local_dir, evaluation, results, summaries[0])
     return evaluation
-
-
-def _opt(path: Path | None) -> str | None:
-    return None if path is None else str(path)
 
 
 def summarise(

@@ -118,6 +118,8 @@ def test_ctrl_c_stops_every_run_of_a_simulation_at_once(tmp_path: Path) -> None:
     import sys
     import time
 
+    import psutil
+
     command = ["-m", "memsnav", "simulate", "-o", str(tmp_path / "s.mcap"),
                "--runs", "3", "--duration", "3000", "--jobs", "2"]  # fmt: skip
     # SIGINT back to its default first (a shell's background jobs ignore it; exec keeps
@@ -129,10 +131,26 @@ def test_ctrl_c_stops_every_run_of_a_simulation_at_once(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-c", with_ctrl_c], stderr=subprocess.PIPE, text=True, process_group=0
     )
-    time.sleep(3.0)
+
+    # Ctrl-C once the runs are going: the cluster's two worker processes are up (the
+    # imports alone take seconds on a loaded machine; the command ignores Ctrl-C while
+    # they start) and a moment into their runs
+    def started_workers() -> bool:
+        status = Path(f"/proc/{proc.pid}/status").read_text()
+        ignored = int(status.split("SigIgn:")[1].split()[0], 16)
+        children = psutil.Process(proc.pid).children(recursive=True)
+        return len(children) >= 2 and not ignored & (1 << (signal.SIGINT - 1))
+
+    deadline = time.monotonic() + 120
+    while not started_workers():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.2)
+    time.sleep(2.0)
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
     started = time.monotonic()
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130 and time.monotonic() - started < 5.0
+    # the cluster's close gives each busy worker its nanny's few seconds to stop, then
+    # kills it; a 3000 s drive runs for minutes, the old pool's queue for half a minute
+    assert proc.returncode == 130 and time.monotonic() - started < 15.0
     assert not list(tmp_path.iterdir())  # no run written, no .partial left
     assert "Traceback" not in err and "ForkPoolWorker" not in err
