@@ -105,14 +105,7 @@ class MqttPublisher:
             qos=1,
             retain=True,
         )
-        tls = None
-        if cfg.tls:
-            tls = aiomqtt.TLSParameters(
-                ca_certs=cfg.ca_file,
-                certfile=cfg.cert_file,
-                keyfile=cfg.key_file,
-                cert_reqs=ssl.CERT_REQUIRED,
-            )
+        tls = tls_parameters(cfg)
         return aiomqtt.Client(
             cfg.host,
             cfg.port,
@@ -212,6 +205,18 @@ async def _until_disconnected(client: aiomqtt.Client) -> None:
     async for _ in client.messages:
         pass
     raise aiomqtt.MqttError("disconnected")
+
+
+def tls_parameters(cfg: MqttConfig) -> aiomqtt.TLSParameters | None:
+    """``[mqtt]``'s TLS settings for aiomqtt (the daemon and ``memsnav monitor``)."""
+    if not cfg.tls:
+        return None
+    return aiomqtt.TLSParameters(
+        ca_certs=cfg.ca_file,
+        certfile=cfg.cert_file,
+        keyfile=cfg.key_file,
+        cert_reqs=ssl.CERT_REQUIRED,
+    )
 
 
 def _password(config: MqttConfig) -> str | None:

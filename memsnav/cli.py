@@ -30,6 +30,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "recover": ("memsnav.cmd_recover", "rebuild a truncated recording"),
     "export": ("memsnav.cmd_export", "export positions and poses as CSV, GeoJSON or GPX"),
     "check-config": ("memsnav.cmd_check_config", "validate a configuration file"),
+    "monitor": ("memsnav.cmd_monitor", "vehicles live from MQTT: clock, devices, recorder, pose"),
 }
 
 
