@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from daemon.foxglove import FoxgloveConfig
 from daemon.timebase import TimebaseConfig
 from drivers import registry
 from drivers.tables import ConfigError, from_table
@@ -23,7 +24,7 @@ from fusion.config import FilterConfig
 from recorder.config import RecorderConfig
 
 DEFAULT_PATH = "/etc/memsnav/memsnav.toml"
-TOP_LEVEL = ("daemon", "devices", "pps", "timebase", "mqtt", "filter", "recorder")
+TOP_LEVEL = ("daemon", "devices", "pps", "timebase", "mqtt", "filter", "recorder", "foxglove")
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,6 +153,7 @@ class Config:
     mqtt: MqttConfig = field(default_factory=MqttConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     recorder: RecorderConfig = field(default_factory=RecorderConfig)
+    foxglove: FoxgloveConfig = field(default_factory=FoxgloveConfig)  # daemon/foxglove.py
     source: str = "<defaults>"  # the file it came from
     text: str = ""  # the file's text, kept for the recording's metadata
 
@@ -193,6 +195,7 @@ def config_from_table(table: Mapping[str, Any], source: str = "<table>", text: s
         mqtt=from_table(MqttConfig, table.get("mqtt"), "mqtt"),
         filter=from_table(FilterConfig, table.get("filter"), "filter"),
         recorder=from_table(RecorderConfig, table.get("recorder"), "recorder"),
+        foxglove=from_table(FoxgloveConfig, table.get("foxglove"), "foxglove"),
         source=source,
         text=text,
     )

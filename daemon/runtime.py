@@ -28,6 +28,7 @@ from typing import Any
 
 from daemon import payloads
 from daemon.config import Config
+from daemon.foxglove import FoxgloveServer
 from daemon.logs import LogSetup
 from daemon.mqtt import MqttPublisher
 from daemon.pipeline import (
@@ -162,6 +163,10 @@ class Daemon:
         if config.mqtt.enabled:
             self.mqtt = MqttPublisher(config.mqtt, config.daemon.vehicle)
             outputs.append(MqttOutput(self.mqtt, config.mqtt.publish_fixes))
+        self.foxglove: FoxgloveServer | None = None
+        if config.foxglove.enabled:  # started in run(): the listening port is taken then
+            self.foxglove = FoxgloveServer(config.foxglove, to_utc, config.daemon.vehicle)
+            outputs.append(self.foxglove)
         outputs.extend(extra_outputs)
         self.pipeline.outputs = outputs
         self.sessions = {
@@ -251,6 +256,7 @@ class Daemon:
             uptime_s=round((now_ns - self.started_ns) / 1e9, 1),
             pps={"source": self.config.pps.source, "missing": self._pps_missing},
             mqtt=None if self.mqtt is None else self.mqtt.as_dict(),
+            **({} if self.foxglove is None else {"foxglove": self.foxglove.as_dict()}),
             recorder=self.recorder.stats.as_dict(),
             tasks=dict(self.supervisor.as_dict()),
             events=self._events_copy(),
@@ -362,6 +368,8 @@ class Daemon:
             self.supervisor.start("pps", self._pps_loop)
         if self.mqtt is not None:
             self.supervisor.start("mqtt", self.mqtt.run)
+        if self.foxglove is not None:
+            self.foxglove.start()  # a port taken: fails the start, as a bad config does
         self.supervisor.start("status", self._status_loop)
         self.state = "running"
         memsnav_log = logging.getLogger("memsnav")
@@ -388,6 +396,8 @@ class Daemon:
         await self.supervisor.stop()
         now_ns = self.monotonic_ns()
         pipeline_summary = self.pipeline.close()
+        if self.foxglove is not None:
+            self.foxglove.close()
         final = self.status(now_ns)
         self.recorder.write_status(final)
         remaining = max(0.5, deadline - time.monotonic() - 1.5)

@@ -8,12 +8,15 @@ import json
 import sys
 from pathlib import Path
 
+from daemon.foxglove import DEFAULT_LISTEN, FoxgloveConfig, FoxgloveServer
+from daemon.pipeline import PipelineOutput
+from drivers.records import TruthState
 from drivers.tables import ConfigError
-from replay import batch
+from replay import batch, source
 from replay.batch_replay import ReplayJob, outputs_for, replay_all
 from replay.mqtt import PosePublisher
 from replay.pacer import parse_speed
-from replay.runner import recording_config, replay
+from replay.runner import host_time, recording_config, replay
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="batch: run on this Dask cluster instead (see docs/fleet.md)",
     )
     parser.add_argument(
-        "--speed", default="max", help="max (default), realtime, or xN (N times real time)"
+        "--speed",
+        help="max (default), realtime (default with --foxglove), or xN (N times real time)",
     )
     parser.add_argument(
         "--config",
@@ -65,19 +69,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="also publish poses, e.g. mqtt://localhost:1883 (vehicle from config)",
     )
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        const=DEFAULT_LISTEN,
+        metavar="HOST:PORT",
+        help=f"serve the replay to Foxglove over WebSocket (default {DEFAULT_LISTEN}), "
+        "at the recording's pace; -o is then optional (docs/foxglove.md)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     if args.output_dir is not None:
         return run_batch(args)
-    if len(args.inputs) > 1 or args.output is None:
+    if len(args.inputs) > 1 or (args.output is None and args.foxglove is None):
         what = "several recordings need" if len(args.inputs) > 1 else "give -o OUT.mcap, or"
         print(f"memsnav replay: {what} --output-dir DIR", file=sys.stderr)
         return 2
     args.input = Path(args.inputs[0])
     try:
-        speed = parse_speed(args.speed)
+        speed = parse_speed(args.speed or ("realtime" if args.foxglove else "max"))
         config = recording_config(args.input, args.config)
+        live = None if args.foxglove is None else FoxgloveConfig(True, args.foxglove)
     except (ValueError, ConfigError, OSError) as exc:
         print(f"memsnav replay: {exc}", file=sys.stderr)
         return 2
@@ -88,8 +101,19 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    outputs: list[PosePublisher] = []
+    outputs: list[PipelineOutput] = []
     publisher: PosePublisher | None = None
+    server: FoxgloveServer | None = None
+    if live is not None:
+        offset = _arrival_to_log_offset(args.input)
+        server = FoxgloveServer(live, lambda host_ns: host_ns + offset, "memsnav replay")
+        try:
+            server.start()
+        except (RuntimeError, OSError, ValueError) as exc:  # the port is taken, ...
+            print(f"memsnav replay: --foxglove {args.foxglove}: {exc}", file=sys.stderr)
+            return 2
+        print(f"memsnav replay: serving ws://{server.stats.listening}", file=sys.stderr)
+        outputs.append(server)
     if args.mqtt:
         try:
             publisher = PosePublisher(args.mqtt, config)
@@ -107,9 +131,13 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if publisher is not None:
             publisher.close()
+        if server is not None:
+            server.close()
     report = summary.as_dict()
     if publisher is not None:
         report["mqtt"] = publisher.stats()
+    if server is not None:
+        report["foxglove"] = server.as_dict()
     print(json.dumps(report, indent=2, default=str))
     if summary.interrupted:
         return 130  # as a shell reports Ctrl-C
@@ -122,7 +150,8 @@ def run_batch(args: argparse.Namespace) -> int:
     refused = [
         ("-o and --output-dir", args.output is not None),
         ("--mqtt", args.mqtt is not None),
-        ("--speed other than max", args.speed != "max"),
+        ("--speed other than max", args.speed not in (None, "max")),
+        ("--foxglove", args.foxglove is not None),
     ]
     for what, given in refused:
         if given:
@@ -151,3 +180,12 @@ def run_batch(args: argparse.Namespace) -> int:
         elif not report["events"]:
             rc = max(rc, 1)
     return rc
+
+
+def _arrival_to_log_offset(path: Path) -> int:
+    """Host arrival -> log time of the recording's first device event (what the
+    recorder's clock said), for the live view's log times."""
+    for event in source.events(path):
+        if not isinstance(event.item, TruthState):
+            return event.log_time_ns - host_time(event)
+    return 0
