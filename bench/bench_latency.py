@@ -33,7 +33,7 @@ import psutil
 
 from bench.report import write_section
 from drivers.records import ImuSample
-from memsnav.mosquitto import Broker, subscribe
+from memsnav.mosquitto import Broker, free_port, subscribe
 from recorder.reader import read_messages
 from replay.sim.config import daemon_config_text
 from replay.sim.devices import DEFAULT_PORTS, device_streams
@@ -62,6 +62,51 @@ class Received:
         )
 
 
+@dataclass
+class FoxgloveClient:
+    """A Foxglove WebSocket client subscribed to every channel, reading all it gets."""
+
+    port: int
+    messages: int = 0
+    stop: threading.Event = field(default_factory=threading.Event)
+
+    def run(self) -> None:
+        from websockets.exceptions import ConnectionClosed
+        from websockets.sync.client import connect
+
+        from daemon.foxglove import SUBPROTOCOL
+
+        url = f"ws://127.0.0.1:{self.port}"
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                ws = connect(url, subprotocols=[SUBPROTOCOL], max_size=None)
+                break
+            except OSError:
+                if time.monotonic() > deadline or self.stop.is_set():
+                    return
+                time.sleep(0.2)
+        with ws:
+            subscribed = 0
+            while not self.stop.is_set():
+                try:
+                    message = ws.recv(timeout=0.2)
+                except TimeoutError:
+                    continue
+                except ConnectionClosed:  # the daemon stopped
+                    return
+                if isinstance(message, str):
+                    data = json.loads(message)
+                    if data["op"] == "advertise":
+                        subs = []
+                        for channel in data["channels"]:
+                            subscribed += 1
+                            subs.append({"id": subscribed, "channelId": channel["id"]})
+                        ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                else:
+                    self.messages += 1
+
+
 def _percentiles(values_ms: list[float]) -> tuple[float, float, float]:
     ordered = sorted(values_ms)
     if not ordered:
@@ -82,10 +127,18 @@ class Result:
     sim_late_ms: float
     read_p50_ms: float  # from the daemon's own read of the packet's last chunk
     read_p99_ms: float
+    foxglove_messages: int = 0  # what the Foxglove client received (0: no client)
 
 
 def measure_daemon(
-    name: str, *, imu_hz: float, imu_baud: int, drive_s: float, pose_rate_hz: float, tmp: Path
+    name: str,
+    *,
+    imu_hz: float,
+    imu_baud: int,
+    drive_s: float,
+    pose_rate_hz: float,
+    tmp: Path,
+    foxglove: bool = False,
 ) -> Result:
     trajectory = paper_drive(1, duration_s=drive_s, static_start_s=WARM_UP_S, static_end_s=2.0)
     drive = simulate_drive(
@@ -98,6 +151,8 @@ def measure_daemon(
     measured = [m.measured_utc_ns for m in imu.messages]
     run_dir = tmp / name
     run_dir.mkdir()
+    fox_port = free_port()
+    client = FoxgloveClient(fox_port)
     with (
         Broker(run_dir / "broker") as broker,
         LiveSimulator(
@@ -110,7 +165,10 @@ def measure_daemon(
             pps_path=str(run_dir / "pps.sock"),
             vehicle="bench",
             extra=f'[mqtt]\nhost = "{broker.host}"\nport = {broker.port}\n'
-            f'[recorder]\ndirectory = "{run_dir / "rec"}"\nfsync = false\n',
+            f'[recorder]\ndirectory = "{run_dir / "rec"}"\nfsync = false\n'
+            + (
+                f'[foxglove]\nenabled = true\nlisten = "127.0.0.1:{fox_port}"\n' if foxglove else ""
+            ),
         )
         text = text.replace(
             "[daemon]\n", f'[daemon]\npose_rate_hz = {pose_rate_hz}\nlog_level = "warning"\n'
@@ -126,6 +184,9 @@ def measure_daemon(
         cmd = [sys.executable, "-m", "memsnav", "run", "--config", str(config)]
         daemon = subprocess.Popen(cmd, stderr=subprocess.DEVNULL)
         proc = psutil.Process(daemon.pid)
+        fox_thread = threading.Thread(target=client.run, daemon=True)
+        if foxglove:
+            fox_thread.start()
         time.sleep(1.5)  # imports, ports opened
         sim.start()
         time.sleep(WARM_UP_S)
@@ -137,6 +198,9 @@ def measure_daemon(
         daemon.wait(15)
         got.stop.set()
         thread.join(5)
+        client.stop.set()
+        if foxglove:
+            fox_thread.join(5)
         # The daemon's read time of each IMU packet (its record's arrival stamp), by the
         # measurement time a pose carries.
         read_at: dict[int, int] = {}
@@ -166,7 +230,7 @@ def measure_daemon(
         r50, r99, _ = _percentiles(from_read)
         return Result(
             name, imu_hz, len(latencies), p50, p99, worst,
-            100.0 * used / (wall1 - wall0), sim.late_ns_max / 1e6, r50, r99,
+            100.0 * used / (wall1 - wall0), sim.late_ns_max / 1e6, r50, r99, client.messages,
         )  # fmt: skip
 
 
@@ -220,8 +284,16 @@ def main(argv: list[str]) -> int:
     parser.add_argument(
         "--pose-rate", type=float, default=10.0, help="[daemon] pose_rate_hz (0: every sample)"
     )
+    parser.add_argument(
+        "--foxglove",
+        action="store_true",
+        help="each scenario without and with a Foxglove client subscribed to every channel "
+        "([foxglove] on); writes the latency_foxglove section",
+    )
     args = parser.parse_args(argv)
     sys.setswitchinterval(0.001)  # the subscriber shares this process with the simulator
+    if args.foxglove:
+        return foxglove_side_by_side(args.seconds, args.pose_rate)
     rows = []
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="memsnav-bench-latency-") as tmp_name:
@@ -279,4 +351,56 @@ def main(argv: list[str]) -> int:
         f"the simulator's writes: {max(r.sim_late_ms for _, r, _ in rows):.2f} ms.",
     ]
     write_section("latency", "\n".join(lines))
+    return 0
+
+
+def foxglove_side_by_side(seconds: float, pose_rate_hz: float) -> int:
+    """The daemon's latency and CPU with no Foxglove server, and with the server on and
+    one client subscribed to every channel, reading all."""
+    rows = []
+    load = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory(prefix="memsnav-bench-latency-") as tmp_name:
+        tmp = Path(tmp_name)
+        for name, imu_hz, baud in (("paper rates", 20.0, 38400), ("IMU 200 Hz", 200.0, 115200)):
+            for live in (False, True):
+                label = f"{name}, {'Foxglove client' if live else 'no Foxglove'}"
+                result = measure_daemon(
+                    label.replace(" ", "-").replace(",", ""),
+                    imu_hz=imu_hz,
+                    imu_baud=baud,
+                    drive_s=seconds,
+                    pose_rate_hz=pose_rate_hz,
+                    tmp=tmp,
+                    foxglove=live,
+                )
+                rows.append((label, result))
+                print(
+                    f"{label}: p50 {result.p50_ms:.2f} ms, p99 {result.p99_ms:.2f} ms, "
+                    f"CPU {result.cpu_percent:.1f} %, Foxglove messages "
+                    f"{result.foxglove_messages}"
+                )
+    lines = [
+        "## Latency and CPU with a Foxglove client (`bench_latency.py --foxglove`)",
+        "",
+        "As the latency section (IMU packet written -> pose at an MQTT subscriber; daemon "
+        f"CPU in % of one core; poses at {pose_rate_hz:g} Hz, {seconds:g} s of driving "
+        "a scenario), each scenario twice: without the Foxglove server, and with "
+        "`[foxglove]` on and one WebSocket client (in the bench process) subscribed to "
+        "every channel and reading all it gets. Target: the latency and CPU targets hold "
+        "with a client connected.",
+        "",
+        "| scenario | poses | p50 (ms) | p99 (ms) | max (ms) | daemon CPU (% core) "
+        "| Foxglove messages received |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for label, r in rows:
+        lines.append(
+            f"| {label} | {r.poses} | {r.p50_ms:.2f} | {r.p99_ms:.2f} | {r.max_ms:.2f} "
+            f"| {r.cpu_percent:.1f} | {r.foxglove_messages} |"
+        )
+    lines += [
+        "",
+        f"Load average at the start: {load:.1f} (the machine is shared with other work).",
+    ]
+    write_section("latency_foxglove", "\n".join(lines))
     return 0
