@@ -33,7 +33,6 @@ from fusion.config import FilterConfig, ModelSet
 from fusion.navigator import Navigator
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
-from replay import plots
 from replay.batch import Batch, Progress, Where, local_input, local_output
 from replay.drive import DriveData, load_drive
 from replay.metrics import (
@@ -296,6 +295,8 @@ def figure_names(interval_s: int) -> tuple[str, str]:
 def write_report(
     report_dir: Path, evaluation: Evaluation, results: Sequence[JobResult], first: DriveSummary
 ) -> None:
+    from replay import plots  # noqa: PLC0415 (matplotlib: seconds the workers need not spend)
+
     report_dir.mkdir(parents=True, exist_ok=True)
     notes = "".join(f"{note}\n" for note in evaluation.notes())
     (report_dir / "table4.txt").write_text(format_table4(evaluation.rows) + "\n" + notes)

@@ -205,3 +205,53 @@ client_backlog = 8
     assert final["sent"] > 0 and final["errors"] == 0, final
     assert counts["imu"] == sent["imu"] and counts["gps"] == sent["gps"], (counts, sent)
     assert counts["compass"] == sent["compass"], (counts, sent)
+
+
+def test_replay_streams_a_recording_to_foxglove_at_its_pace(tmp_path: Path) -> None:
+    from memsnav.cli import main
+
+    drive = tmp_path / "drive.mcap"
+    assert main(["simulate", "-o", str(drive), "--duration", "20", "--seed", "3"]) == 0
+    port = free_port()
+    command = [sys.executable, "-m", "memsnav", "replay", str(drive), "--foxglove"]
+    replay = subprocess.Popen(
+        [*command, f"127.0.0.1:{port}", "--speed", "x4"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                client = _connect(port)
+                break
+            except OSError:
+                assert replay.poll() is None, replay.communicate()
+                assert time.monotonic() < deadline
+                time.sleep(0.2)
+        channels = _advertised(client, {"/pose", "/pose/location"}, timeout_s=40)
+        pose_channel = next(c for c in channels.values() if c["topic"] == "/pose")
+        client.send(json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": 7, "channelId": pose_channel["id"]}
+        ]}))  # fmt: skip
+        pose_class = _message_class(pose_channel)
+        times = []
+        while len(times) < 10:
+            message = client.recv(timeout=10)
+            if isinstance(message, bytes) and message[0] == 1:
+                subscription, log_time = struct.unpack_from("<IQ", message, 1)
+                assert subscription == 7
+                pose = pose_class.FromString(message[13:])
+                assert log_time == pose.time_ns  # a pose's log time is its own time
+                times.append((time.monotonic(), pose.time_ns))
+        client.close()
+        out, err = replay.communicate(timeout=120)
+    finally:
+        if replay.poll() is None:
+            replay.kill()
+            replay.wait()
+    assert replay.returncode == 0, err
+    # paced: x4 the recording's time, not as fast as it can
+    (wall0, data0), (wall1, data1) = times[0], times[-1]
+    assert (data1 - data0) / 1e9 / (wall1 - wall0) < 8.0
+    report = json.loads(out)
+    assert report["foxglove"]["sent"] >= 10 and report["output"] is None
