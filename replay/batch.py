@@ -35,6 +35,8 @@ from typing import Any, Protocol, TextIO
 
 import fsspec
 
+NO_PROFILER = {"distributed.worker.profile.enabled": False}
+
 
 @dataclass(frozen=True, slots=True)
 class Where:
@@ -93,7 +95,8 @@ class Batch:
     def __enter__(self) -> Batch:
         if self.here:
             return self
-        from distributed import Client, LocalCluster  # noqa: PLC0415 (seconds to import)
+        import dask  # noqa: PLC0415 (seconds to import)
+        from distributed import Client, LocalCluster  # noqa: PLC0415
 
         if self.where.scheduler:
             self._client = Client(self.where.scheduler, set_as_default=False)
@@ -103,7 +106,10 @@ class Batch:
             # through fork and exec, and Python leaves it so), so a terminal's Ctrl-C,
             # sent to the whole process group, does not make each of them print its
             # own traceback.  The price: one pressed while they start is lost.
-            with _sigint_ignored():
+            # the workers' statistical profiler samples every thread's stack 100 times a
+            # second: it made the filter's jobs 3-5 times slower (a cluster of
+            # `dask worker`s wants DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False)
+            with _sigint_ignored(), dask.config.set(NO_PROFILER):
                 self._cluster = LocalCluster(
                     n_workers=self.processes,
                     threads_per_worker=1,  # the filter is pure Python: one job per process

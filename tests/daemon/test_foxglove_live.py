@@ -31,7 +31,12 @@ from replay.sim.config import daemon_config_text
 from replay.sim.live import LiveSimulator
 from tests.daemon.test_end_to_end import SAMPLE_TYPES, e2e_streams
 
-pytestmark = pytest.mark.slow
+pytestmark = [
+    pytest.mark.slow,
+    # the connections are closed by hand: the stuck one in a thread of its own, which a
+    # with-block would not do
+    pytest.mark.filterwarnings("ignore:connect\\(\\) must be used as a context manager"),
+]
 
 
 def _connect(port: int, receive_buffer: int | None = None) -> ClientConnection:
