@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import subprocess
 import sys
 import time
@@ -42,6 +43,7 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     address = f"tcp://127.0.0.1:{port}"
     common = ["--no-dashboard"]
     processes: list[subprocess.Popen[bytes]] = []
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}  # as fleet.md
     worker = ["worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1"]
     try:
         for name, args in [
@@ -51,7 +53,9 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         ]:
             with open(logs / f"{name}.log", "wb") as log:
                 command = [str(DASK), *args, *common]
-                processes.append(subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT))
+                processes.append(
+                    subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+                )
         deadline = time.monotonic() + 120
         while True:  # the scheduler takes a few seconds to listen on a loaded machine
             try:
