@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
+from daemon.foxglove import FoxgloveConfig
 from daemon.timebase import TimebaseConfig
 from drivers import registry
 from drivers.tables import ConfigError, FieldError, from_table, limited
@@ -27,7 +28,7 @@ from recorder.config import RecorderConfig
 from recorder.redact import redact_config_text
 
 DEFAULT_PATH = "/etc/memsnav/memsnav.toml"
-TOP_LEVEL = ("daemon", "devices", "pps", "timebase", "mqtt", "filter", "recorder")
+TOP_LEVEL = ("daemon", "devices", "pps", "timebase", "mqtt", "filter", "recorder", "foxglove")
 MAX_CONFIG_BYTES = 1 << 20  # a config file is a few kB; /dev/zero is not one
 MAX_SECRET_BYTES = 65535  # an MQTT password is a 16-bit-length string
 HOUR_S = 3600.0
@@ -190,6 +191,7 @@ class Config:
     mqtt: MqttConfig = field(default_factory=MqttConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     recorder: RecorderConfig = field(default_factory=RecorderConfig)
+    foxglove: FoxgloveConfig = field(default_factory=FoxgloveConfig)  # daemon/foxglove.py
     source: str = "<defaults>"  # the file it came from
     # the file's text with its credentials redacted, kept for the recording's metadata
     text: str = ""
@@ -262,6 +264,7 @@ def config_from_table(table: Mapping[str, Any], source: str = "<table>", text: s
         mqtt=from_table(MqttConfig, table.get("mqtt"), "mqtt"),
         filter=from_table(FilterConfig, table.get("filter"), "filter"),
         recorder=from_table(RecorderConfig, table.get("recorder"), "recorder"),
+        foxglove=from_table(FoxgloveConfig, table.get("foxglove"), "foxglove"),
         source=source,
         text=text,
     )

@@ -80,10 +80,8 @@ class MqttPublisher:
         self._queue: deque[Outgoing] = deque()
         self._status: Outgoing | None = None  # newest status, published before the queue
         self._wake = asyncio.Event()
-        self._password = _secret(config.password, config.password_file, "mqtt.password_file")
-        self._key_password = _secret(
-            config.key_password, config.key_password_file, "mqtt.key_password_file"
-        )
+        self._password = password(config)
+        self._key_password = key_password(config)
         self._ack: ReasonCode | None = None  # of the publish in flight (one at a time)
 
     def topic(self, name: str) -> str:
@@ -120,15 +118,7 @@ class MqttPublisher:
             qos=1,
             retain=True,
         )
-        tls = None
-        if cfg.tls:
-            tls = aiomqtt.TLSParameters(
-                ca_certs=cfg.ca_file,
-                certfile=cfg.cert_file,
-                keyfile=cfg.key_file,
-                keyfile_password=self._key_password,
-                cert_reqs=ssl.CERT_REQUIRED,
-            )
+        tls = tls_parameters(cfg, self._key_password)
         return aiomqtt.Client(
             cfg.host,
             cfg.port,
@@ -270,6 +260,31 @@ async def _until_disconnected(client: aiomqtt.Client) -> None:
 def _secret(value: str | None, path: str | None, key: str) -> str | None:
     """The secret given in the config, or read from its file (checked by preflight)."""
     return read_secret_file(path, key) if path is not None else value
+
+
+def tls_parameters(
+    cfg: MqttConfig, key_password: str | None = None
+) -> aiomqtt.TLSParameters | None:
+    """``[mqtt]``'s TLS settings for aiomqtt (the daemon and ``memsnav monitor``)."""
+    if not cfg.tls:
+        return None
+    return aiomqtt.TLSParameters(
+        ca_certs=cfg.ca_file,
+        certfile=cfg.cert_file,
+        keyfile=cfg.key_file,
+        keyfile_password=key_password,
+        cert_reqs=ssl.CERT_REQUIRED,
+    )
+
+
+def password(config: MqttConfig) -> str | None:
+    """``[mqtt]``'s password, from the config or its file (the daemon and the monitor)."""
+    return _secret(config.password, config.password_file, "mqtt.password_file")
+
+
+def key_password(config: MqttConfig) -> str | None:
+    """The TLS key's passphrase, from the config or its file."""
+    return _secret(config.key_password, config.key_password_file, "mqtt.key_password_file")
 
 
 def quiet_closed_socket_race(loop: asyncio.AbstractEventLoop) -> None:

@@ -28,6 +28,7 @@ from typing import Any
 
 from daemon import payloads
 from daemon.config import Config
+from daemon.foxglove import FoxgloveServer
 from daemon.logs import LogSetup
 from daemon.mqtt import MqttPublisher
 from daemon.pipeline import (
@@ -167,6 +168,10 @@ class Daemon:
         if config.mqtt.enabled:
             self.mqtt = MqttPublisher(config.mqtt, config.daemon.vehicle)
             outputs.append(MqttOutput(self.mqtt, config.mqtt.publish_fixes))
+        self.foxglove: FoxgloveServer | None = None
+        if config.foxglove.enabled:  # started in run(): the listening port is taken then
+            self.foxglove = FoxgloveServer(config.foxglove, to_utc, config.daemon.vehicle)
+            outputs.append(self.foxglove)
         outputs.extend(extra_outputs)
         self.pipeline.outputs = outputs
         self.sessions = {
@@ -262,6 +267,7 @@ class Daemon:
                 "session": self.pps_session.stats.as_dict(),
             },
             mqtt=None if self.mqtt is None else self.mqtt.as_dict(),
+            **({} if self.foxglove is None else {"foxglove": self.foxglove.as_dict()}),
             recorder=self.recorder.stats.as_dict(),
             tasks=dict(self.supervisor.as_dict()),
             events=self._events_copy(),
@@ -377,6 +383,8 @@ class Daemon:
             self.supervisor.start("pps", self.pps_session.run)
         if self.mqtt is not None:
             self.supervisor.start("mqtt", self.mqtt.run)
+        if self.foxglove is not None:
+            self.foxglove.start()  # a port taken: fails the start, as a bad config does
         self.supervisor.start("status", self._status_loop)
         self.state = "running"
         memsnav_log = logging.getLogger("memsnav")
@@ -403,6 +411,8 @@ class Daemon:
         await self.supervisor.stop()
         now_ns = self.monotonic_ns()
         pipeline_summary = self.pipeline.close()
+        if self.foxglove is not None:
+            self.foxglove.close()
         final = self.status(now_ns)
         self.recorder.write_status(final)
         remaining = max(0.5, deadline - time.monotonic() - 1.5)

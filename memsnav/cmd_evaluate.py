@@ -1,4 +1,5 @@
-"""``memsnav evaluate FILE.mcap... [--intervals 1,5,10,20,30,60] [--models ...] [--report DIR]``."""
+"""``memsnav evaluate FILE.mcap... [--intervals 1,5,10,20,30,60] [--models ...] [--report DIR]
+[--workers N | --scheduler tcp://HOST:8786]``."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 
 from memsnav.errors import BAD_INPUT, check_input_file, report
 from recorder.partial import check_output_dir
+from replay import batch
 from replay.evaluate import evaluate
 from replay.metrics import format_table4, parse_intervals
 
@@ -17,9 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "files",
         nargs="+",
-        type=Path,
         metavar="FILE.mcap",
-        help="recordings with a truth channel (simulated, or imported with RTK)",
+        help="recordings with a truth channel (simulated, or imported with RTK): paths or "
+        "fsspec URLs (file://, s3://, ...) the workers can read",
     )
     parser.add_argument(
         "--intervals",
@@ -33,7 +35,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--report",
-        type=Path,
         metavar="DIR",
         help="write table4.txt/.md, results.json and the figures (PNG) here",
     )
@@ -49,7 +50,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME|FILE",
         help="the filter's sensor model: shipped name or TOML (default: the recorded one)",
     )
-    parser.add_argument("--workers", type=int, help="processes (default: all cores)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        help="local worker processes (default: all cores; 1: in this process)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:8786",
+        help="run the jobs on this Dask cluster instead (see docs/fleet.md)",
+    )
     parser.add_argument(
         "--raw",
         action="store_true",
@@ -67,11 +77,14 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.workers is not None and args.workers < 1:
         return report("evaluate", f"--workers {args.workers}: at least 1", BAD_INPUT)
+    missing = batch.missing(args.files, args.config)
+    if missing:
+        return report("evaluate", f"no such file: {', '.join(missing)}", BAD_INPUT)
     try:
         for given in [*args.files, args.config]:
-            if given is not None:
+            if given is not None and "://" not in str(given):  # fsspec URLs: read remotely
                 check_input_file(given)
-        if args.report is not None:
+        if args.report is not None and "://" not in str(args.report):
             check_output_dir(args.report)
     except ValueError as exc:  # a directory: "DIR is a directory: name a file"
         return report("evaluate", exc, BAD_INPUT)
@@ -83,9 +96,9 @@ def run(args: argparse.Namespace) -> int:
             models=models,
             intervals=intervals,
             report_dir=args.report,
-            workers=args.workers,
             progress=None if args.quiet else sys.stderr,
             from_raw=args.raw,
+            where=batch.Where(args.scheduler, args.workers),
         )
     except (ValueError, OSError) as exc:  # ConfigError and SensorModelError are ValueErrors
         print(f"memsnav evaluate: {exc}", file=sys.stderr)

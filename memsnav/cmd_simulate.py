@@ -30,8 +30,9 @@ from typing import Any
 
 from daemon.pipeline import load_sensor_model
 from memsnav.errors import BAD_INPUT, DONE, report
-from memsnav.progress import bar, say, ticking
+from memsnav.progress import bar, say
 from recorder.partial import check_output_path
+from replay.batch import Batch, Where
 from replay.sim.clock import HostClock
 from replay.sim.devices import (
     DEFAULT_PORTS,
@@ -50,7 +51,6 @@ from replay.sim.scenarios import (
 )
 from replay.sim.sensors import BodyMotion
 from replay.sim.to_mcap import write_drive_mcap
-from replay.workers import ignore_interrupts, pool_context
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -128,7 +128,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "horizontal accelerometers; default: a level, rigid vehicle)",
     )
     parser.add_argument(
-        "--jobs", type=int, default=0, metavar="N", help="processes (default 0: one per core)"
+        "--jobs", type=int, default=0, metavar="N", help="local processes (default 0: the cores)"
     )
     parser.add_argument(
         "--json", action="store_true", help="one JSON object per file (default: a summary line)"
@@ -305,26 +305,23 @@ def run(args: argparse.Namespace) -> int:
         say(json.dumps(result) if args.json else _summary_line(result))
 
     try:
-        if len(specs) == 1:
-            with ticking(f"simulating {Path(specs[0].path).name}"):
-                result = simulate_one(specs[0])
-            show(result)
-            return DONE
-        with bar("simulating", total=len(specs), unit=" drives") as progress:
-            if jobs == 1:
+        if len(specs) == 1 or jobs == 1:
+            with bar("simulating", total=len(specs), unit=" drives") as progress:
                 for spec in specs:
                     result = simulate_one(spec)
                     progress.update()
                     show(result)
-                return DONE
-            # a multiprocessing pool, not concurrent.futures: leaving its block terminates
-            # the workers, so Ctrl-C stops every run (the executor finished the queued ones
-            # first, for half a minute, and then reported none of them)
-            pool = pool_context().Pool(min(jobs, len(specs)), initializer=ignore_interrupts)
-            with pool:
-                for result in pool.imap(simulate_one, specs):
-                    progress.update()
-                    show(result)
+            return DONE
+        # a LocalCluster of --jobs processes (replay.batch); leaving the block stops the
+        # workers, so Ctrl-C stops every run at once
+        with (
+            bar("simulating", total=len(specs), unit=" drives") as progress,
+            Batch(Where(workers=args.jobs or None), len(specs)) as batch,
+        ):
+            handles = [batch.submit(simulate_one, spec) for spec in specs]
+            for result in batch.in_order(handles):
+                progress.update()
+                show(result)
     except KeyboardInterrupt:
         for spec in specs:  # a terminated worker leaves its unfinished .partial file
             Path(f"{spec.path}.partial").unlink(missing_ok=True)
