@@ -137,9 +137,9 @@ def run_cut(data: Drive, cut: Cut) -> Outcome:
     return out
 
 
-def cuts(quick: bool) -> list[Cut]:
+def cuts(quick: bool, starts: tuple[float, ...] = STARTS) -> list[Cut]:
     if not quick:
-        return [Cut(*c) for c in itertools.product(MODEL_SETS, STARTS, PHASES, INTERVALS)]
+        return [Cut(*c) for c in itertools.product(MODEL_SETS, starts, PHASES, INTERVALS)]
     # a sample: every model set, interval and phase, starts spread over both parts
     out = []
     for i, (model_set, interval) in enumerate(itertools.product(MODEL_SETS, INTERVALS)):
@@ -178,14 +178,19 @@ def _table(outcomes: list[Outcome]) -> list[str]:
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench drive0708_cuts")
     parser.add_argument("--quick", action="store_true", help="a sample of the cuts")
+    parser.add_argument(
+        "--starts", help="start seconds of the full grid, comma-separated (default: all)"
+    )
     args = parser.parse_args(argv)
-    selected = cuts(args.quick)
+    starts = tuple(float(v) for v in args.starts.split(",")) if args.starts else STARTS
+    selected = cuts(args.quick, starts)
     began = time.monotonic()
     outcomes = sweep(selected)
     took = time.monotonic() - began
     lines = [
         f"{len(selected)} cuts of drive0708-part1 ({'a sample' if args.quick else 'all'}: "
-        f"model sets {', '.join(MODEL_SETS)}; starts at {', '.join(map(str, STARTS))} s; "
+        f"model sets {', '.join(MODEL_SETS)}; starts at "
+        f"{', '.join(f'{v:g}' for v in (STARTS if args.quick else starts))} s; "
         "GPS at 4 Hz or thinned to 1 Hz at each of its four phases; intervals "
         f"{', '.join(map(str, INTERVALS))} s) in {took:.0f} s.  Divergence: horizontal "
         f"error above max({DIVERGED_M:g} m, {DIVERGED_SIGMAS:g} sigma) for more than "

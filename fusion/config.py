@@ -103,12 +103,17 @@ class FilterConfig:
     max_speed_mps: float = 90.0
     max_accel_bias_mps2: float = 2.0
     max_gyro_bias_radps: float = 0.1
+    max_tilt_deg: float = 30.0  # roll or pitch of the body (roads: under 20 % grade, 11 deg)
     # this many resets within full_reset_window_s: re-initialise from the next GPS fix
     full_reset_after: int = 4
     full_reset_window_s: float = 30.0
     # integrity of the poses: "coasting" without a GPS position used for coasting_after_s,
     # "reset" for reset_hold_s after a reset
     coasting_after_s: float = 3.0
+    # the poses' position sigma without roll/pitch tracking (the paper's sets, yaw-only IMUs)
+    # adds 1/2 a t^2 of this acceleration over the time t since the last GPS position: the
+    # gravity an unmodelled grade leaks in (the covariance, and so the gains, stay the model's)
+    untracked_tilt_accel_mps2: float = 0.05
     reset_hold_s: float = 2.0
     # process noise extras
     velocity_noise_floor: float = 0.0  # m/s/sqrt(s), added to the accelerometer VRW
@@ -157,8 +162,8 @@ class FilterConfig:
             raise ValueError("reset_inflation_limit must be >= 1, full_reset_after >= 1")
         if not (self.max_speed_mps > 0 and self.max_accel_bias_mps2 > 0):
             raise ValueError("max_speed_mps and max_accel_bias_mps2 must be > 0")
-        if not self.max_gyro_bias_radps > 0:
-            raise ValueError("max_gyro_bias_radps must be > 0")
+        if not (self.max_gyro_bias_radps > 0 and 0 < self.max_tilt_deg < 90):
+            raise ValueError("max_gyro_bias_radps must be > 0, max_tilt_deg in (0, 90)")
         if not (0.5 < self.gate_probability < 1.0 and 0.5 < self.gps_gate_probability < 1.0):
             raise ValueError("gate probabilities must be in (0.5, 1)")
 

@@ -9,8 +9,8 @@ estimate.  Two kinds of evidence can:
   with the summed degrees of freedom; a sum above its ``probability`` quantile says the
   covariance understates the error.  ``ratio`` (mean NIS per degree of freedom, >= 1) is
   what the pose's sigmas are inflated by (its square root) while that lasts.
-* ``limits_exceeded``: a nominal state no land vehicle reaches (speed, bias estimates far
-  outside any MEMS part's), or a non-finite one.
+* ``limits_exceeded``: a nominal state no land vehicle reaches (speed, tilt, bias estimates
+  far outside any MEMS part's), or a non-finite one.
 """
 
 from __future__ import annotations
@@ -70,15 +70,24 @@ class Limits:
     speed_mps: float
     accel_bias_mps2: float
     gyro_bias_radps: float
+    tilt_rad: float
 
 
 def limits_exceeded(
-    limits: Limits, vn: float, ve: float, accel_bias: tuple[float, float], gyro_bias: float
+    limits: Limits,
+    velocity: tuple[float, float],
+    tilt: tuple[float, float],
+    accel_bias: tuple[float, float],
+    gyro_bias: float,
 ) -> str | None:
-    """Which limit the state is beyond ("speed", "accel-bias", "gyro-bias"), or None; a
-    non-finite value is beyond every limit (the comparisons are written so NaN fails)."""
+    """Which limit the state is beyond ("speed", "tilt", "accel-bias", "gyro-bias"), or
+    None; a non-finite value is beyond every limit (the comparisons are written so NaN
+    fails).  ``tilt``: roll and pitch of the body (the mounting taken out)."""
+    vn, ve = velocity
     if not vn * vn + ve * ve <= limits.speed_mps**2:
         return "speed"
+    if not max(abs(tilt[0]), abs(tilt[1])) <= limits.tilt_rad:
+        return "tilt"
     if not (
         abs(accel_bias[0]) <= limits.accel_bias_mps2
         and abs(accel_bias[1]) <= limits.accel_bias_mps2

@@ -74,7 +74,7 @@ class NisRecord(NamedTuple):
     nis: float
     dof: int
     accepted: bool
-    inflation: float = 1.0  # > 1: refused by the gate, re-acquired with P scaled by this
+    inflation: float = 1.0  # > 1: refused by the gate, re-acquired with H P H^T scaled by this
 
 
 @dataclass(frozen=True)
@@ -171,11 +171,18 @@ class Navigator:
         self.resets: Counter[str] = Counter()  # state resets by kind
         self.last_reset: str | None = None  # "kind: why" of the latest reset
         self.covariance_repairs = 0  # P found not positive definite and repaired
+        # trusted constraints refused: re-acquiring them needed more than the inflation limit
+        self.refused_constraints: Counter[str] = Counter()
+        self._inflated = 1.0  # constraints' inflations since the last used GPS position
+        self._levelled = (0.0, 0.0, 0.0, 0.0)  # roll, pitch, x/y gyro biases of the start
         self._windows = {
             kind: NisWindow(config.nis_window, config.nis_window_probability) for kind in GPS_KINDS
         }
         self._limits = Limits(
-            config.max_speed_mps, config.max_accel_bias_mps2, config.max_gyro_bias_radps
+            config.max_speed_mps,
+            config.max_accel_bias_mps2,
+            config.max_gyro_bias_radps,
+            math.radians(config.max_tilt_deg),
         )
         self._max_speed2 = config.max_speed_mps**2
         self._reset_times: deque[int] = deque()
@@ -602,6 +609,7 @@ class Navigator:
         limit = self._gate(len(z), gps)
         ok = not (gate and self.config.gating and value > limit)
         inflation = 1.0
+        scale = 1.0
         window = self._windows.get(kind)
         if window is not None:
             window.add(value, len(z))
@@ -617,7 +625,19 @@ class Navigator:
                 self._last_gps_used[kind] = self.time_ns
                 self._reset_to(kind, z, R, f"inflation {inflation:.3g}")
                 return True
+            if not gps and self._inflated * inflation > self.config.reset_inflation_limit:
+                # constraints this far off say the state is wrong, but scaling P up by
+                # them, NHC after NHC 10 times a second, compounds into a covariance of
+                # 1e9 m over a coast (and a state that follows it): at most by the limit
+                # between two used GPS positions
+                assert self.time_ns is not None
+                self.nis_log.append(NisRecord(self.time_ns, kind, value, len(z), False))
+                self.refused_constraints[kind] += 1
+                return False
+            scale = inflation
             self.P = self.P * inflation
+            if not gps:
+                self._inflated *= inflation
             S = kalman.innovation(self.P, H, R)
             ok = True
             self.reacquisitions[kind] = self.reacquisitions.get(kind, 0) + 1
@@ -629,19 +649,22 @@ class Navigator:
             return False
         if gps:
             self._last_gps_used[kind] = self.time_ns
+            if kind == "gps-position":
+                self._inflated = 1.0
         dx, P = kalman.update(self.P, z, H, R, S)
         self.P = self._checked(P)
         if self.phase is not RUNNING:  # re-initialised: P was beyond repair
             return False
         self._set_state(self.state + dx)
-        beyond = limits_exceeded(self._limits, self.vn, self.ve, (self._bax, self._bay), self._bgz)
+        velocity, tilt = (self.vn, self.ve), (self.roll, self.pitch)
+        beyond = limits_exceeded(self._limits, velocity, tilt, (self._bax, self._bay), self._bgz)
         if beyond is not None:
             self._limit_reset(beyond)
         if self.record and self.epochs:
             last = self.epochs[-1]
             if last.time_ns == self.time_ns:
                 # a re-acquisition scaled the prior: the smoother sees the scaled one
-                prior = last.P_prior * inflation
+                prior = last.P_prior * scale
                 self.epochs[-1] = Epoch(
                     last.time_ns, last.phi, last.x_prior, prior, self.state, self.P.copy()
                 )
@@ -906,6 +929,7 @@ class Navigator:
         self._level_trig = (math.cos(r), math.sin(r), math.cos(p), math.sin(p))
         if self.tilt:
             self.b_gx, self.b_gy = wx, wy
+        self._levelled = (self.roll, self.pitch, self.b_gx, self.b_gy)  # for a full reset
 
     def _finish_static(self, t: int) -> None:
         average = self._startup
@@ -1057,10 +1081,10 @@ class Navigator:
 
     def _limit_reset(self, beyond: str) -> None:
         """A bias estimate beyond any MEMS part's: the bias blocks back to their start; a
-        speed beyond a land vehicle's: the full re-initialisation."""
-        if beyond == "speed":
+        speed or tilt beyond a land vehicle's: the full re-initialisation."""
+        if beyond in ("speed", "tilt"):
             assert self.time_ns is not None
-            self._reinitialise("speed", self.time_ns)
+            self._reinitialise(beyond, self.time_ns)
             return
         self._xb[:] = 0.0
         self._refresh_biases()
@@ -1096,8 +1120,8 @@ class Navigator:
         if not finite:
             self.n = self.e = self.psi = 0.0
         self.vn = self.ve = 0.0
-        if not all(math.isfinite(v) for v in (self.roll, self.pitch, self.b_gx, self.b_gy)):
-            self.roll = self.pitch = self.b_gx = self.b_gy = 0.0
+        # the tilt as levelled at the start: the tracked one may be what ran away
+        self.roll, self.pitch, self.b_gx, self.b_gy = self._levelled
         self._xb[:] = 0.0
         self._refresh_biases()
         self._win = [0.0] * 9
@@ -1153,6 +1177,12 @@ class Navigator:
         k_vel = math.sqrt(self._windows["gps-velocity"].ratio)
         var_n, var_e, var_vn, var_ve, var_psi = variances
         age = None if self.last_gps_ns is None else (self.time_ns - self.last_gps_ns) * 1e-9
+        if age is not None and not self.tilt:
+            # without roll/pitch tracking a road's grade leaks gravity into the force the
+            # filter integrates, which its covariance does not know: stated, not fed back
+            drift = 0.5 * self.config.untracked_tilt_accel_mps2 * age * age
+            var_n += drift * drift
+            var_e += drift * drift
         return new_pose(
             time_ns=self.time_ns,
             lat_rad=lat,

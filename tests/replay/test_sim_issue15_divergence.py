@@ -42,7 +42,6 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15 divergence")
 @pytest.mark.parametrize("interval_s", [2, 3])
 def test_full_does_not_run_away_after_a_near_stop(recording: Path, interval_s: int) -> None:
     drive = load_drive(recording)
