@@ -188,7 +188,7 @@ def main(argv: list[str]) -> int:
     outcomes = sweep(selected)
     took = time.monotonic() - began
     lines = [
-        f"{len(selected)} cuts of drive0708-part1 ({'a sample' if args.quick else 'all'}: "
+        f"{len(selected)} cuts of drive0708-part1 ({'a sample' if args.quick else 'the grid'}: "
         f"model sets {', '.join(MODEL_SETS)}; starts at "
         f"{', '.join(f'{v:g}' for v in (STARTS if args.quick else starts))} s; "
         "GPS at 4 Hz or thinned to 1 Hz at each of its four phases; intervals "

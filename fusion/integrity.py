@@ -34,33 +34,21 @@ class NisWindow:
     def __init__(self, size: int, probability: float) -> None:
         self.probability = probability
         self._values: deque[tuple[float, int]] = deque(maxlen=size)
-        self._sum = 0.0  # recomputed on each add: the window is short
-        self._dof = 0
+        # kept as plain attributes, read for every pose: they change only at add/clear
+        self.inconsistent = False  # the NIS sum above its chi-square quantile (when full)
+        self.ratio = 1.0  # mean NIS per degree of freedom, at least 1
 
     def add(self, nis: float, dof: int) -> None:
         self._values.append((nis if math.isfinite(nis) else 1e12, dof))
-        self._sum = sum(v for v, _ in self._values)
-        self._dof = sum(d for _, d in self._values)
+        total = sum(v for v, _ in self._values)  # recomputed: the window is short
+        dofs = sum(d for _, d in self._values)
+        full = len(self._values) == self._values.maxlen
+        self.inconsistent = full and total > _chi2_quantile(self.probability, dofs)
+        self.ratio = max(1.0, total / dofs) if dofs else 1.0
 
     def clear(self) -> None:
         self._values.clear()
-        self._sum, self._dof = 0.0, 0
-
-    @property
-    def full(self) -> bool:
-        return len(self._values) == self._values.maxlen
-
-    @property
-    def inconsistent(self) -> bool:
-        """The window's NIS sum is above its chi-square quantile (a full window only)."""
-        return self.full and self._sum > _chi2_quantile(self.probability, self._dof)
-
-    @property
-    def ratio(self) -> float:
-        """Mean NIS per degree of freedom, at least 1 (1 while the window fills)."""
-        if not self._dof:
-            return 1.0
-        return max(1.0, self._sum / self._dof)
+        self.inconsistent, self.ratio = False, 1.0
 
 
 @dataclass(frozen=True, slots=True)

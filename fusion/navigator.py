@@ -178,6 +178,8 @@ class Navigator:
         self._windows = {
             kind: NisWindow(config.nis_window, config.nis_window_probability) for kind in GPS_KINDS
         }
+        self._position_window = self._windows["gps-position"]
+        self._velocity_window = self._windows["gps-velocity"]
         self._limits = Limits(
             config.max_speed_mps,
             config.max_accel_bias_mps2,
@@ -1048,7 +1050,8 @@ class Navigator:
                 self._reset_velocity(velocity.z, velocity.R, "with the position")
         else:
             self._reset_velocity(z, R, why)
-        self._windows[kind].clear()
+        # the NIS windows stay: the evidence that P understated the error is still evidence
+        # (the stated sigmas stay inflated, the integrity degraded, until fixes agree again)
         self._rejections[kind] = 0
         self._storm_check()
 
@@ -1059,7 +1062,6 @@ class Navigator:
         self._set_state(x)
         self._isolate((VN, VE), (R[0, 0], R[1, 1]))
         self._counted_reset("velocity", why)
-        self._windows["gps-velocity"].clear()
         self._heading_from_course(math.sqrt(R[0, 0]))
 
     def _heading_from_course(self, sigma_v: float) -> None:
@@ -1149,7 +1151,7 @@ class Navigator:
         t = self.time_ns
         if self._last_reset_ns is not None and t - self._last_reset_ns < c.reset_hold_s * 1e9:
             return Integrity.RESET
-        if any(w.inconsistent for w in self._windows.values()):
+        if self._position_window.inconsistent or self._velocity_window.inconsistent:
             return Integrity.DEGRADED
         if self.last_gps_ns is None or t - self.last_gps_ns > c.coasting_after_s * 1e9:
             return Integrity.COASTING
@@ -1165,17 +1167,22 @@ class Navigator:
         if not running or self.origin is None or self.time_ns is None:
             return None
         P = self.P
-        variances = (P[N, N], P[E, E], P[VN, VN], P[VE, VE], P[PSI, PSI])
-        values = (self.n, self.e, self.vn, self.ve, self.psi)
-        # written so that NaN fails: a variance must be positive and finite
-        if not (all(0.0 < v < math.inf for v in variances) and math.isfinite(sum(values))):
+        var_n, var_e, var_vn, var_ve, var_psi = P[N, N], P[E, E], P[VN, VN], P[VE, VE], P[PSI, PSI]
+        # written so that NaN fails: every variance positive, their sum and the state finite
+        if not (
+            var_n > 0.0 and var_e > 0.0 and var_vn > 0.0 and var_ve > 0.0 and var_psi > 0.0
+            and var_n + var_e + var_vn + var_ve + var_psi < math.inf
+            and math.isfinite(self.n + self.e + self.vn + self.ve + self.psi)
+        ):  # fmt: skip
             self._reinitialise("the pose is not finite")
             P = self.P
-            variances = (P[N, N], P[E, E], P[VN, VN], P[VE, VE], P[PSI, PSI])
+            var_n, var_e, var_vn, var_ve = P[N, N], P[E, E], P[VN, VN], P[VE, VE]
+            var_psi = P[PSI, PSI]
         lat, lon = from_ne(self.n, self.e, *self.origin)
-        k_pos = math.sqrt(self._windows["gps-position"].ratio)
-        k_vel = math.sqrt(self._windows["gps-velocity"].ratio)
-        var_n, var_e, var_vn, var_ve, var_psi = variances
+        k_pos = self._position_window.ratio
+        k_vel = self._velocity_window.ratio
+        k_pos = math.sqrt(k_pos) if k_pos > 1.0 else 1.0
+        k_vel = math.sqrt(k_vel) if k_vel > 1.0 else 1.0
         age = None if self.last_gps_ns is None else (self.time_ns - self.last_gps_ns) * 1e-9
         if age is not None and not self.tilt:
             # without roll/pitch tracking a road's grade leaks gravity into the force the
