@@ -207,3 +207,19 @@ def test_a_bias_estimate_beyond_any_mems_part_is_reset(city_drive: SimulatedDriv
     nav = Navigator(config(city_drive), SM)
     run_with(city_drive, nav, 120.0, spoil)
     assert nav.resets["bias"] >= 1
+
+
+def test_a_tilt_no_road_has_reinitialises_to_the_start_levelling(
+    city_drive: SimulatedDrive,
+) -> None:
+    levelled: list[float] = []
+
+    def spoil(nav: Navigator) -> None:
+        levelled.append(nav.pitch)
+        nav.pitch = 1.0  # 57 deg
+
+    nav = Navigator(config(city_drive), SM)
+    poses = run_with(city_drive, nav, 120.0, spoil)
+    assert nav.resets["full"] == 1 and nav.last_reset == "full: tilt"
+    assert nav.pitch == levelled[0]
+    assert float(errors_after(city_drive, poses, 160.0).max()) < 10.0
