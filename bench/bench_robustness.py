@@ -46,10 +46,10 @@ from fusion.config import FilterConfig, ModelSet, from_filter_table
 from fusion.pose import Pose
 from fusion.sensor_model import SensorModel
 from fusion.stage import FilterStage, navigators
+from replay.batch import Batch, Where
 from replay.sim.config import filter_table
 from replay.sim.scenarios import HARD_SCENARIOS, setup, simulate
 from replay.sim.sensors import SimulatedDrive, geodetic_to_local
-from replay.workers import ignore_interrupts, pool_context
 
 MODELS = ("paper-gm", "paper-ar", "full")
 DIVERGED_M = 50.0  # the divergence rule: error above max(50 m, 10 sigma) for more than 10 s
@@ -339,8 +339,9 @@ def run_cases(drive_cases: Sequence[DriveCase], workers: int) -> list[Verdict]:
         for case in drive_cases:
             verdicts += check_drive(case)
         return verdicts
-    with pool_context().Pool(workers, initializer=ignore_interrupts) as pool:
-        for done, result in enumerate(pool.imap_unordered(check_drive, drive_cases), 1):
+    with Batch(Where(workers=workers), len(drive_cases)) as batch:  # a local Dask cluster
+        handles = [batch.submit(check_drive, case) for case in drive_cases]
+        for done, (_, result) in enumerate(batch.completed(handles), 1):
             verdicts += result
             if done % 10 == 0:
                 print(f"[robustness] {done}/{len(drive_cases)} drives", file=sys.stderr)

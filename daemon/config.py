@@ -44,7 +44,7 @@ class DaemonConfig:
     sensor_model: str = "rga300ca-paper"  # a shipped model name, or a path to a model TOML
     # poses published per second (0 = one per IMU sample)
     pose_rate_hz: float = limited(10.0, low=0.0, high=1000.0)
-    status_interval_s: float = limited(1.0, low=0.05, high=HOUR_S)
+    status_interval_s: float = limited(1.0, low=0.01, high=HOUR_S)
     # IMU samples this fresh: healthy (daemon.runtime.healthy); > 0 or the watchdog starves
     healthy_imu_age_s: float = limited(2.0, low=0.01, high=HOUR_S)
     log_level: Literal["debug", "info", "warning", "error"] = "info"

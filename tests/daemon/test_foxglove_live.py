@@ -218,7 +218,7 @@ def test_replay_streams_a_recording_to_foxglove_at_its_pace(tmp_path: Path) -> N
     drive = tmp_path / "drive.mcap"
     assert main(["simulate", "-o", str(drive), "--duration", "20", "--seed", "3"]) == 0
     port = free_port()
-    command = [sys.executable, "-m", "memsnav", "replay", str(drive), "--foxglove"]
+    command = [sys.executable, "-m", "memsnav", "replay", str(drive), "--json", "--foxglove"]
     replay = subprocess.Popen(
         [*command, f"127.0.0.1:{port}", "--speed", "x4"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

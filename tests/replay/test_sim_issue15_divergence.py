@@ -73,7 +73,6 @@ def test_full_does_not_run_away_after_a_near_stop(recording: Path, interval_s: i
     assert math.isfinite(worst) and worst <= DIVERGED_M, f"{worst:.0f} m off a 1 cm RTK track"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15 divergence")
 @pytest.mark.parametrize(("scenario", "seed"), [("multipath", 35), ("gps-rate", 47)])
 def test_full_finishes_the_drives_that_raised(scenario: str, seed: int) -> None:
     """Two drives of ``python -m bench robustness`` (in memory, planned 100 s, GPS every
