@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import shutil
 import tempfile
 import time
 from pathlib import Path
 
 from bench.report import write_section
+from bench.timing import cpu_s
 from replay.experiment import ExperimentConfig, ExperimentResult, run_experiment
 from replay.experiment_report import markdown, write_report
 
@@ -28,19 +28,11 @@ FIGURES = REPO / "docs" / "replay" / "experiment"
 TARGET_S = 300.0
 
 
-def _cpu_s() -> float:
-    own, kids = (
-        resource.getrusage(resource.RUSAGE_SELF),
-        resource.getrusage(resource.RUSAGE_CHILDREN),
-    )
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
-
-
 def _one(truth: str, runs: int) -> tuple[ExperimentResult, float, float, float]:
     load = os.getloadavg()[0]
-    t0, cpu0 = time.perf_counter(), _cpu_s()
+    t0, cpu0 = time.perf_counter(), cpu_s()
     result = run_experiment(ExperimentConfig(runs=runs, truth=truth))
-    return result, time.perf_counter() - t0, _cpu_s() - cpu0, load
+    return result, time.perf_counter() - t0, cpu_s() - cpu0, load
 
 
 def main(argv: list[str]) -> int:

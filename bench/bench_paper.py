@@ -23,7 +23,6 @@ import argparse
 import contextlib
 import io
 import os
-import resource
 import shutil
 import sys
 import tempfile
@@ -31,6 +30,7 @@ import time
 from pathlib import Path
 
 from bench.report import write_section
+from bench.timing import cpu_s
 from memsnav.cli import main as memsnav
 from replay.evaluate import evaluate
 from replay.metrics import markdown_table4, shape_checks
@@ -52,14 +52,6 @@ FIGURES = (
 TIME_TARGET_S = 120.0
 
 
-def _cpu_s() -> float:
-    self_, kids = (
-        resource.getrusage(resource.RUSAGE_SELF),
-        resource.getrusage(resource.RUSAGE_CHILDREN),
-    )
-    return self_.ru_utime + self_.ru_stime + kids.ru_utime + kids.ru_stime
-
-
 def _copy_figures(report: Path, dest: Path) -> None:
     dest.mkdir(parents=True, exist_ok=True)
     for name in FIGURES:
@@ -74,7 +66,7 @@ def _figure_links(folder: str) -> str:
 def paper_experiment(runs: int, workers: int | None, work: Path) -> tuple[int, str]:
     intervals = [1, 5, 10, 20, 30, 60]
     load_before = os.getloadavg()[0]
-    t0, cpu0 = time.perf_counter(), _cpu_s()
+    t0, cpu0 = time.perf_counter(), cpu_s()
     with contextlib.redirect_stdout(io.StringIO()):
         rc = memsnav(
             [
@@ -90,7 +82,7 @@ def paper_experiment(runs: int, workers: int | None, work: Path) -> tuple[int, s
     if rc != 0:
         print("memsnav simulate failed", file=sys.stderr)
         return 1, ""
-    simulate_s, t1, cpu1 = time.perf_counter() - t0, time.perf_counter(), _cpu_s()
+    simulate_s, t1, cpu1 = time.perf_counter() - t0, time.perf_counter(), cpu_s()
     paths = sorted(work.glob("paper-run*.mcap"))
     report = work / "report"
     result = evaluate(
@@ -100,7 +92,7 @@ def paper_experiment(runs: int, workers: int | None, work: Path) -> tuple[int, s
         report_dir=report,
         workers=workers,
     )
-    evaluate_s, cpu2 = time.perf_counter() - t1, _cpu_s()
+    evaluate_s, cpu2 = time.perf_counter() - t1, cpu_s()
     load_after = os.getloadavg()[0]
     _copy_figures(report, DOCS / "paper")
     results = shape_checks(result.rows)

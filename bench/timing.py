@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import resource
 import time
 from collections.abc import Callable
 
@@ -25,3 +26,12 @@ def best_of_interleaved(repeat: int, fns: dict[str, Callable[[], object]]) -> di
         for name, fn in fns.items():
             best[name] = min(best[name], best_of(1, fn))
     return best
+
+
+def cpu_s() -> float:
+    """CPU seconds of this process and of its finished children (user + system)."""
+    own, kids = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
